@@ -1,0 +1,181 @@
+"""Typed configuration of the path-following task: environment, path, reward, current and SSE.
+
+These dataclasses are the single source of defaults. Hydra registers them as config groups
+(`vessel_env.training.config`), and Python users pass them straight to `MarinerPathEnv`. Values
+are checked in `__post_init__`, which runs both on direct construction and when Hydra's config is
+turned into objects (`OmegaConf.to_object`), so an impossible value fails before anything runs,
+naming its key. Degrees appear only here, with a `_deg` suffix; everything inside is SI/radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum, StrEnum
+
+from vessel_env.mariner import U0_NOMINAL
+
+
+def _require(ok: bool, key: str, message: str, value: object) -> None:
+    if not ok:
+        raise ValueError(f"{key} {message}, got {value!r}")
+
+
+def _enum(key: str, cls: type[Enum], value: object) -> Enum:
+    """Accept an enum member or its name (direct construction passes strings)."""
+    try:
+        return cls(value)
+    except ValueError:
+        raise ValueError(f"{key} must be one of {[m.value for m in cls]}, got {value!r}") from None
+
+
+class RewardKind(StrEnum):
+    boundary = "boundary"
+    gaussian = "gaussian"
+
+
+class CurrentKind(StrEnum):
+    none = "none"
+    fixed = "fixed"
+    random = "random"
+
+
+class PathKind(StrEnum):
+    random_line = "random_line"
+    waypoints = "waypoints"
+
+
+class Integrator(StrEnum):
+    rk4 = "rk4"
+    euler = "euler"
+
+
+class DType(StrEnum):
+    float32 = "float32"
+    float64 = "float64"
+
+
+@dataclass
+class RewardConfig:
+    """Reward of §3.3: `kind` picks the tracking term the agent is trained on; all terms are logged."""
+
+    kind: RewardKind = RewardKind.boundary
+    b: float = 10.0  # m, half-width of the boundary reward's band
+    a: float = 1.0  # peak of the Gaussian reward, per step
+    sigma: float = 10.0  # m, standard deviation of the Gaussian reward
+    c_delta_dot: float = 0.0  # weight of the rudder-rate penalty -c * delta_dot^2, per (deg/s)^2
+
+    def __post_init__(self) -> None:
+        self.kind = _enum("reward.kind", RewardKind, self.kind)
+        _require(self.b > 0, "reward.b", "must be > 0 m", self.b)
+        _require(self.sigma > 0, "reward.sigma", "must be > 0 m", self.sigma)
+        _require(self.a > 0, "reward.a", "must be > 0", self.a)
+        _require(self.c_delta_dot >= 0, "reward.c_delta_dot", "must be >= 0", self.c_delta_dot)
+
+
+@dataclass
+class CurrentConfig:
+    """Ocean current, stationary in NED, drawn per ship at each reset."""
+
+    kind: CurrentKind = CurrentKind.random
+    speed: float = 0.9  # m/s, V_c of the fixed current
+    direction_deg: float = 45.0  # deg, beta_c of the fixed current (direction it flows towards)
+    speed_min: float = 0.0  # m/s, random current: V_c ~ U[speed_min, speed_max]
+    speed_max: float = 2.0  # m/s; its direction is uniform on the circle
+
+    def __post_init__(self) -> None:
+        self.kind = _enum("current.kind", CurrentKind, self.kind)
+        _require(self.speed >= 0, "current.speed", "must be >= 0 m/s", self.speed)
+        _require(self.speed_min >= 0, "current.speed_min", "must be >= 0 m/s", self.speed_min)
+        _require(self.speed_max >= self.speed_min, "current.speed_max", "must be >= current.speed_min", self.speed_max)
+
+
+@dataclass
+class SSEConfig:
+    """Steady-state-error compensation (§3.5): y_e + k_i * integral(y_e dt), clamped to +-limit."""
+
+    enabled: bool = False
+    k_i: float = 0.01  # 1/s, integral gain
+    limit: float = 30.0  # m, anti-windup clamp on the compensation
+
+    def __post_init__(self) -> None:
+        _require(self.k_i >= 0, "sse.k_i", "must be >= 0 1/s", self.k_i)
+        _require(self.limit > 0, "sse.limit", "must be > 0 m", self.limit)
+
+
+@dataclass
+class PathConfig:
+    """The path each episode follows: a random-bearing line, or the same given waypoints for all."""
+
+    kind: PathKind = PathKind.random_line
+    length: float = 20_000.0  # m, length of a random line (longer than an episode's run)
+    waypoints: list[list[float]] = field(default_factory=list)  # [[x_north, y_east], ...] in m
+    switch_radius: float = 400.0  # m, switch when the distance left on a segment is below this
+
+    def __post_init__(self) -> None:
+        self.kind = _enum("path.kind", PathKind, self.kind)
+        _require(self.length > 0, "path.length", "must be > 0 m", self.length)
+        _require(self.switch_radius >= 0, "path.switch_radius", "must be >= 0 m", self.switch_radius)
+        if self.kind == PathKind.waypoints:
+            _require(len(self.waypoints) >= 2, "path.waypoints", "needs at least 2 waypoints", self.waypoints)
+            for wp in self.waypoints:
+                _require(len(wp) == 2, "path.waypoints", "entries must be [x_north, y_east]", wp)
+            lengths = [math.dist(p, q) for p, q in zip(self.waypoints[:-1], self.waypoints[1:], strict=True)]
+            _require(min(lengths) > 0, "path.waypoints", "must not repeat a waypoint", self.waypoints)
+            _require(
+                self.switch_radius <= min(lengths),
+                "path.switch_radius",
+                f"must not exceed the shortest segment ({min(lengths):.1f} m)",
+                self.switch_radius,
+            )
+
+
+@dataclass
+class EnvConfig:
+    """Simulation, episode and start distribution of the path-following task."""
+
+    num_envs: int = 64  # ships simulated side by side
+    control_interval: float = 1.0  # s, time between two rudder commands (one env step)
+    sub_step: float = 0.1  # s, integrator step inside a control interval
+    integrator: Integrator = Integrator.rk4
+    episode_length: float = 1000.0  # s, then the episode is truncated
+    U0: float = U0_NOMINAL  # m/s, nominal speed of mariner.m
+    start_cross_track_max: float = 100.0  # m, |y_e| at reset drawn uniformly up to this
+    start_heading_error_max_deg: float = 45.0  # deg, |psi - gamma_p| at reset drawn up to this
+    corridor: float = 1000.0  # m, the episode terminates when |y_e| exceeds this
+    dtype: DType = DType.float32
+    compile: bool = False  # torch.compile the integrator sub-step
+    validate_actions: bool = True  # raise on NaN actions (costs one device sync per step)
+    path: PathConfig = field(default_factory=PathConfig)
+
+    def __post_init__(self) -> None:
+        self.integrator = _enum("env.integrator", Integrator, self.integrator)
+        self.dtype = _enum("env.dtype", DType, self.dtype)
+        if isinstance(self.path, dict):
+            self.path = PathConfig(**self.path)
+        _require(self.num_envs >= 1, "env.num_envs", "must be >= 1", self.num_envs)
+        _require(self.sub_step > 0, "env.sub_step", "must be > 0 s", self.sub_step)
+        _require(self.control_interval > 0, "env.control_interval", "must be > 0 s", self.control_interval)
+        n = self.control_interval / self.sub_step
+        _require(
+            abs(n - round(n)) < 1e-9 and round(n) >= 1,
+            "env.control_interval",
+            f"must be a whole multiple of env.sub_step ({self.sub_step} s)",
+            self.control_interval,
+        )
+        _require(self.episode_length > 0, "env.episode_length", "must be > 0 s", self.episode_length)
+        _require(self.U0 > 0, "env.U0", "must be > 0 m/s", self.U0)
+        _require(
+            self.start_cross_track_max >= 0, "env.start_cross_track_max", "must be >= 0 m", self.start_cross_track_max
+        )
+        _require(
+            0 <= self.start_heading_error_max_deg <= 180,
+            "env.start_heading_error_max_deg",
+            "must be in [0, 180] deg",
+            self.start_heading_error_max_deg,
+        )
+        _require(self.corridor > 0, "env.corridor", "must be > 0 m", self.corridor)
+
+    @property
+    def substeps(self) -> int:
+        return round(self.control_interval / self.sub_step)

@@ -1,0 +1,60 @@
+"""Mariner in a stationary, irrotational ocean current (Fossen 2021, §10.3 and §6.7).
+
+The current has speed V_c (m/s) and direction beta_c (rad, the direction it flows *towards*,
+measured from North to East), constant in NED: v_c^n = V_c [cos beta_c, sin beta_c].
+In BODY it is nu_c = R(psi)^T v_c^n = (u_c, v_c, 0), which turns as the ship turns:
+d(nu_c)/dt = (r v_c, -r u_c, 0).
+
+The state keeps the ship's velocity over ground nu = (u, v, r) in mariner's layout (u is a
+perturbation about U0). The hydrodynamics of `mariner.m` act on the velocity through the water
+nu_r = nu - nu_c, whose surge is U0 + u - u_c, so the relative perturbation is u_r = u - u_c:
+
+    d(nu)/dt = f_mariner(nu_r, delta) + d(nu_c)/dt
+    d(eta)/dt = R(psi) nu = R(psi) nu_r + v_c^n
+
+With V_c = 0 this is exactly `mariner.m`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+
+from vessel_env.mariner import hydrodynamic_accelerations, rudder_rate
+
+
+class ShipState(NamedTuple):
+    """One tensor per state variable, each of shape (B,); SI units, MSS signs (see `mariner`)."""
+
+    u: Tensor  # m/s, surge over ground, perturbation about U0
+    v: Tensor  # m/s, sway over ground
+    r: Tensor  # rad/s, yaw rate
+    x: Tensor  # m, North
+    y: Tensor  # m, East
+    psi: Tensor  # rad, heading (unwrapped)
+    delta: Tensor  # rad, actual rudder angle, MSS hydrodynamic sign (steady state delta = -ui)
+
+
+def current_ned(V_c: Tensor, beta_c: Tensor) -> tuple[Tensor, Tensor]:
+    """North and East components (m/s) of a current of speed V_c flowing towards beta_c."""
+    return V_c * torch.cos(beta_c), V_c * torch.sin(beta_c)
+
+
+def ship_derivatives(s: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor, U0: float) -> ShipState:
+    """Time derivative of the ship state under rudder command ui (rad) in a NED current (m/s)."""
+    c, sn = torch.cos(s.psi), torch.sin(s.psi)
+    u_c = c * current_north + sn * current_east
+    v_c = -sn * current_north + c * current_east
+    u_dot_r, v_dot_r, r_dot, _ = hydrodynamic_accelerations(s.u - u_c, s.v - v_c, s.r, s.delta, U0)
+    surge = U0 + s.u
+    return ShipState(
+        u=u_dot_r + s.r * v_c,
+        v=v_dot_r - s.r * u_c,
+        r=r_dot,
+        x=c * surge - sn * s.v,
+        y=sn * surge + c * s.v,
+        psi=s.r,
+        delta=rudder_rate(s.delta, ui),
+    )

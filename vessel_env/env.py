@@ -1,0 +1,343 @@
+"""Batched, TensorDict-native TorchRL environment: the Mariner following a straight-line path.
+
+One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
+
+    action (B, 1)  commanded rudder angle ui in rad, MSS convention: positive ui turns the ship to
+                   starboard (psi increases). Bounded by the action spec to +-40 deg; the model
+                   itself saturates the command at 40 deg and rate-limits the rudder at 5 deg/s.
+    physics        `dynamics.ship_derivatives` (mariner.m in a NED current), integrated with RK4
+                   (or Euler) at `env.sub_step`, command held over `env.control_interval`.
+    path           switch the active segment if due (MSS rule), then y_e, gamma_p, psi_tilde.
+    observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot = r, u, v] (eqs. 10, 18).
+    reward         per control step: the configured tracking term (boundary or Gaussian) plus the
+                   rudder-rate penalty; every term is also written under ("reward_terms", name).
+
+All episode state lives in the TensorDict (state keys below), never on `self`:
+    ("ship", u|v|r|x|y|psi|delta)  mariner's state, MSS layout and signs (see `vessel_env.mariner`;
+                                   note delta is the *hydrodynamic* rudder sign, delta = -ui at rest)
+    ("current", V_c|beta_c)        current speed (m/s) and direction it flows towards (rad)
+    waypoints (B, N, 2), wp_index  each ship's path and active segment
+    t                              simulation time (s) since reset
+    y_ss                           SSE integrator state (m); stays 0 when SSE is off
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from vessel_env.config import CurrentConfig, CurrentKind, EnvConfig, PathKind, RewardConfig, RewardKind, SSEConfig
+from vessel_env.dynamics import ShipState, current_ned, ship_derivatives
+from vessel_env.integrators import INTEGRATORS
+from vessel_env.mariner import DELTA_MAX
+from vessel_env.path import PathErrors, next_wp_index, path_errors, segment_lengths, wrap_to_pi
+from vessel_env.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
+from vessel_env.sse import integrate_steady_state_error
+
+OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
+REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
+SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)
+CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
+SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
+
+
+class MarinerPathEnv(EnvBase):
+    """`num_envs` Mariner ships, each following its own straight-line path in its own current.
+
+    Args:
+        env, reward, current, sse: the task's typed configuration (`vessel_env.config`).
+        device: where the ships are simulated.
+        seed: seed of the env's single `torch.Generator` (start states, paths, currents).
+
+    `reset(td, set_state=True)` starts the ships from the explicit scenario in `td` (any of the
+    keys in `SCENARIO_KEYS`, for instance built with `scenario(...)`); keys not given are drawn.
+    """
+
+    batch_locked = True
+    _supports_set_state = True
+
+    def __init__(
+        self,
+        env: EnvConfig | None = None,
+        reward: RewardConfig | None = None,
+        current: CurrentConfig | None = None,
+        sse: SSEConfig | None = None,
+        *,
+        device: str | torch.device = "cpu",
+        seed: int = 0,
+    ) -> None:
+        self.env_cfg = env if env is not None else EnvConfig()
+        self.reward_cfg = reward if reward is not None else RewardConfig()
+        self.current_cfg = current if current is not None else CurrentConfig()
+        self.sse_cfg = sse if sse is not None else SSEConfig()
+        for name, cfg, cls in (
+            ("env", self.env_cfg, EnvConfig),
+            ("reward", self.reward_cfg, RewardConfig),
+            ("current", self.current_cfg, CurrentConfig),
+            ("sse", self.sse_cfg, SSEConfig),
+        ):
+            if not isinstance(cfg, cls):
+                raise TypeError(f"{name} must be a {cls.__name__}, got {type(cfg).__name__}")
+        super().__init__(device=device, batch_size=torch.Size([self.env_cfg.num_envs]))
+        self.dtype = getattr(torch, self.env_cfg.dtype.value)
+        path = self.env_cfg.path
+        if path.kind == PathKind.waypoints:
+            self._fixed_waypoints = torch.tensor(path.waypoints, dtype=self.dtype, device=self.device)
+        else:
+            self._fixed_waypoints = None
+        self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
+        substep = partial(INTEGRATORS[self.env_cfg.integrator.value], h=self.env_cfg.sub_step)
+        self._substep = partial(_substep, substep, U0=self.env_cfg.U0)
+        if self.env_cfg.compile:
+            self._substep = torch.compile(self._substep, dynamic=False)
+        self._make_spec()
+        self.set_seed(seed)
+
+    # --- specs -------------------------------------------------------------------------------
+    def _make_spec(self) -> None:
+        B, N = self.batch_size, self.n_waypoints
+        real = {"dtype": self.dtype, "device": self.device}
+
+        def scalar() -> Unbounded:
+            return Unbounded(shape=B, **real)
+
+        state = Composite(
+            ship=Composite({name: scalar() for name in ShipState._fields}, shape=B),
+            current=Composite(V_c=scalar(), beta_c=scalar(), shape=B),
+            waypoints=Unbounded(shape=(*B, N, 2), **real),
+            wp_index=Bounded(low=0, high=N - 2, shape=B, dtype=torch.int64, device=self.device),
+            t=scalar(),
+            y_ss=scalar(),
+            shape=B,
+        )
+        observation = state.clone()
+        observation["observation"] = Unbounded(shape=(*B, len(OBSERVATION_NAMES)), **real)
+        for name in ("y_e", "psi_tilde", "gamma_p", "delta_c"):
+            observation[name] = scalar()
+        observation["reward_terms"] = Composite({name: scalar() for name in REWARD_TERMS}, shape=B)
+        self.observation_spec = observation
+        self.state_spec = state
+        self.action_spec = Bounded(low=-DELTA_MAX, high=DELTA_MAX, shape=(*B, 1), **real)
+        self.reward_spec = Unbounded(shape=(*B, 1), **real)
+        self.done_spec = Composite(
+            {
+                k: Categorical(2, shape=(*B, 1), dtype=torch.bool, device=self.device)
+                for k in ("done", "terminated", "truncated")
+            },
+            shape=B,
+        )
+
+    def _set_seed(self, seed: int | None) -> None:
+        self.rng = torch.Generator(device=self.device)
+        self.rng.manual_seed(int(seed) if seed is not None else 0)
+
+    # --- reset -------------------------------------------------------------------------------
+    def _uniform(self, low: float, high: float) -> torch.Tensor:
+        u = torch.rand(self.batch_size, generator=self.rng, device=self.device, dtype=self.dtype)
+        return low + (high - low) * u
+
+    def _draw_scenario(self) -> dict:
+        """A random start near each ship's path, its path, and its current (all rows)."""
+        cfg, B = self.env_cfg, self.batch_size
+        if self._fixed_waypoints is None:
+            gamma = self._uniform(-math.pi, math.pi)
+            end = cfg.path.length * torch.stack([torch.cos(gamma), torch.sin(gamma)], -1)
+            waypoints = torch.stack([torch.zeros_like(end), end], dim=-2)
+        else:
+            waypoints = self._fixed_waypoints.expand(*B, -1, -1).clone()
+        p0, p1 = waypoints[:, 0], waypoints[:, 1]
+        gamma0 = torch.atan2(p1[:, 1] - p0[:, 1], p1[:, 0] - p0[:, 0])
+        y_e0 = self._uniform(-cfg.start_cross_track_max, cfg.start_cross_track_max)
+        psi_err = self._uniform(-1.0, 1.0) * math.radians(cfg.start_heading_error_max_deg)
+        zero = torch.zeros(B, dtype=self.dtype, device=self.device)
+        ship = ShipState(
+            u=zero,
+            v=zero,
+            r=zero,
+            x=p0[:, 0] - y_e0 * torch.sin(gamma0),
+            y=p0[:, 1] + y_e0 * torch.cos(gamma0),
+            psi=gamma0 + psi_err,
+            delta=zero,
+        )
+        cur = self.current_cfg
+        if cur.kind == CurrentKind.random:
+            V_c, beta_c = self._uniform(cur.speed_min, cur.speed_max), self._uniform(-math.pi, math.pi)
+        elif cur.kind == CurrentKind.fixed:
+            V_c, beta_c = zero + cur.speed, zero + math.radians(cur.direction_deg)
+        else:
+            V_c, beta_c = zero, zero
+        out = {("ship", name): value for name, value in zip(ShipState._fields, ship, strict=True)}
+        out.update({("current", "V_c"): V_c, ("current", "beta_c"): beta_c, "waypoints": waypoints})
+        out["wp_index"] = torch.zeros(B, dtype=torch.int64, device=self.device)
+        return out
+
+    def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
+        set_state = bool(kwargs.get("set_state"))
+        state = self._draw_scenario()
+        given = set()
+        if tensordict is not None and set_state:
+            given = {key for key in SCENARIO_KEYS if key in tensordict.keys(include_nested=True)}
+            for key in given:
+                state[key] = self._checked_scenario_value(key, tensordict.get(key))
+        # a start not given explicitly moves steadily through the water at U0 (nu_r = 0), so over
+        # ground it carries the current's velocity in BODY axes
+        current_north, current_east = current_ned(*(state[k] for k in CURRENT_KEYS))
+        c, s = torch.cos(state["ship", "psi"]), torch.sin(state["ship", "psi"])
+        if ("ship", "u") not in given:
+            state["ship", "u"] = c * current_north + s * current_east
+        if ("ship", "v") not in given:
+            state["ship", "v"] = -s * current_north + c * current_east
+        reset = None if tensordict is None else tensordict.get("_reset", None)
+        if reset is not None and not set_state:
+            # partial reset: rows not asked for keep their state when it is given
+            mask = reset.reshape(self.batch_size)
+            for key, value in state.items():
+                old = tensordict.get(key, None)
+                if old is not None:
+                    m = mask.view(-1, *([1] * (value.ndim - 1)))
+                    state[key] = torch.where(m, value, old)
+        ship = ShipState(*(state[k] for k in SHIP_KEYS))
+        waypoints, wp_index = state["waypoints"], state["wp_index"]
+        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
+        out = self._output(ship, state, waypoints, wp_index, errors, t=zero, y_ss=zero, delta_c=zero)
+        out["reward_terms"] = TensorDict({name: zero for name in REWARD_TERMS}, batch_size=self.batch_size)
+        done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
+        out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
+        return out
+
+    def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
+        expected = self.state_spec[key]
+        if value.shape != expected.shape:
+            raise ValueError(f"scenario {key!r} must have shape {tuple(expected.shape)}, got {tuple(value.shape)}")
+        value = value.to(device=self.device, dtype=expected.dtype)
+        radius = self.env_cfg.path.switch_radius
+        if key == "waypoints" and (segment_lengths(value) < radius).any():
+            raise ValueError(f"scenario waypoints: a segment is shorter than path.switch_radius = {radius} m")
+        return value
+
+    def scenario(self, **values: float | torch.Tensor) -> TensorDict:
+        """Explicit initial conditions for `reset(td, set_state=True)`, broadcast to all ships.
+
+        Keys: u, v, r, x, y, psi, delta (ship state, see `ShipState`; u and v are over ground),
+        V_c, beta_c (current), waypoints ((N, 2) or (B, N, 2), m) and wp_index. Omitted keys are
+        drawn at random, except u and v, which default to moving steadily through the water at U0.
+        """
+        td = TensorDict(batch_size=self.batch_size, device=self.device)
+        names = {
+            **{k[-1]: k for k in SHIP_KEYS},
+            **{k[-1]: k for k in CURRENT_KEYS},
+            "waypoints": "waypoints",
+            "wp_index": "wp_index",
+        }
+        for name, value in values.items():
+            if name not in names:
+                raise KeyError(f"unknown scenario key {name!r}; expected one of {sorted(names)}")
+            spec = self.state_spec[names[name]]
+            value = torch.as_tensor(value, dtype=spec.dtype, device=self.device)
+            td.set(names[name], value.expand(spec.shape).clone())
+        return td
+
+    # --- step --------------------------------------------------------------------------------
+    def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        cfg, rc = self.env_cfg, self.reward_cfg
+        action = self._checked_action(tensordict.get("action"))
+        ui = action.squeeze(-1)
+        ship0 = ShipState(*(tensordict.get(k) for k in SHIP_KEYS))
+        V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
+        current_north, current_east = current_ned(V_c, beta_c)
+        ship = ship0
+        for _ in range(cfg.substeps):
+            ship = self._substep(ship, ui, current_north, current_east)
+        waypoints = tensordict.get("waypoints")
+        wp_index = next_wp_index(
+            path_errors(ship.x, ship.y, waypoints, tensordict.get("wp_index")),
+            tensordict.get("wp_index"),
+            cfg.path.switch_radius,
+            self.n_waypoints,
+        )
+        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        y_ss = tensordict.get("y_ss")
+        if self.sse_cfg.enabled:
+            y_ss = integrate_steady_state_error(
+                y_ss, errors.y_e, cfg.control_interval, self.sse_cfg.k_i, self.sse_cfg.limit
+            )
+        t = tensordict.get("t") + cfg.control_interval
+        state = {k: tensordict.get(k) for k in CURRENT_KEYS}
+        out = self._output(ship, state, waypoints, wp_index, errors, t=t, y_ss=y_ss, delta_c=ui)
+
+        psi_tilde = out.get("psi_tilde")
+        delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / cfg.control_interval
+        terms = {
+            "boundary": boundary_reward(errors.y_e, psi_tilde, rc.b),
+            "gaussian": gaussian_reward(errors.y_e, psi_tilde, rc.a, rc.sigma),
+            "rudder_rate": rudder_rate_penalty(delta_dot_deg, rc.c_delta_dot),
+        }
+        tracking = terms["boundary"] if rc.kind == RewardKind.boundary else terms["gaussian"]
+        out["reward_terms"] = TensorDict(terms, batch_size=self.batch_size)
+        out["reward"] = (tracking + terms["rudder_rate"]).unsqueeze(-1)
+
+        finite = torch.stack([torch.isfinite(s) for s in ship], -1).all(-1)
+        terminated = ~finite | (errors.y_e.abs() > cfg.corridor)
+        truncated = t >= cfg.episode_length - 1e-6 * cfg.control_interval
+        out["terminated"] = terminated.unsqueeze(-1)
+        out["truncated"] = truncated.unsqueeze(-1)
+        out["done"] = (terminated | truncated).unsqueeze(-1)
+        return out
+
+    def _checked_action(self, action: torch.Tensor | None) -> torch.Tensor:
+        expected = (*self.batch_size, 1)
+        if action is None:
+            raise KeyError("the input tensordict has no 'action' entry")
+        if tuple(action.shape) != expected:
+            raise ValueError(f"action must have shape {expected} (commanded rudder, rad), got {tuple(action.shape)}")
+        if action.dtype != self.dtype:
+            raise TypeError(f"action must have dtype {self.dtype}, got {action.dtype}")
+        if self.env_cfg.validate_actions and not torch.isfinite(action).all():
+            rows = (~torch.isfinite(action)).squeeze(-1).nonzero().flatten().tolist()
+            raise ValueError(f"action contains NaN or inf (rows {rows[:10]})")
+        return action
+
+    def _output(
+        self, ship: ShipState, state: dict, waypoints, wp_index, errors: PathErrors, *, t, y_ss, delta_c
+    ) -> TensorDict:
+        """The observation and the carried state, as a TensorDict (shared by reset and step)."""
+        U0 = self.env_cfg.U0
+        psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
+        # cross-track rate from the velocity over ground: d/dt of eq. 2 with gamma_p constant
+        y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
+        observation = torch.stack([errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v], dim=-1)
+        observation = torch.nan_to_num(observation, nan=0.0, posinf=0.0, neginf=0.0)
+        out = TensorDict(
+            {
+                "ship": TensorDict(ship._asdict(), batch_size=self.batch_size),
+                "current": TensorDict({k[-1]: state[k] for k in CURRENT_KEYS}, batch_size=self.batch_size),
+                "waypoints": waypoints,
+                "wp_index": wp_index,
+                "t": t,
+                "y_ss": y_ss,
+                "observation": observation,
+                "y_e": errors.y_e,
+                "psi_tilde": psi_tilde,
+                "gamma_p": errors.gamma_p,
+                "delta_c": delta_c,
+            },
+            batch_size=self.batch_size,
+            device=self.device,
+        )
+        return out
+
+
+def _substep(integrate, ship: ShipState, ui, current_north, current_east, *, U0: float) -> ShipState:
+    """One integrator sub-step of the ship in current with the command held (compilable)."""
+    f = partial(_derivatives, ui=ui, current_north=current_north, current_east=current_east, U0=U0)
+    return ShipState(*integrate(f, tuple(ship)))
+
+
+def _derivatives(x: tuple, *, ui, current_north, current_east, U0: float) -> tuple:
+    return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, U0))
