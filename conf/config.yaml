@@ -1,0 +1,37 @@
+# Primary config of pipelines/train.py. The schema and every group's options are typed
+# dataclasses registered by vessel_env.training.config.register_configs(); this file only picks
+# defaults. Print the composed config with:  python pipelines/train.py --cfg job
+defaults:
+  - base_config
+  - env: default
+  - reward: boundary
+  - current: none
+  - sse: "off"
+  - agent: ddpg
+  - exploration: ou
+  - train: default
+  - eval: default
+  - logger: default
+  - override hydra/launcher: joblib
+  - _self_
+
+# the training run compiles the integrator sub-step (about 10x faster stepping after ~20 s)
+env:
+  compile: true
+
+hydra:
+  run:
+    dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
+  sweep:
+    dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+  job:
+    chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [train.resume]
+  launcher:
+    n_jobs: 2
+  callbacks:
+    sweep_summary:
+      _target_: vessel_env.training.sweep.SweepSummary

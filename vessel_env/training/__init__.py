@@ -1,0 +1,1 @@
+"""DDPG training of the path-following agent, assembled from TorchRL parts."""

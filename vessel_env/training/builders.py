@@ -1,0 +1,140 @@
+"""Builders of the DDPG agent from TorchRL parts (after TorchRL's `sota-implementations/ddpg`).
+
+make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is_init`)
+make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
+make_critic         ValueOperator on (observation, action), action entering at layer 2
+make_exploration    actor + OrnsteinUhlenbeckProcessModule
+make_loss           DDPGLoss (delayed actor and value) with a TD(0) target, + SoftUpdate
+make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
+make_optimizers     Adam for actor and critic
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule, TensorDictSequential
+from torch import nn
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs import InitTracker, TransformedEnv
+from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
+from torchrl.modules.models.models import ddpg_init_last_layer
+from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
+
+from vessel_env.env import MarinerPathEnv
+from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
+
+# what the loss reads from a transition; nothing else is stored
+REPLAY_KEYS = (
+    "observation",
+    "action",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+)
+
+
+class ObservationScale(nn.Module):
+    """Divides the raw observation by fixed scales, so the network sees O(1) inputs."""
+
+    def __init__(self, scale: list[float]) -> None:
+        super().__init__()
+        self.register_buffer("scale", torch.tensor(scale, dtype=torch.float32))
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation / self.scale.to(observation.dtype)
+
+
+class ScaledQNet(nn.Module):
+    """DDPG critic Q(s, a) of Lillicrap et al. (2016): the action joins at the second layer."""
+
+    def __init__(self, agent: AgentConfig) -> None:
+        super().__init__()
+        self.scale = ObservationScale(agent.observation_scale)
+        self.q = DdpgMlpQNet(
+            mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": nn.ReLU},
+            mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": nn.ReLU},
+        )
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.q(self.scale(observation), action)
+
+
+def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = None) -> TransformedEnv:
+    """The batched training (or evaluation) env on the configured device."""
+    env_cfg = cfg.env
+    if num_envs is not None and num_envs != env_cfg.num_envs:
+        env_cfg = type(env_cfg)(**{**vars(env_cfg), "num_envs": num_envs})
+    base = MarinerPathEnv(
+        env_cfg,
+        cfg.reward,
+        cfg.current,
+        cfg.sse,
+        device=cfg.train.device,
+        seed=cfg.train.seed if seed is None else seed,
+    )
+    return TransformedEnv(base, InitTracker())
+
+
+def make_actor(agent: AgentConfig, action_spec, device: str | torch.device) -> TensorDictSequential:
+    mlp = MLP(in_features=6, out_features=1, num_cells=agent.actor_hidden, activation_class=nn.ReLU)
+    ddpg_init_last_layer(mlp, 3e-3)
+    backbone = TensorDictModule(
+        nn.Sequential(ObservationScale(agent.observation_scale), mlp),
+        in_keys=["observation"],
+        out_keys=["action_param"],
+    )
+    bound = TanhModule(in_keys=["action_param"], out_keys=["action"], spec=action_spec)
+    return TensorDictSequential(backbone, bound).to(device)
+
+
+def make_critic(agent: AgentConfig, device: str | torch.device) -> ValueOperator:
+    return ValueOperator(ScaledQNet(agent), in_keys=["observation", "action"]).to(device)
+
+
+def make_exploration(
+    actor: TensorDictSequential, exploration: ExplorationConfig, action_spec
+) -> tuple[TensorDictSequential, OrnsteinUhlenbeckProcessModule]:
+    """The collection policy (actor + OU noise) and the OU module, whose `step` anneals the noise."""
+    ou = OrnsteinUhlenbeckProcessModule(
+        spec=action_spec,
+        theta=exploration.theta,
+        sigma=exploration.sigma,
+        dt=exploration.dt,
+        eps_init=1.0,
+        eps_end=exploration.eps_end,
+        annealing_num_steps=exploration.annealing_frames,
+        device=action_spec.device,
+    )
+    return TensorDictSequential(actor, ou), ou
+
+
+def make_loss(actor, critic, agent: AgentConfig) -> tuple[DDPGLoss, SoftUpdate]:
+    loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True, loss_function="l2")
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
+    return loss, SoftUpdate(loss, tau=agent.tau)
+
+
+def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
+    """The scalar to back-propagate: the actor and value losses only.
+
+    DDPGLoss also returns `pred_value` (and `target_value`), with a gradient attached to the
+    former: summing every key would add sum(Q) to the critic's objective.
+    """
+    return loss_td["loss_actor"] + loss_td["loss_value"]
+
+
+def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:
+    actor_params = list(loss.actor_network_params.flatten_keys().values())
+    critic_params = list(loss.value_network_params.flatten_keys().values())
+    return torch.optim.Adam(actor_params, lr=agent.actor_lr), torch.optim.Adam(critic_params, lr=agent.critic_lr)
+
+
+def make_replay_buffer(
+    size: int, batch_size: int, device: str | torch.device, generator: torch.Generator
+) -> TensorDictReplayBuffer:
+    """Uniform replay; sampling draws from `generator` (kept by the caller for checkpoints)."""
+    return TensorDictReplayBuffer(
+        storage=LazyTensorStorage(size, device=device), batch_size=batch_size, generator=generator
+    )

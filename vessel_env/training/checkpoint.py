@@ -1,0 +1,67 @@
+"""Atomic checkpoints (write to a temporary file, then rename) and the standalone actor export."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from vessel_env.env import OBSERVATION_NAMES
+
+
+def save_atomic(state: dict, path: Path) -> Path:
+    """torch.save `state` so that `path` is always either the old or the complete new file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(state, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(run_dir: str | Path) -> dict:
+    path = Path(run_dir) / "checkpoints" / "last.pt"
+    if not path.is_file():
+        raise FileNotFoundError(f"train.resume={run_dir!s}: no checkpoint at {path}")
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+class BoundedPolicy(nn.Module):
+    """The actor as a plain module: raw observation (..., 6) -> rudder command (..., 1) in rad."""
+
+    def __init__(self, backbone: nn.Module, low: torch.Tensor, high: torch.Tensor) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.register_buffer("low", low.detach().clone().reshape(-1)[:1])
+        self.register_buffer("high", high.detach().clone().reshape(-1)[:1])
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        # the same map as torchrl's TanhModule: tanh onto [low, high]
+        mid, half = (self.high + self.low) / 2, (self.high - self.low) / 2
+        return mid + half * torch.tanh(self.backbone(observation))
+
+
+def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -> Path:
+    """Export the actor as TorchScript (`actor.pt`) with a JSON of its conventions (`actor.json`).
+
+    Loads with `torch.jit.load("actor.pt")`, no Hydra or project code needed.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    backbone = next(m.module for m in actor.module if "action_param" in m.out_keys and "action" not in m.out_keys)
+    policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
+    # traced (torchrl's MLP takes *inputs, which scripting rejects); the graph has no branches
+    scripted = torch.jit.trace(policy, torch.zeros(1, len(OBSERVATION_NAMES)))
+    scripted.save(str(out_dir / "actor.pt"))
+    conventions = {
+        "input": {"name": "observation", "shape": [-1, 6], "dtype": "float32", "fields": list(OBSERVATION_NAMES)},
+        "input_units": ["m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge perturbation about U0)", "m/s"],
+        "output": {"name": "delta_c", "shape": [-1, 1], "unit": "rad"},
+        "output_convention": "commanded rudder angle ui of MSS mariner.m: positive turns the ship to starboard",
+        "output_bounds_rad": [float(policy.low), float(policy.high)],
+        "observation": "Martinsen & Lekkas (2018) eq. 10: [y_e, y_e_dot, psi_tilde, psi_tilde_dot, u, v]",
+        **(extra or {}),
+    }
+    (out_dir / "actor.json").write_text(json.dumps(conventions, indent=2))
+    return out_dir / "actor.pt"

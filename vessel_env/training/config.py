@@ -1,0 +1,166 @@
+"""Typed configuration of DDPG training, and its registration in Hydra's ConfigStore.
+
+The task's own groups (env, reward, current, sse) come from `vessel_env.config`; this module adds
+the agent, exploration, training, evaluation and logging groups and registers every group's
+options, so `conf/config.yaml` only picks defaults. The defaults are the paper's (Martinsen &
+Lekkas 2018, §4): actor and critic 400-300 ReLU, Adam lr 1e-4 / 1e-3, tau = 1e-3, gamma = 0.99,
+batch 64, Ornstein-Uhlenbeck exploration.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig, OmegaConf
+
+from vessel_env.config import (
+    CurrentConfig,
+    CurrentKind,
+    EnvConfig,
+    RewardConfig,
+    RewardKind,
+    SSEConfig,
+    _require,
+)
+
+
+@dataclass
+class AgentConfig:
+    """DDPG networks and optimisation."""
+
+    actor_hidden: list[int] = field(default_factory=lambda: [400, 300])
+    critic_hidden: list[int] = field(default_factory=lambda: [400, 300])  # action enters at the 2nd layer
+    actor_lr: float = 1e-4
+    critic_lr: float = 1e-3
+    tau: float = 1e-3  # soft target update rate
+    gamma: float = 0.99  # discount per control step
+    batch_size: int = 64
+    # fixed input scaling of the observation [y_e m, y_e_dot m/s, psi_tilde rad, r rad/s, u m/s, v m/s]
+    observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
+
+    def __post_init__(self) -> None:
+        for key in ("actor_lr", "critic_lr", "tau"):
+            _require(getattr(self, key) > 0, f"agent.{key}", "must be > 0", getattr(self, key))
+        _require(self.tau <= 1, "agent.tau", "must be <= 1", self.tau)
+        _require(0 < self.gamma < 1, "agent.gamma", "must be in (0, 1)", self.gamma)
+        _require(self.batch_size >= 1, "agent.batch_size", "must be >= 1", self.batch_size)
+        for key in ("actor_hidden", "critic_hidden"):
+            sizes = getattr(self, key)
+            _require(len(sizes) >= 1 and min(sizes) >= 1, f"agent.{key}", "must list positive layer sizes", sizes)
+        _require(len(self.critic_hidden) >= 2, "agent.critic_hidden", "needs 2 layers or more", self.critic_hidden)
+        _require(
+            len(self.observation_scale) == 6 and min(self.observation_scale) > 0,
+            "agent.observation_scale",
+            "must hold 6 positive scales",
+            self.observation_scale,
+        )
+
+
+@dataclass
+class ExplorationConfig:
+    """Ornstein-Uhlenbeck noise on the rudder command, reset with each episode."""
+
+    theta: float = 0.15  # 1/s, mean reversion
+    sigma: float = 0.1  # rad/sqrt(s); stationary std sigma / sqrt(2 theta) ~ 10 deg
+    dt: float = 1.0  # s, the control interval
+    eps_end: float = 0.2  # the noise is scaled from 1 down to this over annealing_frames
+    annealing_frames: int = 1_000_000
+
+    def __post_init__(self) -> None:
+        _require(self.theta > 0, "exploration.theta", "must be > 0", self.theta)
+        _require(self.sigma >= 0, "exploration.sigma", "must be >= 0", self.sigma)
+        _require(self.dt > 0, "exploration.dt", "must be > 0", self.dt)
+        _require(0 <= self.eps_end <= 1, "exploration.eps_end", "must be in [0, 1]", self.eps_end)
+        _require(self.annealing_frames >= 1, "exploration.annealing_frames", "must be >= 1", self.annealing_frames)
+
+
+@dataclass
+class TrainConfig:
+    """The training loop. One iteration collects one episode of every ship, then updates."""
+
+    device: str = "cpu"
+    seed: int = 0
+    iterations: int = 20
+    updates_per_iteration: int = 1000
+    buffer_size: int = 1_000_000
+    eval_interval: int = 5  # iterations between evaluations (and one at the end)
+    checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
+    num_threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    progress: bool = True
+    resume: str | None = None  # a run directory to continue
+
+    def __post_init__(self) -> None:
+        _require(self.device.split(":")[0] in ("cpu", "cuda"), "train.device", "must be cpu or cuda[:n]", self.device)
+        for key in ("iterations", "eval_interval", "checkpoint_interval", "buffer_size"):
+            _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
+        _require(
+            self.updates_per_iteration >= 0, "train.updates_per_iteration", "must be >= 0", self.updates_per_iteration
+        )
+        _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
+
+
+@dataclass
+class EvalConfig:
+    """Deterministic evaluation on fixed scenarios (the same seed every time)."""
+
+    num_envs: int = 16
+    seed: int = 2018
+
+    def __post_init__(self) -> None:
+        _require(self.num_envs >= 1, "eval.num_envs", "must be >= 1", self.num_envs)
+
+
+@dataclass
+class LoggerConfig:
+    rerun: bool = True  # write a .rrd recording of every evaluation
+    rerun_ships: int = 4  # ships drawn per recording
+    hull_every: int = 10  # draw the hull outline every n control steps
+
+    def __post_init__(self) -> None:
+        _require(self.rerun_ships >= 1, "logger.rerun_ships", "must be >= 1", self.rerun_ships)
+        _require(self.hull_every >= 1, "logger.hull_every", "must be >= 1", self.hull_every)
+
+
+@dataclass
+class Config:
+    env: EnvConfig = field(default_factory=EnvConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    current: CurrentConfig = field(default_factory=CurrentConfig)
+    sse: SSEConfig = field(default_factory=SSEConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    eval: EvalConfig = field(default_factory=EvalConfig)
+    logger: LoggerConfig = field(default_factory=LoggerConfig)
+
+
+def register_configs() -> None:
+    """Register the schema and every config group's options in Hydra's ConfigStore."""
+    cs = ConfigStore.instance()
+    cs.store(name="base_config", node=Config)
+    cs.store(group="env", name="default", node=EnvConfig)
+    cs.store(group="reward", name="boundary", node=RewardConfig(kind=RewardKind.boundary))
+    cs.store(group="reward", name="gaussian", node=RewardConfig(kind=RewardKind.gaussian))
+    cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
+    cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
+    cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
+    cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
+    cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
+    cs.store(group="agent", name="ddpg", node=AgentConfig)
+    cs.store(group="exploration", name="ou", node=ExplorationConfig)
+    cs.store(group="train", name="default", node=TrainConfig)
+    cs.store(group="eval", name="default", node=EvalConfig)
+    cs.store(group="logger", name="default", node=LoggerConfig)
+    cs.store(group="logger", name="none", node=LoggerConfig(rerun=False))
+
+
+def to_config(cfg: DictConfig | Config | Any) -> Config:
+    """A composed Hydra config as typed objects; every `__post_init__` check runs here."""
+    if isinstance(cfg, Config):
+        return cfg
+    obj = OmegaConf.to_object(cfg)
+    if not isinstance(obj, Config):
+        raise TypeError(f"expected a config built on the 'base_config' schema, got {type(obj).__name__}")
+    return obj

@@ -1,0 +1,264 @@
+"""`train(cfg)`: DDPG on the batched Mariner env. The recipe, in order:
+
+    env -> actor, critic -> OU exploration -> DDPGLoss + SoftUpdate -> Adam x2 -> replay buffer
+    -> collector -> loop: collect one episode of every ship, store, update, log, evaluate, save
+
+Every iteration starts all ships afresh (`reset_at_each_iter`), so a checkpoint taken between
+iterations holds the whole state of the run and a resumed run on CPU repeats the uninterrupted one.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from pathlib import Path
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torchrl.collectors import Collector
+from tqdm import tqdm
+
+from vessel_env.evaluation import episode_metrics, run_episode
+from vessel_env.recording import record_episode
+from vessel_env.training.builders import (
+    REPLAY_KEYS,
+    ddpg_objective,
+    make_actor,
+    make_critic,
+    make_env,
+    make_exploration,
+    make_loss,
+    make_optimizers,
+    make_replay_buffer,
+)
+from vessel_env.training.checkpoint import export_actor, load_checkpoint, save_atomic
+from vessel_env.training.config import Config, to_config
+
+METRIC_FIELDS = (
+    "kind",
+    "iteration",
+    "frames",
+    "updates",
+    "wall_time_s",
+    "loss_actor",
+    "loss_value",
+    "q_mean",
+    "train_return",
+    "return",
+    "rms_y_e",
+    "final_abs_y_e",
+    "steady_abs_y_e",
+    "mean_abs_delta_dot",
+    "rudder_total_variation",
+    "terminated_fraction",
+)
+
+
+class MetricsCSV:
+    """metrics.csv: one row per iteration ("train") and per evaluation ("eval")."""
+
+    def __init__(self, path: Path, rows: list[dict]) -> None:
+        self.rows = list(rows)
+        self._file = path.open("w", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+        self._writer.writeheader()
+        for row in self.rows:
+            self._writer.writerow(row)
+        self._file.flush()
+
+    def write(self, row: dict) -> None:
+        self.rows.append(row)
+        self._writer.writerow(row)
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _run_dir(cfg: Config, output_dir: str | Path | None) -> Path:
+    if output_dir is not None:
+        return Path(output_dir)
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        raise RuntimeError("train(cfg) outside Hydra needs output_dir")
+    return Path(HydraConfig.get().runtime.output_dir)
+
+
+def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> dict:
+    """Train, evaluate and export; returns the final evaluation metrics."""
+    cfg = to_config(cfg_in)  # validates every value before anything runs
+    resume = load_checkpoint(cfg.train.resume) if cfg.train.resume else None
+    run_dir = _run_dir(cfg, output_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
+    device = torch.device(cfg.train.device)
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise RuntimeError(f"train.device={cfg.train.device} but CUDA is not available")
+    if cfg.train.num_threads:
+        torch.set_num_threads(cfg.train.num_threads)
+    torch.manual_seed(cfg.train.seed)
+
+    env = make_env(cfg)
+    eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, device)
+    critic = make_critic(cfg.agent, device)
+    with torch.no_grad():  # materialise the critic's lazy first layer
+        critic(actor(env.fake_tensordict()))
+    exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    loss, target_updater = make_loss(actor, critic, cfg.agent)
+    opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
+    buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
+    buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
+    steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-9)
+    frames_per_iteration = cfg.env.num_envs * steps
+
+    state = {"iteration": 0, "frames": 0, "updates": 0, "wall_time_s": 0.0, "metrics": []}
+    start_iteration = resume["counters"]["iteration"] if resume else 0
+    remaining = cfg.train.iterations - start_iteration
+    if remaining < 1:
+        raise ValueError(f"train.iterations={cfg.train.iterations} but the resumed run is at {start_iteration}")
+    collector = Collector(
+        env,
+        exploration,
+        frames_per_batch=frames_per_iteration,
+        total_frames=remaining * frames_per_iteration,
+        reset_at_each_iter=True,
+        device=device,
+    )
+    modules = {"loss": loss, "exploration": exploration, "opt_actor": opt_actor, "opt_critic": opt_critic}
+    if resume:
+        for name, module in modules.items():
+            module.load_state_dict(resume[name])
+        buffer.load_state_dict(resume["replay_buffer"])
+        state.update(resume["counters"], metrics=resume["metrics"])
+        _set_rng_state(resume["rng"], env, buffer_rng)
+
+    def checkpoint(tag: str = "last") -> Path:
+        return save_atomic(
+            {
+                **{name: module.state_dict() for name, module in modules.items()},
+                "replay_buffer": buffer.state_dict(),
+                "counters": {k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")},
+                "metrics": metrics.rows,
+                "rng": _rng_state(env, buffer_rng),
+                "config": OmegaConf.to_container(OmegaConf.structured(cfg)),
+            },
+            run_dir / "checkpoints" / f"{tag}.pt",
+        )
+
+    metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"])
+    bar = tqdm(total=cfg.train.iterations, initial=start_iteration, disable=not cfg.train.progress, unit="it")
+    latest_eval: dict = {}
+    t_start = time.perf_counter() - state["wall_time_s"]
+    try:
+        if not resume:
+            checkpoint()
+        for batch in collector:
+            t_iter = time.perf_counter()
+            state["iteration"] += 1
+            state["frames"] += batch.numel()
+            buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
+            ou_noise.step(batch.numel())  # anneal the OU noise
+            losses = _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg, state)
+            state["wall_time_s"] = time.perf_counter() - t_start
+            row = {
+                "kind": "train",
+                **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")},
+                **losses,
+                "train_return": float(batch["next", "reward"].sum(-2).mean()),
+            }
+            metrics.write(row)
+            last = state["iteration"] == cfg.train.iterations
+            if state["iteration"] % cfg.train.eval_interval == 0 or last:
+                latest_eval = evaluate(actor, eval_env, cfg, run_dir, state["iteration"])
+                metrics.write(
+                    {"kind": "eval", **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")}}
+                    | latest_eval
+                )
+            if state["iteration"] % cfg.train.checkpoint_interval == 0 or last:
+                checkpoint()
+            dt = time.perf_counter() - t_iter
+            bar.set_postfix(
+                frames=state["frames"],
+                fps=f"{batch.numel() / dt:.0f}",
+                ups=f"{cfg.train.updates_per_iteration / dt:.0f}",
+                eval_return=f"{latest_eval.get('return', float('nan')):.1f}",
+                rms_y_e=f"{latest_eval.get('rms_y_e', float('nan')):.1f}",
+            )
+            bar.update(1)
+    except KeyboardInterrupt:
+        path = checkpoint("interrupted")
+        print(f"\ninterrupted at iteration {state['iteration']}: checkpoint saved to {path}")
+        raise
+    finally:
+        bar.close()
+        metrics.close()
+        collector.shutdown()
+    export_actor(actor, env.action_spec_unbatched, run_dir / "actor", extra={"config": "config_resolved.yaml"})
+    final = {"run_dir": str(run_dir), **{k: state[k] for k in ("iteration", "frames", "updates")}}
+    final |= {"wall_time_s": state["wall_time_s"], **latest_eval}
+    (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
+    return final
+
+
+def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
+    """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written)."""
+    totals = torch.zeros(3, device=cfg.train.device)
+    n = cfg.train.updates_per_iteration
+    for _ in range(n):
+        sample = buffer.sample().to(cfg.train.device)
+        loss_td = loss(sample)
+        objective = ddpg_objective(loss_td)
+        if not torch.isfinite(objective):
+            raise FloatingPointError(
+                f"non-finite DDPG loss at update {state['updates'] + 1} (iteration {state['iteration']}): "
+                f"loss_actor={float(loss_td['loss_actor'])}, loss_value={float(loss_td['loss_value'])}; "
+                "the last good checkpoint is kept"
+            )
+        opt_actor.zero_grad(set_to_none=True)
+        opt_critic.zero_grad(set_to_none=True)
+        objective.backward()
+        opt_critic.step()
+        opt_actor.step()
+        target_updater.step()
+        state["updates"] += 1
+        totals += torch.stack(
+            [loss_td["loss_actor"].detach(), loss_td["loss_value"].detach(), loss_td["pred_value"].detach().mean()]
+        )
+    means = (totals / max(n, 1)).tolist()
+    return dict(zip(("loss_actor", "loss_value", "q_mean"), means, strict=True)) if n else {}
+
+
+def evaluate(actor, eval_env, cfg: Config, run_dir: Path, iteration: int) -> dict:
+    """Deterministic episodes on the fixed evaluation scenarios, and their recording."""
+    rollout = run_episode(eval_env, actor, seed=cfg.eval.seed)
+    result = episode_metrics(rollout)
+    if cfg.logger.rerun:
+        record_episode(
+            rollout,
+            run_dir / "recordings" / f"eval_{iteration:05d}.rrd",
+            title=f"eval_{iteration:05d}",
+            ships=cfg.logger.rerun_ships,
+            hull_every=cfg.logger.hull_every,
+        )
+    return result
+
+
+def _rng_state(env, buffer_rng: torch.Generator) -> dict:
+    return {
+        "torch": torch.get_rng_state(),
+        "cuda": torch.cuda.get_rng_state_all() if torch.cuda.is_available() else [],
+        "env": env.base_env.rng.get_state(),
+        "buffer": buffer_rng.get_state(),
+    }
+
+
+def _set_rng_state(rng: dict, env, buffer_rng: torch.Generator) -> None:
+    torch.set_rng_state(rng["torch"])
+    if rng["cuda"]:
+        torch.cuda.set_rng_state_all(rng["cuda"])
+    env.base_env.rng.set_state(rng["env"])
+    buffer_rng.set_state(rng["buffer"])
