@@ -45,7 +45,7 @@ def episode_metrics(rollout: TensorDictBase, settle_time: float = 200.0) -> dict
     return_<term>           the same for each reward term (boundary, gaussian, rudder_rate)
     rms_y_e                 m, over the whole episode
     final_abs_y_e           m, at the last step
-    steady_abs_y_e          m, mean |y_e| over the last `settle_time` seconds
+    steady_abs_y_e          m, mean |y_e| over each ship's last `settle_time` seconds
     rudder_total_variation  deg, sum |delta_k+1 - delta_k| of the actual rudder
     mean_abs_delta_dot      deg/s, mean |actual rudder rate|
     """
@@ -54,10 +54,10 @@ def episode_metrics(rollout: TensorDictBase, settle_time: float = 200.0) -> dict
     n_alive = alive.sum(-1).clamp_min(1)
     y_e = nxt["y_e"]
     dt = float(nxt["t"][0, 0] - rollout["t"][0, 0])
-    settle = (nxt["t"] > nxt["t"][:, -1:] - settle_time).to(alive.dtype) * alive
+    last = (n_alive.long() - 1).unsqueeze(-1)
+    settle = (nxt["t"] > nxt["t"].gather(-1, last) - settle_time).to(alive.dtype) * alive
     delta_deg = torch.rad2deg(torch.cat([rollout["ship", "delta"][:, :1], nxt["ship", "delta"]], -1))
     d_delta = (delta_deg[:, 1:] - delta_deg[:, :-1]).abs() * alive
-    last = (n_alive.long() - 1).unsqueeze(-1)
     metrics = {
         "return": (nxt["reward"][..., 0] * alive).sum(-1),
         "rms_y_e": ((y_e**2 * alive).sum(-1) / n_alive).sqrt(),

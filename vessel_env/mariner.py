@@ -70,11 +70,12 @@ def hydrodynamic_accelerations(
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Surge, sway and yaw accelerations of the Mariner (§1.5, §1.7), and the total speed U.
 
-    Args: u (m/s, perturbation about U0), v (m/s), r (rad/s) are velocities *through the water*;
+    Args: u (m/s, perturbation about U0), v (m/s), r (rad/s) are velocities *through the water*
+    (tensors of any shape, or Python floats);
     delta is the actual rudder angle (rad, MSS sign). Returns (u_dot m/s^2, v_dot m/s^2,
     r_dot rad/s^2, U m/s). The instantaneous speed U, not U0, is the prime-system scale (§1.2).
     """
-    U = torch.sqrt((U0 + u) ** 2 + v**2)
+    U = ((U0 + u) ** 2 + v**2) ** 0.5  # plain arithmetic: also runs on Python floats (benchmarks)
     up = u / U
     vp = v / U
     rp = r * L_PP / U

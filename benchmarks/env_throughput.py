@@ -1,0 +1,90 @@
+"""Env throughput: simulated ship-seconds per wall-second and env steps per second.
+
+For batch sizes 1 to 131072, eager and compiled (`env.compile`), through the TorchRL env's
+`step` (RK4 at 0.1 s inside a 1 s control interval, random current, SSE off), next to a plain-Python
+one-ship RK4 loop of the same model measured in the same run. The ratio compares per-ship-step
+throughput with that loop. Target: >= 300x at 16384 ships.
+
+    python benchmarks/env_throughput.py [--sizes 1 1024 16384] [--steps 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import platform
+import time
+
+import torch
+
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
+from vessel_env.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
+
+SIZES = (1, 16, 256, 1024, 4096, 16384, 65536, 131072)
+
+
+def plain_python_control_steps_per_s(seconds: float = 2.0, h: float = 0.1, substeps: int = 10) -> float:
+    """One ship, Python floats, RK4 with the command held: control steps (of `substeps`) per second."""
+
+    def f(x, ui):
+        u, v, r, _, _, psi, delta = x
+        u_dot, v_dot, r_dot, _ = hydrodynamic_accelerations(u, v, r, delta, U0_NOMINAL)
+        delta_c = max(-DELTA_MAX, min(DELTA_MAX, -ui))
+        delta_dot = max(-DELTA_DOT_MAX, min(DELTA_DOT_MAX, delta_c - delta))
+        c, s = math.cos(psi), math.sin(psi)
+        return (u_dot, v_dot, r_dot, c * (U0_NOMINAL + u) - s * v, s * (U0_NOMINAL + u) + c * v, r, delta_dot)
+
+    x = (0.0,) * 7
+    n = 0
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds:
+        for _ in range(substeps):
+            k1 = f(x, 0.1)
+            k2 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k1, strict=True)), 0.1)
+            k3 = f(tuple(a + 0.5 * h * b for a, b in zip(x, k2, strict=True)), 0.1)
+            k4 = f(tuple(a + h * b for a, b in zip(x, k3, strict=True)), 0.1)
+            x = tuple(a + h / 6 * (p + 2 * q + 2 * r + s) for a, p, q, r, s in zip(x, k1, k2, k3, k4, strict=True))
+        n += 1
+    return n / (time.perf_counter() - t0)
+
+
+def env_steps_per_s(num_envs: int, compile_step: bool, steps: int) -> tuple[float, float]:
+    """(env steps per second, seconds spent compiling and warming up)."""
+    env = MarinerPathEnv(
+        EnvConfig(num_envs=num_envs, compile=compile_step, validate_actions=False), current=CurrentConfig()
+    )
+    td = env.reset()
+    td["action"] = torch.full((num_envs, 1), 0.05)
+    t0 = time.perf_counter()
+    for _ in range(3):
+        env.step(td)
+    warmup = time.perf_counter() - t0
+    n = max(3, steps if num_envs <= 16384 else steps // 4)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        env.step(td)
+    return n / (time.perf_counter() - t0), warmup
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
+    parser.add_argument("--steps", type=int, default=20, help="timed env steps per configuration")
+    parser.add_argument("--no-compile", action="store_true")
+    args = parser.parse_args()
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {platform.processor() or platform.machine()}")
+    plain = plain_python_control_steps_per_s()
+    print(f"plain-Python one-ship RK4 loop: {plain:,.0f} control steps/s = {plain:,.0f} ship-s per wall-s\n")
+    header = f"{'ships':>7} {'mode':>8} {'env steps/s':>12} {'ship-s/wall-s':>14} {'x plain':>8} {'warm-up s':>9}"
+    print(header)
+    print("-" * len(header))
+    for compiled in (False, True) if not args.no_compile else (False,):
+        for n in args.sizes:
+            sps, warm = env_steps_per_s(n, compiled, args.steps)
+            ship_seconds = sps * n * 1.0  # control interval 1 s
+            mode = "compiled" if compiled else "eager"
+            print(f"{n:>7} {mode:>8} {sps:>12,.1f} {ship_seconds:>14,.0f} {ship_seconds / plain:>8,.1f} {warm:>9.1f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,265 @@
+"""The Hydra-configured DDPG pipeline: composition, tiny trainings, resume, failures, sweeps."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.errors import ConfigCompositionException
+from omegaconf.errors import ValidationError
+
+from vessel_env.training import trainer as trainer_module
+from vessel_env.training.builders import ddpg_objective, make_actor, make_critic, make_env, make_loss
+from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+# a tiny but complete run: 2 ships, 6 s episodes, 2 iterations, eager physics
+TINY = [
+    "env.num_envs=2",
+    "env.episode_length=6",
+    "env.compile=false",
+    "train.iterations=2",
+    "train.updates_per_iteration=4",
+    "train.eval_interval=1",
+    "train.progress=false",
+    "train.buffer_size=1000",
+    "eval.num_envs=2",
+    "logger.hull_every=2",
+]
+GROUPS = {
+    "env": ["default"],
+    "reward": ["boundary", "gaussian"],
+    "current": ["none", "fixed", "random"],
+    "sse": ["off", "integral"],
+    "agent": ["ddpg"],
+    "exploration": ["ou"],
+    "train": ["default"],
+    "eval": ["default"],
+    "logger": ["default", "none"],
+}
+
+register_configs()
+
+
+def compose_cfg(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def read_metrics(run_dir: Path) -> list[dict]:
+    with (run_dir / "metrics.csv").open() as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize(("group", "option"), [(g, o) for g, opts in GROUPS.items() for o in opts])
+def test_every_group_option_composes(group, option):
+    cfg = to_config(compose_cfg([f"{group}={option}"]))
+    assert cfg.agent.actor_hidden == [400, 300] and cfg.agent.critic_hidden == [400, 300]
+    assert (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau, cfg.agent.gamma) == (1e-4, 1e-3, 1e-3, 0.99)
+    assert cfg.agent.batch_size == 64 and cfg.env.episode_length == 1000.0
+
+
+def test_group_options_carry_their_values():
+    assert to_config(compose_cfg(["reward=boundary"])).reward.b == 10.0
+    gaussian = to_config(compose_cfg(["reward=gaussian"])).reward
+    assert (gaussian.kind.value, gaussian.a, gaussian.sigma, gaussian.c_delta_dot) == ("gaussian", 1.0, 10.0, 0.0)
+    fixed = to_config(compose_cfg(["current=fixed"])).current
+    assert (fixed.speed, fixed.direction_deg) == (0.9, 45.0)
+    assert to_config(compose_cfg(["sse=integral"])).sse.enabled
+
+
+@pytest.mark.parametrize(
+    ("override", "error", "match"),
+    [
+        ("reward.sigma=-1", ValueError, "reward.sigma must be > 0"),
+        ("reward.b=0", ValueError, "reward.b must be > 0"),
+        ("agent.actor_lr=0", ValueError, "agent.actor_lr must be > 0"),
+        ("agent.critic_lr=-0.1", ValueError, "agent.critic_lr must be > 0"),
+        ("current=tidal", ConfigCompositionException, "tidal"),
+        ("reward.kind=square", ValidationError, "square"),
+        ("reward.b=wide", ValidationError, "wide"),
+        ("+reward.width=3", ConfigCompositionException, "width"),
+        ("reward.wdth=3", ConfigCompositionException, "wdth"),
+    ],
+)
+def test_bad_override_fails_before_training(override, error, match, tmp_path, monkeypatch):
+    def no_env(*args, **kwargs):
+        raise AssertionError("an env was built despite a bad config")
+
+    monkeypatch.setattr(trainer_module, "make_env", no_env)
+    with pytest.raises(error, match=match):
+        train(compose_cfg([*TINY, override]), output_dir=tmp_path)
+    assert not (tmp_path / "metrics.csv").exists()
+
+
+def test_bad_resume_dir_is_named(tmp_path):
+    with pytest.raises(FileNotFoundError, match=r"train\.resume=.*no checkpoint"):
+        train(compose_cfg([*TINY, f"train.resume={tmp_path / 'nope'}"]), output_dir=tmp_path / "run")
+
+
+def test_objective_uses_only_the_loss_terms():
+    """DDPGLoss's pred_value carries a gradient: summing every key would add sum(Q) to the critic."""
+    cfg = to_config(compose_cfg(TINY))
+    env = make_env(cfg)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    critic = make_critic(cfg.agent, "cpu")
+    td = env.rollout(4, actor)
+    critic(td)
+    loss, _ = make_loss(actor, critic, cfg.agent)
+    batch = td.reshape(-1)
+
+    def critic_grad(objective_fn):
+        loss.zero_grad()
+        out = loss(batch)
+        objective_fn(out).backward()
+        return torch.cat([p.grad.flatten() for p in loss.value_network_params.values(True, True) if p.grad is not None])
+
+    ours = critic_grad(ddpg_objective)
+    value_only = critic_grad(lambda out: out["loss_value"])
+    naive = critic_grad(lambda out: sum(v.sum() for k, v in out.items() if v.requires_grad))
+    torch.testing.assert_close(ours, value_only)  # the actor loss leaves the critic untouched
+    assert not torch.allclose(naive, value_only)  # the trap this guards against
+
+
+COMBOS = list(itertools.product(GROUPS["reward"], GROUPS["current"], GROUPS["sse"]))
+
+
+@pytest.mark.parametrize(("reward", "current", "sse"), COMBOS)
+def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
+    final = train(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}"]), output_dir=tmp_path)
+    assert (tmp_path / "checkpoints" / "last.pt").is_file()
+    assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1
+    rows = read_metrics(tmp_path)
+    assert [r["kind"] for r in rows] == ["train", "eval", "train", "eval"]
+    assert int(rows[-1]["updates"]) == 8 and int(rows[-1]["frames"]) == 2 * 2 * 6
+    assert sorted(p.name for p in (tmp_path / "recordings").glob("*.rrd")) == ["eval_00001.rrd", "eval_00002.rrd"]
+    assert (tmp_path / "recordings" / "eval_00002.rrd").stat().st_size > 1000
+    assert json.loads((tmp_path / "final_metrics.json").read_text())["return"] == pytest.approx(final["return"])
+    assert (tmp_path / "actor" / "actor.pt").is_file()
+
+
+def test_logging_can_be_switched_off(tmp_path):
+    train(compose_cfg([*TINY, "logger=none"]), output_dir=tmp_path)
+    assert not (tmp_path / "recordings").exists()
+
+
+def test_exported_actor_loads_standalone_and_matches(tmp_path):
+    cfg = compose_cfg(TINY)
+    train(cfg, output_dir=tmp_path)
+    code = (
+        "import json, sys, torch\n"
+        f"p = {str(tmp_path / 'actor')!r}\n"
+        "pol = torch.jit.load(p + '/actor.pt')\n"
+        "meta = json.load(open(p + '/actor.json'))\n"
+        "obs = torch.tensor([[20.0, 1.0, 0.1, 0.001, 0.0, 0.0]])\n"
+        "print(float(pol(obs)), meta['output']['unit'], meta['input']['fields'][0])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
+    value, unit, first = out.stdout.split()
+    assert unit == "rad" and first == "y_e" and abs(float(value)) <= 0.6982
+
+    # and it equals the trained actor restored from the checkpoint
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    typed = to_config(cfg)
+    env = make_env(typed)
+    actor = make_actor(typed.agent, env.action_spec_unbatched, "cpu")
+    critic = make_critic(typed.agent, "cpu")
+    critic(actor(env.fake_tensordict()))
+    loss, _ = make_loss(actor, critic, typed.agent)
+    loss.load_state_dict(ckpt["loss"])
+    obs = torch.tensor([[20.0, 1.0, 0.1, 0.001, 0.0, 0.0]])
+    with loss.actor_network_params.to_module(actor):
+        expected = actor(env.fake_tensordict()[:1].set("observation", obs))["action"]
+    assert float(value) == pytest.approx(float(expected), abs=1e-6)
+
+
+def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
+    overrides = [*TINY, "train.iterations=4", "train.checkpoint_interval=1", "train.eval_interval=2", "current=random"]
+    train(compose_cfg(overrides), output_dir=tmp_path / "full")
+    first = [o if not o.startswith("train.iterations") else "train.iterations=2" for o in overrides]
+    train(compose_cfg(first), output_dir=tmp_path / "half")
+    train(compose_cfg([*overrides, f"train.resume={tmp_path / 'half'}"]), output_dir=tmp_path / "resumed")
+    full, resumed = read_metrics(tmp_path / "full"), read_metrics(tmp_path / "resumed")
+    assert len(full) == len(resumed) == 6
+    for a, b in zip(full, resumed, strict=True):
+        a.pop("wall_time_s"), b.pop("wall_time_s")
+        assert a == b
+
+
+def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path, monkeypatch):
+    monkeypatch.setattr(trainer_module, "ddpg_objective", lambda td: td["loss_value"] * float("nan"))
+    with pytest.raises(FloatingPointError, match=r"non-finite DDPG loss at update 1 .*last good checkpoint is kept"):
+        train(compose_cfg(TINY), output_dir=tmp_path)
+    ckpt = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
+    assert ckpt["counters"]["updates"] == 0
+
+
+def test_ctrl_c_saves_a_checkpoint_and_closes_logs(tmp_path, monkeypatch):
+    def interrupt(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(trainer_module, "_update", interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        train(compose_cfg(TINY), output_dir=tmp_path)
+    assert (tmp_path / "checkpoints" / "interrupted.pt").is_file()
+    assert (tmp_path / "metrics.csv").read_text().startswith("kind,iteration")
+
+
+def _run_cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=600,
+    )
+
+
+@pytest.mark.slow
+def test_cli_run_and_bad_override(tmp_path):
+    ok = _run_cli([*TINY, f"hydra.run.dir={tmp_path / 'run'}"], ROOT)
+    assert ok.returncode == 0, ok.stderr[-2000:]
+    assert "outputs in" in ok.stdout and (tmp_path / "run" / "actor" / "actor.pt").is_file()
+    bad = _run_cli([*TINY, "reward.sigma=-5", f"hydra.run.dir={tmp_path / 'bad'}"], ROOT)
+    assert bad.returncode != 0 and "reward.sigma must be > 0 m, got -5" in bad.stderr
+    assert not (tmp_path / "bad" / "metrics.csv").exists()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
+def test_multirun_sweep_leaves_a_summary(tmp_path, launcher):
+    sweep = tmp_path / "sweep"
+    args = [
+        "-m",
+        *TINY,
+        "reward=gaussian",
+        "reward.sigma=5,10",
+        f"hydra/launcher={launcher}",
+        f"hydra.sweep.dir={sweep}",
+    ]
+    if launcher == "submitit_local":
+        args += ["reward.c_delta_dot=0", "hydra.launcher.timeout_min=10"]
+    result = _run_cli(args, ROOT)
+    assert result.returncode == 0, result.stderr[-3000:]
+    with (sweep / "summary.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 and {"reward.sigma=5", "reward.sigma=10"} <= set(
+        " ".join(r["overrides"] for r in rows).split()
+    )
+    assert all(float(r["rms_y_e"]) >= 0 for r in rows)
+    assert "| job | overrides |" in (sweep / "summary.md").read_text()
+
+
+@pytest.mark.gpu
+def test_training_on_cuda(tmp_path):
+    final = train(compose_cfg([*TINY, "train.device=cuda"]), output_dir=tmp_path)
+    assert final["updates"] == 8

@@ -1,0 +1,100 @@
+"""Classical baselines: LOS / integral-LOS guidance and a PID heading autopilot, as TensorDict policies.
+
+Guidance (MSS `GNC/LOSchi.m`, `GNC/ILOSpsi.m`; MODEL.md §2; Børhaug, Pavlov & Pettersen 2008):
+    LOS   psi_d = gamma_p - atan(y_e / Delta)
+    ILOS  psi_d = gamma_p - atan((y_e + kappa * y_int) / Delta),
+          y_int' = Delta * y_e / (Delta^2 + (y_e + kappa * y_int)^2), not reset on switching
+Heading autopilot (MSS `SIMmariner.m`, Fossen 2021 §15.3.4): PID by pole placement on the Nomoto
+model K = 0.185 1/s, T = 107.3 s with omega_n = 0.05 rad/s:
+    ui = -Kp * (e + Td * (r - r_d) + e_int / Ti),  e = ssa(psi - psi_d),
+    Kp = 1.45, Td = 36.27 s, Ti = 200 s; conditional integration (no windup while saturated).
+The desired yaw rate r_d is the rate of psi_d along the path, from the cross-track rate.
+
+The controller state (y_int, e_int) lives in the TensorDict under ("los", ...) and is cleared
+where `is_init` is set (an episode start), so the baselines run through the same env and rollout
+as a trained actor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from vessel_env.mariner import DELTA_MAX, L_PP
+from vessel_env.path import wrap_to_pi
+
+NOMOTO_K = 0.185  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
+NOMOTO_T = 107.3  # s, SIMmariner's Nomoto time constant
+
+
+@dataclass
+class LOSConfig:
+    lookahead: float = 3.0 * L_PP  # m, Delta: three ship lengths (Martinsen & Lekkas 2018)
+    kappa: float = 0.0  # ILOS integral gain; 0 gives plain LOS
+    omega_n: float = 0.05  # rad/s, heading-loop natural frequency for the pole placement
+    zeta: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.lookahead <= 0:
+            raise ValueError(f"los.lookahead must be > 0 m, got {self.lookahead!r}")
+        if self.kappa < 0:
+            raise ValueError(f"los.kappa must be >= 0, got {self.kappa!r}")
+
+    @property
+    def gains(self) -> tuple[float, float, float]:
+        """(Kp, Td s, Ti s) by pole placement on the Nomoto model (MSS SIMmariner)."""
+        kp = NOMOTO_T / NOMOTO_K * self.omega_n**2
+        td = NOMOTO_T / (NOMOTO_K * kp) * (2 * self.zeta * self.omega_n - 1 / NOMOTO_T)
+        return kp, td, 10.0 / self.omega_n
+
+
+def los_heading(gamma_p: torch.Tensor, y_e: torch.Tensor, lookahead: float, y_int: torch.Tensor, kappa: float):
+    """Desired heading (rad, unwrapped as MSS) of (I)LOS, and the rate of y_int (m/s)."""
+    e = y_e + kappa * y_int
+    psi_d = gamma_p - torch.atan(e / lookahead)
+    y_int_dot = lookahead * y_e / (lookahead**2 + e**2)
+    return psi_d, y_int_dot
+
+
+class LOSAutopilot(TensorDictModuleBase):
+    """LOS (kappa = 0) or ILOS guidance with the PID heading autopilot; writes "action"."""
+
+    def __init__(self, cfg: LOSConfig, control_interval: float) -> None:
+        super().__init__()
+        self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", "is_init"]
+        self.out_keys = ["action", ("los", "y_int"), ("los", "e_int")]
+        self.cfg = cfg
+        self.h = control_interval
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        cfg, h = self.cfg, self.h
+        y_e, gamma_p, psi_tilde = td["y_e"], td["gamma_p"], td["psi_tilde"]
+        obs = td["observation"]
+        r, y_e_dot = obs[..., 3], obs[..., 1]
+        zero = torch.zeros_like(y_e)
+        fresh = td.get("is_init", None)
+        fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
+        y_int = torch.where(fresh, zero, td.get(("los", "y_int"), zero))
+        e_int = torch.where(fresh, zero, td.get(("los", "e_int"), zero))
+
+        psi_d, y_int_dot = los_heading(gamma_p, y_e, cfg.lookahead, y_int, cfg.kappa)
+        # heading error from psi_tilde = ssa(psi - gamma_p), so no unwrapped heading is needed
+        e = wrap_to_pi(psi_tilde + gamma_p - psi_d)
+        ey = y_e + cfg.kappa * y_int
+        r_d = -cfg.lookahead * y_e_dot / (cfg.lookahead**2 + ey**2)  # d/dt of -atan(y_e / Delta)
+        kp, td_, ti = cfg.gains
+        u = -kp * (e + td_ * (r - r_d) + e_int / ti)
+        ui = u.clamp(-DELTA_MAX, DELTA_MAX)
+        saturated = (u.abs() > DELTA_MAX) & (torch.sign(e) == -torch.sign(u))
+        td.set("action", ui.unsqueeze(-1))
+        td.set(("los", "y_int"), y_int + h * y_int_dot)
+        td.set(("los", "e_int"), torch.where(saturated, e_int, e_int + h * e))
+        return td
+
+
+def los_policy(lookahead: float = 3.0 * L_PP, kappa: float = 0.0, control_interval: float = 1.0) -> LOSAutopilot:
+    """LOS (kappa = 0) or ILOS with the SIMmariner heading PID, as a TensorDict policy."""
+    return LOSAutopilot(LOSConfig(lookahead=lookahead, kappa=kappa), control_interval)
