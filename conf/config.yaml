@@ -24,14 +24,11 @@ hydra:
     dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: outputs/multirun/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${hydra.job.override_dirname}
+    # job numbers, not override strings: a sweep over many keys would exceed the file-name limit;
+    # each job's overrides are in <job>/.hydra/overrides.yaml and in the sweep's summary table
+    subdir: ${hydra.job.num}
   job:
     chdir: false
-    config:
-      override_dirname:
-        exclude_keys: [train.resume]
-  launcher:
-    n_jobs: 2
   callbacks:
     sweep_summary:
       _target_: vessel_env.training.sweep.SweepSummary

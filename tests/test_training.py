@@ -13,7 +13,6 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
-from omegaconf.errors import ValidationError
 
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import ddpg_objective, make_actor, make_critic, make_env, make_loss
@@ -85,9 +84,9 @@ def test_group_options_carry_their_values():
         ("agent.actor_lr=0", ValueError, "agent.actor_lr must be > 0"),
         ("agent.critic_lr=-0.1", ValueError, "agent.critic_lr must be > 0"),
         ("current=tidal", ConfigCompositionException, "tidal"),
-        ("reward.kind=square", ValidationError, "square"),
-        ("reward.b=wide", ValidationError, "wide"),
-        ("+reward.width=3", ConfigCompositionException, "width"),
+        ("reward.kind=square", ConfigCompositionException, "reward.kind=square"),
+        ("reward.b=wide", ConfigCompositionException, "reward.b=wide"),
+        ("+reward.width=3", KeyError, r"unknown config key\(s\): reward\.width"),
         ("reward.wdth=3", ConfigCompositionException, "wdth"),
     ],
 )
@@ -112,8 +111,8 @@ def test_objective_uses_only_the_loss_terms():
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
     critic = make_critic(cfg.agent, "cpu")
-    td = env.rollout(4, actor)
-    critic(td)
+    with torch.no_grad():
+        td = critic(env.rollout(4, actor))
     loss, _ = make_loss(actor, critic, cfg.agent)
     batch = td.reshape(-1)
 

@@ -163,4 +163,14 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
     obj = OmegaConf.to_object(cfg)
     if not isinstance(obj, Config):
         raise TypeError(f"expected a config built on the 'base_config' schema, got {type(obj).__name__}")
+    # `+group.key=value` forces a key into a typed node; to_object would drop it silently
+    unknown = _leaf_keys(OmegaConf.to_container(cfg)) - _leaf_keys(OmegaConf.to_container(OmegaConf.structured(obj)))
+    if unknown:
+        raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
     return obj
+
+
+def _leaf_keys(node: Any, prefix: str = "") -> set[str]:
+    if not isinstance(node, dict):
+        return {prefix}
+    return set().union(*(_leaf_keys(v, f"{prefix}{k}.") for k, v in node.items())) if node else {prefix}
