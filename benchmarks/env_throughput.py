@@ -72,6 +72,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20, help="timed env steps per configuration")
     parser.add_argument("--no-compile", action="store_true")
     args = parser.parse_args()
+    # every batch size is its own graph of the same sub-step function: allow one per size
+    torch._dynamo.config.recompile_limit = 4 * len(args.sizes)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {platform.processor() or platform.machine()}")
     plain = plain_python_control_steps_per_s()
     print(f"plain-Python one-ship RK4 loop: {plain:,.0f} control steps/s = {plain:,.0f} ship-s per wall-s\n")

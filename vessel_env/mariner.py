@@ -54,6 +54,30 @@ Nv, Nr, Nvvv, Nvvr, Nvu, Nru = -264e-5, -166e-5, 1636e-5, -5483e-5, -264e-5, -16
 Nd, Nddd, Nud, Nuud, Nvdd, Nvvd = -139e-5, 45e-5, -278e-5, -139e-5, 13e-5, -489e-5
 N0, N0u, N0uu = 3e-5, 6e-5, 3e-5  # propeller asymmetry bias (§1.8)
 
+# Y and N share one polynomial form (§1.5); the coefficients in the order `_lateral` reads them
+Y_COEFFS = (Yv, Yr, Yvvv, Yvvr, Yvu, Yru, Yd, Yddd, Yud, Yuud, Yvdd, Yvvd, Y0, Y0u, Y0uu)
+N_COEFFS = (Nv, Nr, Nvvv, Nvvr, Nvu, Nru, Nd, Nddd, Nud, Nuud, Nvdd, Nvvd, N0, N0u, N0uu)
+
+
+def _lateral(c: tuple[float, ...], up, vp, rp, d, d2):
+    """Sway force Y or yaw moment N (non-dimensional) of §1.5, with the bias block last."""
+    v_, r_, vvv, vvr, vu, ru, d_, ddd, ud, uud, vdd, vvd, b0, b0u, b0uu = c
+    return (
+        v_ * vp
+        + r_ * rp
+        + vvv * vp**3
+        + vvr * vp**2 * rp
+        + vu * vp * up
+        + ru * rp * up
+        + d_ * d
+        + ddd * d * d2
+        + ud * up * d
+        + uud * up**2 * d
+        + vdd * vp * d2
+        + vvd * vp**2 * d
+        + (b0 + b0u * up + b0uu * up**2)
+    )
+
 
 def rudder_rate(delta: Tensor, ui: Tensor) -> Tensor:
     """Rudder servo of §1.6: rate of the actual rudder angle, rad/s.
@@ -94,36 +118,8 @@ def hydrodynamic_accelerations(
         + Xvd * vp * d
         + Xuvd * up * vp * d
     )
-    Y = (
-        Yv * vp
-        + Yr * rp
-        + Yvvv * vp**3
-        + Yvvr * vp**2 * rp
-        + Yvu * vp * up
-        + Yru * rp * up
-        + Yd * d
-        + Yddd * d * d2
-        + Yud * up * d
-        + Yuud * up**2 * d
-        + Yvdd * vp * d2
-        + Yvvd * vp**2 * d
-        + (Y0 + Y0u * up + Y0uu * up**2)
-    )
-    N = (
-        Nv * vp
-        + Nr * rp
-        + Nvvv * vp**3
-        + Nvvr * vp**2 * rp
-        + Nvu * vp * up
-        + Nru * rp * up
-        + Nd * d
-        + Nddd * d * d2
-        + Nud * up * d
-        + Nuud * up**2 * d
-        + Nvdd * vp * d2
-        + Nvvd * vp**2 * d
-        + (N0 + N0u * up + N0uu * up**2)
-    )
+    Y = _lateral(Y_COEFFS, up, vp, rp, d, d2)
+    N = _lateral(N_COEFFS, up, vp, rp, d, d2)
     U2_L = U * U / L_PP
     u_dot = X * U2_L / M11
     v_dot = (M33 * Y - M23 * N) * U2_L / DET_M22
