@@ -134,7 +134,7 @@ class PathConfig:
 class EnvConfig:
     """Simulation, episode and start distribution of the path-following task."""
 
-    num_envs: int = 64  # ships simulated side by side
+    num_envs: int = 16  # ships simulated side by side
     control_interval: float = 1.0  # s, time between two rudder commands (one env step)
     sub_step: float = 0.1  # s, integrator step inside a control interval
     integrator: Integrator = Integrator.rk4
