@@ -262,3 +262,14 @@ def test_multirun_sweep_leaves_a_summary(tmp_path, launcher):
 def test_training_on_cuda(tmp_path):
     final = train(compose_cfg([*TINY, "train.device=cuda"]), output_dir=tmp_path)
     assert final["updates"] == 8
+
+
+def test_preactivation_penalty_changes_the_actor_update(tmp_path):
+    weights = {}
+    for penalty in (0.0, 5.0):
+        train(compose_cfg([*TINY, f"agent.preactivation_penalty={penalty}"]), output_dir=tmp_path / str(penalty))
+        state = torch.load(tmp_path / str(penalty) / "checkpoints" / "last.pt", weights_only=False)["loss"]
+        weights[penalty] = {k: v for k, v in state.items() if k.startswith("actor_network_params")}
+    assert weights[0.0].keys() == weights[5.0].keys()
+    changed = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[5.0][k])]
+    assert changed  # same seed, same data: only the penalty differs

@@ -37,6 +37,10 @@ class AgentConfig:
     tau: float = 1e-3  # soft target update rate
     gamma: float = 0.99  # discount per control step
     batch_size: int = 64
+    # weight of mean(pre-tanh actor output^2) added to the actor's objective; 0 is the paper's DDPG.
+    # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
+    # updates whenever dQ/da keeps one sign early in training, and it never comes back.
+    preactivation_penalty: float = 0.0
     # fixed input scaling of the observation [y_e m, y_e_dot m/s, psi_tilde rad, r rad/s, u m/s, v m/s]
     observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
 
@@ -44,6 +48,9 @@ class AgentConfig:
         for key in ("actor_lr", "critic_lr", "tau"):
             _require(getattr(self, key) > 0, f"agent.{key}", "must be > 0", getattr(self, key))
         _require(self.tau <= 1, "agent.tau", "must be <= 1", self.tau)
+        _require(
+            self.preactivation_penalty >= 0, "agent.preactivation_penalty", "must be >= 0", self.preactivation_penalty
+        )
         _require(0 < self.gamma < 1, "agent.gamma", "must be in (0, 1)", self.gamma)
         _require(self.batch_size >= 1, "agent.batch_size", "must be >= 1", self.batch_size)
         for key in ("actor_hidden", "critic_hidden"):

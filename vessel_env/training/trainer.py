@@ -162,7 +162,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["frames"] += batch.numel()
             buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
-            losses = _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg, state)
+            losses = _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg, state)
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
@@ -204,7 +204,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     return final
 
 
-def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
+def _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
     """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written)."""
     totals = torch.zeros(3, device=cfg.train.device)
     n = cfg.train.updates_per_iteration
@@ -212,6 +212,10 @@ def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, st
         sample = buffer.sample().to(cfg.train.device)
         loss_td = loss(sample)
         objective = ddpg_objective(loss_td)
+        if cfg.agent.preactivation_penalty > 0:
+            # the live actor shares its parameters with the loss's actor_network_params
+            pre_tanh = actor(sample.select("observation"))["action_param"]
+            objective = objective + cfg.agent.preactivation_penalty * pre_tanh.pow(2).mean()
         if not torch.isfinite(objective):
             raise FloatingPointError(
                 f"non-finite DDPG loss at update {state['updates'] + 1} (iteration {state['iteration']}): "
