@@ -37,16 +37,15 @@ def test_pole_placement_gains_are_simmariners():
 
 
 def test_heading_error_wraps_across_pi():
-    # path heading west (gamma_p = pi), ship heading just south of west: psi_tilde wraps near -pi
+    # westbound path (gamma_p = pi), ship to port of it (y_e = -100 m): psi_d = pi + 0.2 rad lies
+    # beyond +pi. The ship heads psi_tilde = -3.0 rad from the path: psi - psi_d = -3.2 rad, which is
+    # +3.08 rad the short way round, so the autopilot must turn to port (negative command)
     policy = los_policy(lookahead=500.0)
-    obs = torch.zeros(1, 6)
     td = TensorDict(
-        {"y_e": torch.zeros(1), "gamma_p": torch.tensor([math.pi]), "psi_tilde": torch.tensor([-0.1])},
+        {"y_e": torch.tensor([-100.0]), "gamma_p": torch.tensor([math.pi]), "psi_tilde": torch.tensor([-3.0])},
         batch_size=[1],
-    ).set("observation", obs)
-    action = policy(td)["action"]
-    # the ship is 0.1 rad to port of the path heading (psi - gamma_p = -0.1): steer to starboard, not 2 pi around
-    assert 0 < action.item() < math.radians(40.0)
+    ).set("observation", torch.zeros(1, 6))
+    assert policy(td)["action"].item() < 0
 
 
 def test_los_policy_resets_its_state_with_the_episode():
