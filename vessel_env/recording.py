@@ -61,10 +61,29 @@ def record_episode(
     rollout: TensorDictBase, path: str | Path, *, title: str, ships: int = 4, hull_every: int = 10
 ) -> Path:
     """Write the first `ships` ships of a (B, T) rollout to a `.rrd` file and return its path."""
+    return record_rollouts({"": rollout}, path, title=title, ships=ships, hull_every=hull_every)
+
+
+def record_rollouts(
+    rollouts: dict[str, TensorDictBase], path: str | Path, *, title: str, ships: int = 4, hull_every: int = 10
+) -> Path:
+    """Several rollouts (e.g. one per controller on one scenario) in one `.rrd`, each under its label."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("vessel_env", recording_id=title)
     rec.save(path, default_blueprint=blueprint())
+    for label, rollout in rollouts.items():
+        _log_rollout(rec, rollout, label, ships, hull_every)
+    rec.flush()
+    rec.disconnect()
+    return path
+
+
+def _entity_label(label: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in label).strip("_")
+
+
+def _log_rollout(rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int) -> None:
     data = rollout.detach().to("cpu")
     nxt = data["next"]
     t = nxt["t"].double().numpy()
@@ -77,7 +96,7 @@ def record_episode(
     }
     rewards = {name: value.double().numpy() for name, value in nxt["reward_terms"].items()}
     for i in range(min(ships, data.shape[0])):
-        ship = f"ship_{i}"
+        ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
         wps = data["waypoints"][i, 0].double().numpy()
         rec.log(
             f"map/path/{ship}", rr.LineStrips2D([_to_view(wps[:, 0], wps[:, 1])], colors=[128, 128, 128]), static=True
@@ -104,6 +123,3 @@ def record_episode(
             rec.send_columns(
                 f"plots/reward/{name}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i])
             )
-    rec.flush()
-    rec.disconnect()
-    return path

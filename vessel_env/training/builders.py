@@ -4,9 +4,10 @@ make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
 make_critic         ValueOperator on (observation, action), action entering at layer 2
 make_exploration    actor + OrnsteinUhlenbeckProcessModule
-make_loss           DDPGLoss (delayed actor and value) with a TD(0) target, + SoftUpdate
+make_loss           DDPGLoss (delayed actor and value) with a TD(0) target, + SoftUpdate (one fused lerp)
+make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
 make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
-make_optimizers     Adam for actor and critic
+make_optimizers     Adam (fused kernels) for actor and critic
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.data.postprocs import MultiStep
 from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.modules.models.models import ddpg_init_last_layer
@@ -33,6 +35,8 @@ REPLAY_KEYS = (
     ("next", "done"),
     ("next", "terminated"),
 )
+# with n-step targets, the number of steps to the bootstrap observation (TD0 uses gamma ** it)
+MULTISTEP_KEYS = ("steps_to_next_obs",)
 
 
 class ObservationScale(nn.Module):
@@ -110,10 +114,60 @@ def make_exploration(
     return TensorDictSequential(actor, ou), ou
 
 
+class FusedSoftUpdate(SoftUpdate):
+    """TorchRL's SoftUpdate, target <- (1 - tau) target + tau source, as one `_foreach_lerp_`.
+
+    SoftUpdate.step lerps tensor by tensor through TensorDict indexing (~2 ms per call for the
+    paper's networks on this CPU); the same arithmetic over flat lists of leaves costs ~0.2 ms.
+    """
+
+    _pairs: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
+
+    def step(self) -> None:
+        if not self.initialized:
+            raise RuntimeError("FusedSoftUpdate must be initialized (init_()) before step()")
+        if self._pairs is None:
+            sources, targets = [], []
+            for key, source in self._sources.items(True, True):
+                key = key if isinstance(key, tuple) else (key,)
+                sources.append(source.data)
+                targets.append(self._targets.get(("target_" + key[0], *key[1:])).data)
+            self._pairs = (sources, targets)
+        sources, targets = self._pairs
+        torch._foreach_lerp_(targets, sources, 1 - self.eps)
+
+
 def make_loss(actor, critic, agent: AgentConfig) -> tuple[DDPGLoss, SoftUpdate]:
     loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True, loss_function="l2")
     loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
-    return loss, SoftUpdate(loss, tau=agent.tau)
+    return loss, FusedSoftUpdate(loss, tau=agent.tau)
+
+
+class NStepTargets(torch.nn.Module):
+    """TorchRL's `MultiStep` postproc, with the bootstrap step's `terminated` flag carried along.
+
+    MultiStep sums n discounted rewards, moves ("next", observation) n steps ahead (stopping at
+    `done`) and writes `steps_to_next_obs`; it leaves ("next", "terminated") at the first step's
+    value, so a window that ends in a termination would bootstrap from the terminal state. Here the
+    flag is taken from the step the window ends on. Input and output: (ships, time) batches.
+    """
+
+    def __init__(self, gamma: float, n_steps: int) -> None:
+        super().__init__()
+        self.multistep = MultiStep(gamma=gamma, n_steps=n_steps)
+
+    def forward(self, batch: TensorDictBase) -> TensorDictBase:
+        terminated = batch.get(("next", "terminated"))
+        out = self.multistep(batch)
+        time = torch.arange(batch.shape[-1], device=terminated.device).expand(batch.shape)
+        last = (time + out.get("steps_to_next_obs").reshape(batch.shape) - 1).unsqueeze(-1)
+        out.set(("next", "terminated"), terminated.gather(-2, last))
+        return out
+
+
+def make_multistep(agent: AgentConfig) -> NStepTargets | None:
+    """The n-step postproc, or None for the paper's one-step TD target."""
+    return NStepTargets(agent.gamma, agent.n_steps) if agent.n_steps > 1 else None
 
 
 def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
@@ -128,7 +182,11 @@ def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
 def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:
     actor_params = list(loss.actor_network_params.flatten_keys().values())
     critic_params = list(loss.value_network_params.flatten_keys().values())
-    return torch.optim.Adam(actor_params, lr=agent.actor_lr), torch.optim.Adam(critic_params, lr=agent.critic_lr)
+    # fused Adam: one kernel over all parameters (the per-tensor loop costs ~5 ms per update on CPU)
+    return (
+        torch.optim.Adam(actor_params, lr=agent.actor_lr, fused=True),
+        torch.optim.Adam(critic_params, lr=agent.critic_lr, fused=True),
+    )
 
 
 def make_replay_buffer(

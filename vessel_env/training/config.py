@@ -37,6 +37,8 @@ class AgentConfig:
     tau: float = 1e-3  # soft target update rate
     gamma: float = 0.99  # discount per control step
     batch_size: int = 64
+    # n-step TD targets (TorchRL MultiStep): 1 is the paper's one-step DDPG target
+    n_steps: int = 1
     # weight of mean(pre-tanh actor output^2) added to the actor's objective; 0 is the paper's DDPG.
     # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
     # updates whenever dQ/da keeps one sign early in training, and it never comes back.
@@ -53,6 +55,7 @@ class AgentConfig:
         )
         _require(0 < self.gamma < 1, "agent.gamma", "must be in (0, 1)", self.gamma)
         _require(self.batch_size >= 1, "agent.batch_size", "must be >= 1", self.batch_size)
+        _require(self.n_steps >= 1, "agent.n_steps", "must be >= 1", self.n_steps)
         for key in ("actor_hidden", "critic_hidden"):
             sizes = getattr(self, key)
             _require(len(sizes) >= 1 and min(sizes) >= 1, f"agent.{key}", "must list positive layer sizes", sizes)

@@ -23,6 +23,7 @@ from tqdm import tqdm
 from vessel_env.evaluation import episode_metrics, run_episode
 from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
+    MULTISTEP_KEYS,
     REPLAY_KEYS,
     ddpg_objective,
     make_actor,
@@ -30,6 +31,7 @@ from vessel_env.training.builders import (
     make_env,
     make_exploration,
     make_loss,
+    make_multistep,
     make_optimizers,
     make_replay_buffer,
 )
@@ -127,7 +129,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         total_frames=remaining * frames_per_iteration,
         reset_at_each_iter=True,
         device=device,
+        postproc=make_multistep(cfg.agent),
     )
+    replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
     modules = {"loss": loss, "exploration": exploration, "opt_actor": opt_actor, "opt_critic": opt_critic}
     if resume:
         for name, module in modules.items():
@@ -160,7 +164,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             t_iter = time.perf_counter()
             state["iteration"] += 1
             state["frames"] += batch.numel()
-            buffer.extend(batch.select(*REPLAY_KEYS).reshape(-1))
+            buffer.extend(batch.select(*replay_keys).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
             losses = _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg, state)
             state["wall_time_s"] = time.perf_counter() - t_start
@@ -168,7 +172,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 "kind": "train",
                 **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")},
                 **losses,
-                "train_return": float(batch["next", "reward"].sum(-2).mean()),
+                "train_return": float(_step_rewards(batch).sum(-2).mean()),
             }
             metrics.write(row)
             last = state["iteration"] == cfg.train.iterations
@@ -202,6 +206,12 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     final |= {"wall_time_s": state["wall_time_s"], **latest_eval}
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
     return final
+
+
+def _step_rewards(batch) -> torch.Tensor:
+    """The env's per-step rewards of a collected batch (MultiStep keeps them as original_reward)."""
+    original = batch.get(("next", "original_reward"), None)
+    return original if original is not None else batch.get(("next", "reward"))
 
 
 def _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
