@@ -13,9 +13,20 @@ import pytest
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.errors import ConfigCompositionException
+from tensordict import TensorDict
+from torchrl.objectives import SoftUpdate
 
 from vessel_env.training import trainer as trainer_module
-from vessel_env.training.builders import ddpg_objective, make_actor, make_critic, make_env, make_loss
+from vessel_env.training.builders import (
+    FusedSoftUpdate,
+    NStepTargets,
+    ddpg_objective,
+    make_actor,
+    make_critic,
+    make_env,
+    make_loss,
+    make_multistep,
+)
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.trainer import train
 
@@ -138,8 +149,11 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
     assert (tmp_path / "checkpoints" / "last.pt").is_file()
     assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1
     rows = read_metrics(tmp_path)
-    assert [r["kind"] for r in rows] == ["train", "eval", "train", "eval"]
+    assert [r["kind"] for r in rows] == ["los", "train", "eval", "train", "eval"]
     assert int(rows[-1]["updates"]) == 8 and int(rows[-1]["frames"]) == 2 * 2 * 6
+    evals = [float(r["return"]) for r in rows if r["kind"] == "eval"]
+    assert final["best_return"] == max(evals) and final["los_return"] == float(rows[0]["return"])
+    assert (tmp_path / "actor_best" / "actor.pt").is_file()
     assert sorted(p.name for p in (tmp_path / "recordings").glob("*.rrd")) == ["eval_00001.rrd", "eval_00002.rrd"]
     assert (tmp_path / "recordings" / "eval_00002.rrd").stat().st_size > 1000
     assert json.loads((tmp_path / "final_metrics.json").read_text())["return"] == pytest.approx(final["return"])
@@ -188,7 +202,7 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
     train(compose_cfg(first), output_dir=tmp_path / "half")
     train(compose_cfg([*overrides, f"train.resume={tmp_path / 'half'}"]), output_dir=tmp_path / "resumed")
     full, resumed = read_metrics(tmp_path / "full"), read_metrics(tmp_path / "resumed")
-    assert len(full) == len(resumed) == 6
+    assert len(full) == len(resumed) == 7  # los, 4 x train, 2 x eval
     for a, b in zip(full, resumed, strict=True):
         a.pop("wall_time_s"), b.pop("wall_time_s")
         assert a == b
@@ -273,3 +287,58 @@ def test_preactivation_penalty_changes_the_actor_update(tmp_path):
     assert weights[0.0].keys() == weights[5.0].keys()
     changed = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[5.0][k])]
     assert changed  # same seed, same data: only the penalty differs
+
+
+def test_fused_soft_update_is_torchrls_soft_update():
+    cfg = to_config(compose_cfg(TINY))
+    env = make_env(cfg)
+    results = []
+    for updater_cls in (SoftUpdate, FusedSoftUpdate):
+        torch.manual_seed(0)
+        actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+        critic = make_critic(cfg.agent, "cpu")
+        with torch.no_grad():
+            critic(actor(env.fake_tensordict()))
+        loss, _ = make_loss(actor, critic, cfg.agent)
+        updater = updater_cls(loss, tau=0.1)
+        with torch.no_grad():  # move the online networks away from their targets
+            for p in loss.actor_network_params.values(True, True):
+                p.add_(1.0)
+            for p in loss.value_network_params.values(True, True):
+                p.mul_(2.0)
+        updater.step()
+        updater.step()
+        results.append(loss.target_actor_network_params.clone().update(loss.target_value_network_params.clone()))
+    torch.testing.assert_close(results[0].to_dict(), results[1].to_dict())
+
+
+def test_n_step_targets_stop_at_episode_ends_and_carry_termination():
+    B, T = 2, 8
+    done = torch.zeros(B, T, 1, dtype=torch.bool)
+    done[0, 4] = True  # ship 0 terminates at step 4 and starts again
+    terminated = done.clone()
+    done[:, -1] = True  # both are truncated at the end
+    obs = torch.arange(T, dtype=torch.float32).expand(B, T).unsqueeze(-1)
+    batch = TensorDict(
+        {"observation": obs, "next": {"observation": obs + 1, "reward": torch.ones(B, T, 1), "done": done}},
+        [B, T],
+    )
+    batch["next", "terminated"] = terminated
+    out = NStepTargets(gamma=0.5, n_steps=3)(batch)
+    assert out["steps_to_next_obs"][0].flatten().tolist() == [3, 3, 3, 2, 1, 3, 2, 1]
+    assert out["next", "observation"][0].flatten().tolist() == [3, 4, 5, 5, 5, 8, 8, 8]
+    assert out["next", "reward"][0].flatten().tolist() == [1.75, 1.75, 1.75, 1.5, 1.0, 1.75, 1.5, 1.0]
+    # windows ending on the terminal step must not bootstrap; truncated windows still do
+    assert out["next", "terminated"][0].flatten().tolist() == [False, False, True, True, True, False, False, False]
+    assert not out["next", "terminated"][1].any()
+    assert out["next", "original_reward"].shape == (B, T, 1)
+
+
+def test_one_step_is_the_papers_target(tmp_path):
+    assert make_multistep(to_config(compose_cfg([*TINY, "agent.n_steps=1"])).agent) is None
+    stored = {}
+    for n in (1, 3):
+        final = train(compose_cfg([*TINY, f"agent.n_steps={n}"]), output_dir=tmp_path / str(n))
+        assert final["updates"] == 8
+        stored[n] = str(torch.load(tmp_path / str(n) / "checkpoints" / "last.pt", weights_only=False)["replay_buffer"])
+    assert "steps_to_next_obs" not in stored[1] and "steps_to_next_obs" in stored[3]

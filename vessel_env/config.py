@@ -142,7 +142,10 @@ class EnvConfig:
     U0: float = U0_NOMINAL  # m/s, nominal speed of mariner.m
     start_cross_track_max: float = 100.0  # m, |y_e| at reset drawn uniformly up to this
     start_heading_error_max_deg: float = 45.0  # deg, |psi - gamma_p| at reset drawn up to this
-    corridor: float = 1000.0  # m, the episode terminates when |y_e| exceeds this
+    # m, the episode terminates when |y_e| exceeds this: wide enough to recover from any start
+    # (a 45 deg heading error away from the path at 100 m needs ~300 m), narrow enough that a lost
+    # ship is reset instead of wandering for the rest of its 1000 s without reward
+    corridor: float = 500.0
     dtype: DType = DType.float32
     compile: bool = False  # torch.compile the integrator sub-step
     validate_actions: bool = True  # raise on NaN actions (costs one device sync per step)

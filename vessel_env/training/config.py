@@ -37,12 +37,14 @@ class AgentConfig:
     tau: float = 1e-3  # soft target update rate
     gamma: float = 0.99  # discount per control step
     batch_size: int = 64
-    # n-step TD targets (TorchRL MultiStep): 1 is the paper's one-step DDPG target
-    n_steps: int = 1
+    # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With tau = 1e-3
+    # the target network moves ~1/1000 per update, so a 1-step value needs ~10^5 updates to see the
+    # reward 50-100 steps ahead; 10 steps per backup brings it within ~10^4 (README, training status)
+    n_steps: int = 10
     # weight of mean(pre-tanh actor output^2) added to the actor's objective; 0 is the paper's DDPG.
     # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
-    # updates whenever dQ/da keeps one sign early in training, and it never comes back.
-    preactivation_penalty: float = 0.0
+    # updates whenever dQ/da keeps one sign early in training; 0.01 keeps it out of saturation
+    preactivation_penalty: float = 0.01
     # fixed input scaling of the observation [y_e m, y_e_dot m/s, psi_tilde rad, r rad/s, u m/s, v m/s]
     observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
 
@@ -73,7 +75,7 @@ class ExplorationConfig:
     """Ornstein-Uhlenbeck noise on the rudder command, reset with each episode."""
 
     theta: float = 0.15  # 1/s, mean reversion
-    sigma: float = 0.1  # rad/sqrt(s); stationary std sigma / sqrt(2 theta) ~ 10 deg
+    sigma: float = 0.2  # rad/sqrt(s); stationary std sigma / sqrt(2 theta) ~ 21 deg of rudder
     dt: float = 1.0  # s, the control interval
     eps_end: float = 0.2  # the noise is scaled from 1 down to this over annealing_frames
     annealing_frames: int = 1_000_000

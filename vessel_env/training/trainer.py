@@ -21,6 +21,7 @@ from torchrl.collectors import Collector
 from tqdm import tqdm
 
 from vessel_env.evaluation import episode_metrics, run_episode
+from vessel_env.guidance import los_policy
 from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
@@ -56,6 +57,20 @@ METRIC_FIELDS = (
     "rudder_total_variation",
     "terminated_fraction",
 )
+
+
+# run counters kept in checkpoints; best_* and los_return let a resumed run keep its best actor
+COUNTERS = (
+    "iteration",
+    "frames",
+    "updates",
+    "wall_time_s",
+    "best_return",
+    "best_iteration",
+    "los_return",
+    "beats_los_wall_time_s",
+)
+BEST_UNSET = {"best_return": -math.inf, "best_iteration": 0, "los_return": math.inf, "beats_los_wall_time_s": -1.0}
 
 
 class MetricsCSV:
@@ -117,7 +132,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-9)
     frames_per_iteration = cfg.env.num_envs * steps
 
-    state = {"iteration": 0, "frames": 0, "updates": 0, "wall_time_s": 0.0, "metrics": []}
+    state = {"iteration": 0, "frames": 0, "updates": 0, "wall_time_s": 0.0, "metrics": []} | dict(BEST_UNSET)
     start_iteration = resume["counters"]["iteration"] if resume else 0
     remaining = cfg.train.iterations - start_iteration
     if remaining < 1:
@@ -145,7 +160,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             {
                 **{name: module.state_dict() for name, module in modules.items()},
                 "replay_buffer": buffer.state_dict(),
-                "counters": {k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")},
+                "counters": {k: state[k] for k in COUNTERS},
                 "metrics": metrics.rows,
                 "rng": _rng_state(env, buffer_rng),
                 "config": OmegaConf.to_container(OmegaConf.structured(cfg)),
@@ -154,11 +169,20 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         )
 
     metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"])
+    actor_extra = {"config": "config_resolved.yaml"}
     bar = tqdm(total=cfg.train.iterations, initial=start_iteration, disable=not cfg.train.progress, unit="it")
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     try:
         if not resume:
+            # LOS on the same evaluation scenarios: the bar a learned policy has to clear
+            los = episode_metrics(
+                run_episode(eval_env, los_policy(control_interval=cfg.env.control_interval), seed=cfg.eval.seed)
+            )
+            state["los_return"] = los["return"]
+            metrics.write(
+                {"kind": "los", **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")}} | los
+            )
             checkpoint()
         for batch in collector:
             t_iter = time.perf_counter()
@@ -182,6 +206,12 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                     {"kind": "eval", **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")}}
                     | latest_eval
                 )
+                if latest_eval["return"] > state["best_return"]:
+                    # keep the best evaluated actor too: DDPG's evaluation return fluctuates
+                    state["best_return"], state["best_iteration"] = latest_eval["return"], state["iteration"]
+                    export_actor(actor, env.action_spec_unbatched, run_dir / "actor_best", extra=actor_extra)
+                if latest_eval["return"] > state["los_return"] and state["beats_los_wall_time_s"] < 0:
+                    state["beats_los_wall_time_s"] = state["wall_time_s"]
             if state["iteration"] % cfg.train.checkpoint_interval == 0 or last:
                 checkpoint()
             dt = time.perf_counter() - t_iter
@@ -190,6 +220,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 fps=f"{batch.numel() / dt:.0f}",
                 ups=f"{cfg.train.updates_per_iteration / dt:.0f}",
                 eval_return=f"{latest_eval.get('return', float('nan')):.1f}",
+                los=f"{state['los_return']:.1f}",
                 rms_y_e=f"{latest_eval.get('rms_y_e', float('nan')):.1f}",
             )
             bar.update(1)
@@ -201,9 +232,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         bar.close()
         metrics.close()
         collector.shutdown()
-    export_actor(actor, env.action_spec_unbatched, run_dir / "actor", extra={"config": "config_resolved.yaml"})
-    final = {"run_dir": str(run_dir), **{k: state[k] for k in ("iteration", "frames", "updates")}}
-    final |= {"wall_time_s": state["wall_time_s"], **latest_eval}
+    export_actor(actor, env.action_spec_unbatched, run_dir / "actor", extra=actor_extra)
+    final = {"run_dir": str(run_dir), **{k: state[k] for k in COUNTERS}, **latest_eval}
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
     return final
 

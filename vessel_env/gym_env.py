@@ -1,0 +1,114 @@
+"""A single-ship Gymnasium view of the Mariner path-following task (optional extra: `.[gym]`).
+
+The physics, path, rewards, current and start distribution are `MarinerPathEnv`'s own (one ship),
+so any Gymnasium library (Stable-Baselines3, CleanRL, ...) trains on exactly the task this
+project's trainer sees. numpy in and out:
+
+    observation  float32 (6,)  [y_e m, y_e_dot m/s, psi_tilde rad, psi_tilde_dot rad/s, u m/s, v m/s]
+    action       float32 (1,)  commanded rudder ui in rad, in [-40 deg, 40 deg] (positive: starboard)
+    reward       the configured reward (boundary or Gaussian, plus the rudder-rate penalty)
+    terminated   |y_e| beyond env.corridor; truncated: the episode length is reached
+    info         y_e, psi_tilde, gamma_p, t, delta (actual rudder, MSS sign) and each reward term
+
+    import gymnasium as gym
+    env = gym.make("vessel_env.gym_env:MarinerPath-v0", reward={"kind": "gaussian"})
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+
+from vessel_env.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig
+from vessel_env.env import OBSERVATION_NAMES, REWARD_TERMS, MarinerPathEnv
+from vessel_env.mariner import DELTA_MAX
+
+ENV_ID = "MarinerPath-v0"
+
+
+def _typed(cls, value):
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if isinstance(value, dict):
+        return cls(**value)
+    raise TypeError(f"expected a {cls.__name__} or a dict of its fields, got {type(value).__name__}")
+
+
+class MarinerGymEnv(gym.Env):
+    """One Mariner ship on `MarinerPathEnv`'s task, as a `gymnasium.Env`.
+
+    Args:
+        env, reward, current, sse: `vessel_env.config` dataclasses or dicts of their fields
+            (`env.num_envs` is forced to 1).
+        compile: compile the integrator sub-step (~20 s once, then ~10x faster steps).
+        device: where the ship is simulated.
+    """
+
+    metadata: ClassVar[dict] = {"render_modes": []}
+
+    def __init__(
+        self,
+        env: EnvConfig | dict | None = None,
+        reward: RewardConfig | dict | None = None,
+        current: CurrentConfig | dict | None = None,
+        sse: SSEConfig | dict | None = None,
+        compile: bool = False,
+        device: str = "cpu",
+    ) -> None:
+        env_cfg = _typed(EnvConfig, env)
+        env_cfg = EnvConfig(**{**vars(env_cfg), "num_envs": 1, "compile": compile})
+        self.task = MarinerPathEnv(
+            env_cfg,
+            _typed(RewardConfig, reward),
+            _typed(CurrentConfig, current),
+            _typed(SSEConfig, sse),
+            device=device,
+        )
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION_NAMES),), dtype=np.float32)
+        self.action_space = spaces.Box(-DELTA_MAX, DELTA_MAX, shape=(1,), dtype=np.float32)
+        self._td = None
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        if seed is not None:
+            self.task.set_seed(seed)
+        self._td = self.task.reset()
+        return self._observation(self._td), self._info(self._td)
+
+    def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._td is None:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float32).reshape(-1)
+        if a.shape != (1,):
+            raise ValueError(f"action must hold one rudder command (rad), got shape {np.shape(action)}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action must be finite, got {a.tolist()}")
+        a = np.clip(a, -DELTA_MAX, DELTA_MAX)
+        self._td["action"] = torch.as_tensor(a, dtype=self.task.dtype, device=self.task.device).reshape(1, 1)
+        out = self.task.step(self._td)
+        nxt = out["next"]
+        reward = float(nxt["reward"].reshape(()))
+        terminated, truncated = bool(nxt["terminated"].reshape(())), bool(nxt["truncated"].reshape(()))
+        info = self._info(nxt)
+        self._td = nxt.exclude("reward", "done", "terminated", "truncated")
+        return self._observation(nxt), reward, terminated, truncated, info
+
+    @staticmethod
+    def _observation(td) -> np.ndarray:
+        return td["observation"].reshape(-1).to("cpu", torch.float32).numpy()
+
+    @staticmethod
+    def _info(td) -> dict[str, float]:
+        info = {name: float(td[name].reshape(())) for name in ("y_e", "psi_tilde", "gamma_p", "t")}
+        info["delta"] = float(td["ship", "delta"].reshape(()))
+        info |= {f"reward_{name}": float(td["reward_terms", name].reshape(())) for name in REWARD_TERMS}
+        return info
+
+
+gym.register(id=ENV_ID, entry_point="vessel_env.gym_env:MarinerGymEnv")
