@@ -1,0 +1,206 @@
+"""Training throughput: DDPG update steps/s, collection frames/s, end-to-end training.
+
+    python benchmarks/train_throughput.py [--updates 300] [--iterations 3] [--threads 0]
+
+1. Update steps/s at batch 64, 256, 1024 through the project's update path
+   (`trainer._update`: TensorDictReplayBuffer.sample -> DDPGLoss -> fused Adam x2 -> SoftUpdate),
+   next to a plain-PyTorch DDPG update of the same networks on the same data, measured in the
+   same run: tensors indexed with randint, the same TD target (10-step, gamma^n), fused Adam and
+   one foreach lerp. The ratio project / plain is the overhead of the TorchRL path.
+2. Collection frames/s: TorchRL's Collector over the default (compiled) env with the actor and OU
+   noise in the loop, one iteration of the default training (16 ships x 1000 steps).
+3. End-to-end: the default training for a few iterations (frames/s and updates/s from its metrics).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import torch
+from hydra import compose, initialize_config_dir
+
+from vessel_env.training.builders import (
+    MULTISTEP_KEYS,
+    REPLAY_KEYS,
+    make_actor,
+    make_critic,
+    make_env,
+    make_exploration,
+    make_loss,
+    make_multistep,
+    make_optimizers,
+    make_replay_buffer,
+)
+from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.trainer import _update, train
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def config(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return to_config(compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides]))
+
+
+def filled_buffer(cfg, env, actor, exploration, frames_per_iteration: int):
+    """A replay buffer holding one collected iteration (n-step postprocessed, as in training)."""
+    from torchrl.collectors import Collector
+
+    collector = Collector(
+        env,
+        exploration,
+        frames_per_batch=frames_per_iteration,
+        total_frames=frames_per_iteration,
+        reset_at_each_iter=True,
+        postproc=make_multistep(cfg.agent),
+    )
+    t0 = time.perf_counter()
+    batch = next(iter(collector))
+    collect_s = time.perf_counter() - t0
+    collector.shutdown()
+    keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
+    buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer.extend(batch.select(*keys).reshape(-1))
+    return buffer, batch.numel() / collect_s
+
+
+class PlainDDPG:
+    """The same DDPG update in plain PyTorch: no TensorDict, no functional parameter swapping."""
+
+    def __init__(self, actor, critic, buffer, cfg) -> None:
+        agent = cfg.agent
+        self.actor_net = copy.deepcopy(actor[0].module)  # scale -> MLP (pre-tanh)
+        self.critic_net = copy.deepcopy(critic.module)
+        self.actor_target = copy.deepcopy(self.actor_net).requires_grad_(False)
+        self.critic_target = copy.deepcopy(self.critic_net).requires_grad_(False)
+        self.high = float(actor[1].spec.space.high.reshape(-1)[0])
+        self.opt_actor = torch.optim.Adam(self.actor_net.parameters(), lr=agent.actor_lr, fused=True)
+        self.opt_critic = torch.optim.Adam(self.critic_net.parameters(), lr=agent.critic_lr, fused=True)
+        self.sources = [*self.actor_net.parameters(), *self.critic_net.parameters()]
+        self.targets = [*self.actor_target.parameters(), *self.critic_target.parameters()]
+        data = buffer[: len(buffer)]
+        self.o, self.a = data["observation"], data["action"]
+        self.o2, self.r = data["next", "observation"], data["next", "reward"]
+        self.nonterminal = (~data["next", "terminated"]).float()
+        steps = data.get("steps_to_next_obs", None)
+        self.discount = agent.gamma ** (steps.float().view_as(self.r) if steps is not None else torch.ones_like(self.r))
+        self.tau, self.penalty, self.batch = agent.tau, agent.preactivation_penalty, agent.batch_size
+        self.g = torch.Generator().manual_seed(0)
+
+    def policy(self, net, obs):
+        return self.high * torch.tanh(net(obs))
+
+    def update(self) -> None:
+        i = torch.randint(len(self.o), (self.batch,), generator=self.g)
+        o, a, o2, r = self.o[i], self.a[i], self.o2[i], self.r[i]
+        with torch.no_grad():
+            y = r + self.discount[i] * self.nonterminal[i] * self.critic_target(o2, self.policy(self.actor_target, o2))
+        loss_value = (self.critic_net(o, a) - y).pow(2).mean()
+        pre = self.actor_net(o)
+        q = self.critic_net(o, self.high * torch.tanh(pre))
+        loss_actor = -q.mean() + self.penalty * pre.pow(2).mean()
+        self.opt_critic.zero_grad(set_to_none=True)
+        self.opt_actor.zero_grad(set_to_none=True)
+        # the critic's gradient from loss_actor is discarded, as in DDPGLoss (detached value params)
+        critic_grads = torch.autograd.grad(loss_value, list(self.critic_net.parameters()))
+        actor_grads = torch.autograd.grad(loss_actor, list(self.actor_net.parameters()))
+        for p, g in zip(self.critic_net.parameters(), critic_grads, strict=True):
+            p.grad = g
+        for p, g in zip(self.actor_net.parameters(), actor_grads, strict=True):
+            p.grad = g
+        self.opt_critic.step()
+        self.opt_actor.step()
+        with torch.no_grad():
+            torch._foreach_lerp_(self.targets, self.sources, self.tau)
+
+
+def per_second(fn, n: int, repeats: int = 3) -> float:
+    fn(max(n // 10, 5))  # warm-up
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn(n)
+        best = min(best, time.perf_counter() - t0)
+    return n / best
+
+
+def update_rates(cfg, buffer_data, n: int) -> tuple[float, float]:
+    env = make_env(cfg)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    critic = make_critic(cfg.agent, "cpu")
+    with torch.no_grad():
+        critic(actor(env.fake_tensordict()))
+    loss, updater = make_loss(actor, critic, cfg.agent)
+    opt_a, opt_c = make_optimizers(loss, cfg.agent)
+    buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer.extend(buffer_data)
+    state = {"updates": 0, "iteration": 0}
+
+    def project(k: int) -> None:
+        cfg.train.updates_per_iteration = k
+        _update(loss, actor, updater, opt_a, opt_c, buffer, cfg, state)
+
+    plain = PlainDDPG(actor, critic, buffer, cfg)
+
+    def plain_run(k: int) -> None:
+        for _ in range(k):
+            plain.update()
+
+    return per_second(project, n), per_second(plain_run, n)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--updates", type=int, default=300, help="updates per timing at each batch size")
+    parser.add_argument("--iterations", type=int, default=3, help="iterations of the end-to-end training")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    args = parser.parse_args()
+    register_configs()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads")
+
+    cfg = config([])
+    env = make_env(cfg)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    exploration, _ = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    frames = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
+    make_critic(cfg.agent, "cpu")
+    buffer, _ = filled_buffer(cfg, env, actor, exploration, frames)  # compiles the env
+    _, collect_fps = filled_buffer(cfg, env, actor, exploration, frames)  # warm
+    data = buffer[: len(buffer)]
+
+    print("\n1. DDPG update steps/s (paper networks, 10-step targets, pre-tanh penalty)")
+    print(f"{'batch':>6} {'project /s':>11} {'plain /s':>9} {'project/plain time':>19}")
+    for batch in (64, 256, 1024):
+        bcfg = config([f"agent.batch_size={batch}"])
+        ups, plain = update_rates(bcfg, data, args.updates if batch < 1024 else max(args.updates // 4, 20))
+        print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>18.2f}x")
+
+    print(
+        f"\n2. collection with the actor + OU noise in the loop: {collect_fps:,.0f} frames/s "
+        f"({cfg.env.num_envs} ships, compiled env, one {frames}-frame iteration)"
+    )
+
+    with TemporaryDirectory() as tmp:
+        final = train(
+            compose_default([f"train.iterations={args.iterations}", "train.eval_interval=1000"]), output_dir=tmp
+        )
+    wall = final["wall_time_s"]
+    print(
+        f"\n3. default training, {args.iterations} iterations: {final['frames'] / wall:,.0f} frames/s, "
+        f"{final['updates'] / wall:,.0f} updates/s end to end ({wall:.0f} s incl. compile and evaluation)"
+    )
+
+
+def compose_default(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides])
+
+
+if __name__ == "__main__":
+    main()

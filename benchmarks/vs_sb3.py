@@ -1,0 +1,162 @@
+"""Side by side: Stable-Baselines3 DDPG on the Gymnasium adapter vs this project's trainer.
+
+    pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
+    python benchmarks/vs_sb3.py [--frames 96000] [--seeds 0 1] [--sb3-train-freq 1]
+
+Both learn the same task (the default EnvConfig, boundary reward, no current; SB3 on one ship
+through `vessel_env.gym_env`, ours on the default 16 ships), for the same number of environment
+steps, with the paper's hyperparameters: 400-300 ReLU actor and critic, Adam lr 1e-4 / 1e-3
+(SB3 has one learning rate; a subclass gives its two optimisers the paper's two), tau 1e-3,
+gamma 0.99, batch 64, replay 1e6, OU noise with the project's theta and sigma. SB3 runs its DDPG
+as published: one gradient step per environment step (`--sb3-train-freq` changes that), one-step
+targets. Ours runs its defaults (10-step targets, 1 update per 16 frames).
+
+Both final policies are scored by the same deterministic evaluation: the project's 16 fixed eval
+scenarios (eval seed 2018), return and RMS y_e, with LOS on the same scenarios for reference.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from tempfile import TemporaryDirectory
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from tensordict.nn import TensorDictModule
+
+from vessel_env.evaluation import episode_metrics, run_episode
+from vessel_env.guidance import los_policy
+from vessel_env.training.builders import make_env
+from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.trainer import train
+
+CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def compose_cfg(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides])
+
+
+def run_ours(frames: int, seed: int) -> tuple[float, torch.nn.Module]:
+    cfg = to_config(compose_cfg([]))
+    per_iteration = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
+    iterations = max(1, frames // per_iteration)
+    with TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        train(compose_cfg([f"train.iterations={iterations}", f"train.seed={seed}", "train.eval_interval=1000"]), tmp)
+        wall = time.perf_counter() - t0
+        actor = torch.jit.load(str(Path(tmp) / "actor" / "actor.pt"))
+    return wall, actor
+
+
+def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+    from vessel_env.gym_env import MarinerGymEnv
+
+    cfg = to_config(compose_cfg([]))
+    agent, ex = cfg.agent, cfg.exploration
+
+    class PaperDDPG(DDPG):
+        """SB3 DDPG with the paper's two learning rates (SB3 sets one rate on both optimisers)."""
+
+        def _update_learning_rate(self, optimizers) -> None:
+            for opt, lr in zip(optimizers, (agent.actor_lr, agent.critic_lr), strict=True):
+                for group in opt.param_groups:
+                    group["lr"] = lr
+
+    import gymnasium as gym
+
+    scale = np.asarray(agent.observation_scale, dtype=np.float32)
+    # the same fixed observation scaling our actor and critic apply inside their networks
+    env = gym.wrappers.TransformObservation(
+        MarinerGymEnv(env={"corridor": cfg.env.corridor}, compile=True),
+        lambda obs: obs / scale,
+        gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32),
+    )
+    # SB3's OU noise (x += theta (mu - x) dt + sigma sqrt(dt) N) is added to the action scaled to
+    # [-1, 1]: the project's sigma in rad divided by the 40 deg bound
+    high = float(env.action_space.high[0])
+    noise = OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=ex.sigma / high * np.ones(1), theta=ex.theta, dt=ex.dt)
+    model = PaperDDPG(
+        "MlpPolicy",
+        env,
+        learning_rate=agent.critic_lr,
+        buffer_size=cfg.train.buffer_size,
+        batch_size=agent.batch_size,
+        tau=agent.tau,
+        gamma=agent.gamma,
+        train_freq=train_freq,
+        gradient_steps=1,
+        action_noise=noise,
+        policy_kwargs={"net_arch": {"pi": list(agent.actor_hidden), "qf": list(agent.critic_hidden)}},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=frames)
+    wall = time.perf_counter() - t0
+    return wall, SB3Policy(model.actor.mu, high, torch.as_tensor(scale))
+
+
+class SB3Policy(torch.nn.Module):
+    """SB3's deterministic actor on the raw observation: scale in, [-1, 1] out to +-40 deg."""
+
+    def __init__(self, mu: torch.nn.Module, high: float, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.mu, self.high = mu, high
+        self.register_buffer("scale", scale)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.high * self.mu(observation / self.scale)
+
+
+def score(policy: torch.nn.Module, eval_env, seed: int) -> dict:
+    module = TensorDictModule(policy, in_keys=["observation"], out_keys=["action"])
+    return episode_metrics(run_episode(eval_env, module, seed=seed))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=96_000, help="environment steps per learner")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
+    args = parser.parse_args()
+    register_configs()
+    cfg = to_config(compose_cfg([]))
+    eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
+    los = episode_metrics(run_episode(eval_env, los_policy(), seed=cfg.eval.seed))
+    print(f"{args.frames} env steps per learner; eval: {cfg.eval.num_envs} fixed scenarios (seed {cfg.eval.seed})")
+    print(f"LOS on the same scenarios: return {los['return']:.1f}, RMS y_e {los['rms_y_e']:.1f} m\n")
+    print(f"{'learner':>8} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
+    rows = []
+    for seed in args.seeds:
+        for name in ("sb3", "ours"):
+            if name == "ours":
+                wall, policy = run_ours(args.frames, seed)
+            else:
+                wall, policy = run_sb3(args.frames, seed, args.sb3_train_freq)
+            with torch.no_grad():
+                m = score(policy, eval_env, cfg.eval.seed)
+            rows.append((name, seed, wall, m["return"], m["rms_y_e"]))
+            print(f"{name:>8} {seed:>4} {wall:>8.0f} {m['return']:>8.1f} {m['rms_y_e']:>10.1f}", flush=True)
+    print()
+    for name in ("sb3", "ours"):
+        sel = [r for r in rows if r[0] == name]
+        print(
+            f"{name:>8} mean: wall {np.mean([r[2] for r in sel]):.0f} s, return {np.mean([r[3] for r in sel]):.1f}, "
+            f"RMS y_e {np.mean([r[4] for r in sel]):.1f} m"
+        )
+    sb3_wall = np.mean([r[2] for r in rows if r[0] == "sb3"])
+    ours_wall = np.mean([r[2] for r in rows if r[0] == "ours"])
+    print(f"time ratio SB3 / ours: {sb3_wall / ours_wall:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

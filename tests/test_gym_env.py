@@ -1,0 +1,56 @@
+"""The single-ship Gymnasium adapter: Gymnasium's own checker, and the same physics as the batched env."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import check_env
+
+from vessel_env import EnvConfig, MarinerPathEnv
+from vessel_env.gym_env import MarinerGymEnv
+
+SHORT = {"episode_length": 12.0, "sub_step": 0.5}
+
+
+def test_passes_gymnasiums_env_checker():
+    check_env(MarinerGymEnv(env=SHORT), skip_render_check=True)
+
+
+def test_registered_with_gymnasium_make():
+    env = gym.make("vessel_env.gym_env:MarinerPath-v0", env=SHORT, reward={"kind": "gaussian"})
+    obs, info = env.reset(seed=3)
+    assert obs.shape == (6,) and obs.dtype == np.float32 and set(info) >= {"y_e", "psi_tilde", "t"}
+    assert env.unwrapped.task.reward_cfg.kind.value == "gaussian"
+
+
+def test_episode_matches_the_batched_env_step_for_step():
+    """Same seed, same actions: the adapter's trajectory is MarinerPathEnv's (one ship)."""
+    gym_env = MarinerGymEnv(env=SHORT)
+    obs, _ = gym_env.reset(seed=7)
+    batched = MarinerPathEnv(EnvConfig(num_envs=1, **SHORT), seed=7)
+    td = batched.reset()
+    np.testing.assert_allclose(obs, td["observation"][0].numpy())
+    actions = np.linspace(-0.5, 0.5, 12, dtype=np.float32)
+    for k, a in enumerate(actions):
+        obs, reward, terminated, truncated, info = gym_env.step(np.array([a]))
+        td["action"] = torch.tensor([[a]])
+        td = batched.step(td)
+        nxt = td["next"]
+        np.testing.assert_allclose(obs, nxt["observation"][0].numpy())
+        assert reward == pytest.approx(float(nxt["reward"]))
+        assert info["y_e"] == pytest.approx(float(nxt["y_e"]))
+        assert truncated == (k == len(actions) - 1) and not terminated
+        td = nxt
+
+
+def test_bad_actions_are_named():
+    env = MarinerGymEnv(env=SHORT)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(1, dtype=np.float32))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="finite"):
+        env.step(np.array([np.nan], dtype=np.float32))
+    with pytest.raises(ValueError, match="one rudder command"):
+        env.step(np.zeros(2, dtype=np.float32))
