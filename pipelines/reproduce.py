@@ -19,7 +19,7 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import hydra
-from hydra import compose, initialize_config_dir
+from hydra import compose
 from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
@@ -42,13 +42,21 @@ def training_overrides(cfg: ReproduceConfig, name: str, threads: int) -> list[st
 
 
 def check_overrides(cfg: ReproduceConfig) -> None:
-    """Compose and validate every training's config, so a bad override fails before any training."""
-    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        for name in cfg.variants:
-            try:
-                to_config(compose(config_name="config", overrides=training_overrides(cfg, name, 1)))
-            except Exception as err:
-                raise SystemExit(f"variant {name!r}: {err}") from err
+    """Compose and validate every training's config, so a bad override fails before any training.
+
+    Also checks that the penalised variants train with the rudder penalty they are scored with.
+    """
+    for name in cfg.variants:
+        try:  # compose works inside this Hydra app: same conf/ directory
+            train_cfg = to_config(compose(config_name="config", overrides=training_overrides(cfg, name, 1)))
+        except Exception as err:
+            raise SystemExit(f"variant {name!r}: {err}") from err
+        c = train_cfg.reward.c_delta_dot
+        if c > 0 and c != cfg.evaluate.rudder_penalty:
+            raise SystemExit(
+                f"variant {name!r}: reward.c_delta_dot={c} but evaluate.rudder_penalty={cfg.evaluate.rudder_penalty}; "
+                "Table 1 scores each variant with the penalty it was trained with"
+            )
 
 
 def run_training(name: str, overrides: list[str], run_dir: Path) -> float:
