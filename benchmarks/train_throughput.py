@@ -100,18 +100,15 @@ class PlainDDPG:
         with torch.no_grad():
             y = r + self.discount[i] * self.nonterminal[i] * self.critic_target(o2, self.policy(self.actor_target, o2))
         loss_value = (self.critic_net(o, a) - y).pow(2).mean()
+        # the actor's loss must not reach the critic (DDPGLoss uses detached value params): freeze
+        # the critic for that forward, then one backward for both losses
+        self.critic_net.requires_grad_(False)
         pre = self.actor_net(o)
-        q = self.critic_net(o, self.high * torch.tanh(pre))
-        loss_actor = -q.mean() + self.penalty * pre.pow(2).mean()
+        loss_actor = -self.critic_net(o, self.high * torch.tanh(pre)).mean() + self.penalty * pre.pow(2).mean()
+        self.critic_net.requires_grad_(True)
         self.opt_critic.zero_grad(set_to_none=True)
         self.opt_actor.zero_grad(set_to_none=True)
-        # the critic's gradient from loss_actor is discarded, as in DDPGLoss (detached value params)
-        critic_grads = torch.autograd.grad(loss_value, list(self.critic_net.parameters()))
-        actor_grads = torch.autograd.grad(loss_actor, list(self.actor_net.parameters()))
-        for p, g in zip(self.critic_net.parameters(), critic_grads, strict=True):
-            p.grad = g
-        for p, g in zip(self.actor_net.parameters(), actor_grads, strict=True):
-            p.grad = g
+        (loss_value + loss_actor).backward()
         self.opt_critic.step()
         self.opt_actor.step()
         with torch.no_grad():
@@ -128,7 +125,7 @@ def per_second(fn, n: int, repeats: int = 3) -> float:
     return n / best
 
 
-def update_rates(cfg, buffer_data, n: int) -> tuple[float, float]:
+def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> tuple[float, float, float]:
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
     critic = make_critic(cfg.agent, "cpu")
@@ -140,9 +137,9 @@ def update_rates(cfg, buffer_data, n: int) -> tuple[float, float]:
     buffer.extend(buffer_data)
     state = {"updates": 0, "iteration": 0}
 
-    def project(k: int) -> None:
+    def project(k: int, loss_fn=loss) -> None:
         cfg.train.updates_per_iteration = k
-        _update(loss, actor, updater, opt_a, opt_c, buffer, cfg, state)
+        _update(loss_fn, actor, updater, opt_a, opt_c, buffer, cfg, state)
 
     plain = PlainDDPG(actor, critic, buffer, cfg)
 
@@ -150,7 +147,14 @@ def update_rates(cfg, buffer_data, n: int) -> tuple[float, float]:
         for _ in range(k):
             plain.update()
 
-    return per_second(project, n), per_second(plain_run, n)
+    eager, floor = per_second(project, n), per_second(plain_run, n)
+    if not compiled:
+        return eager, floor, float("nan")
+    compiled_loss = torch.compile(loss)  # what train.compile_update=true does
+    t0 = time.perf_counter()
+    project(2, compiled_loss)
+    print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
+    return eager, floor, per_second(lambda k: project(k, compiled_loss), n)
 
 
 def main() -> None:
@@ -158,6 +162,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=300, help="updates per timing at each batch size")
     parser.add_argument("--iterations", type=int, default=3, help="iterations of the end-to-end training")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    parser.add_argument("--no-compile", action="store_true", help="skip the compiled-loss timing at batch 64")
     args = parser.parse_args()
     register_configs()
     if args.threads:
@@ -175,11 +180,12 @@ def main() -> None:
     data = buffer[: len(buffer)]
 
     print("\n1. DDPG update steps/s (paper networks, 10-step targets, pre-tanh penalty)")
-    print(f"{'batch':>6} {'project /s':>11} {'plain /s':>9} {'project/plain time':>19}")
+    print(f"{'batch':>6} {'project /s':>11} {'plain /s':>9} {'time ratio':>11} {'compiled /s':>12} {'ratio':>6}")
     for batch in (64, 256, 1024):
         bcfg = config([f"agent.batch_size={batch}"])
-        ups, plain = update_rates(bcfg, data, args.updates if batch < 1024 else max(args.updates // 4, 20))
-        print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>18.2f}x")
+        n = args.updates if batch < 1024 else max(args.updates // 4, 20)
+        ups, plain, comp = update_rates(bcfg, data, n, compiled=batch == 64 and not args.no_compile)
+        print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>10.2f}x {comp:>12.0f} {plain / comp:>5.2f}x")
 
     print(
         f"\n2. collection with the actor + OU noise in the loop: {collect_fps:,.0f} frames/s "

@@ -342,3 +342,14 @@ def test_one_step_is_the_papers_target(tmp_path):
         assert final["updates"] == 8
         stored[n] = str(torch.load(tmp_path / str(n) / "checkpoints" / "last.pt", weights_only=False)["replay_buffer"])
     assert "steps_to_next_obs" not in stored[1] and "steps_to_next_obs" in stored[3]
+
+
+@pytest.mark.slow
+def test_compiled_update_trains_like_the_eager_one(tmp_path):
+    eager = train(compose_cfg(TINY), output_dir=tmp_path / "eager")
+    compiled = train(compose_cfg([*TINY, "train.compile_update=true"]), output_dir=tmp_path / "compiled")
+    assert compiled["updates"] == eager["updates"] == 8
+    rows = {name: read_metrics(tmp_path / name) for name in ("eager", "compiled")}
+    for a, b in zip(rows["eager"], rows["compiled"], strict=True):
+        if a["kind"] == "train":  # same seed, same data: the same losses up to kernel rounding
+            assert float(b["loss_value"]) == pytest.approx(float(a["loss_value"]), rel=1e-3, abs=1e-6)

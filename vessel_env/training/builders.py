@@ -93,6 +93,11 @@ def make_actor(agent: AgentConfig, action_spec, device: str | torch.device) -> T
     return TensorDictSequential(backbone, bound).to(device)
 
 
+def actor_backbone(actor: TensorDictSequential) -> nn.Module:
+    """The actor's plain module from raw observation to the pre-tanh output (scale -> MLP)."""
+    return actor[0].module
+
+
 def make_critic(agent: AgentConfig, device: str | torch.device) -> ValueOperator:
     return ValueOperator(ScaledQNet(agent), in_keys=["observation", "action"]).to(device)
 

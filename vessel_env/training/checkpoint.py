@@ -10,6 +10,7 @@ import torch
 from torch import nn
 
 from vessel_env.env import OBSERVATION_NAMES
+from vessel_env.training.builders import actor_backbone
 
 
 def save_atomic(state: dict, path: Path) -> Path:
@@ -49,7 +50,7 @@ def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -
     Loads with `torch.jit.load("actor.pt")`, no Hydra or project code needed.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
-    backbone = next(m.module for m in actor.module if "action_param" in m.out_keys and "action" not in m.out_keys)
+    backbone = actor_backbone(actor)
     policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
     # traced (torchrl's MLP takes *inputs, which scripting rejects); the graph has no branches
     scripted = torch.jit.trace(policy, torch.zeros(1, len(OBSERVATION_NAMES)))

@@ -100,6 +100,7 @@ class TrainConfig:
     eval_interval: int = 5  # iterations between evaluations (and one at the end)
     checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
     num_threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    compile_update: bool = False  # torch.compile DDPGLoss (see benchmarks/train_throughput.py)
     progress: bool = True
     resume: str | None = None  # a run directory to continue
 

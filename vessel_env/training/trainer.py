@@ -26,6 +26,7 @@ from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
+    actor_backbone,
     ddpg_objective,
     make_actor,
     make_critic,
@@ -127,6 +128,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     loss, target_updater = make_loss(actor, critic, cfg.agent)
     opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
+    # torch.compile of DDPGLoss's forward (and, through AOTAutograd, its backward): ~40 s to compile
+    loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
     steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-9)
@@ -190,7 +193,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["frames"] += batch.numel()
             buffer.extend(batch.select(*replay_keys).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
-            losses = _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg, state)
+            losses = _update(loss_fn, actor, target_updater, opt_actor, opt_critic, buffer, cfg, state)
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
@@ -253,8 +256,9 @@ def _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg: Con
         loss_td = loss(sample)
         objective = ddpg_objective(loss_td)
         if cfg.agent.preactivation_penalty > 0:
-            # the live actor shares its parameters with the loss's actor_network_params
-            pre_tanh = actor(sample.select("observation"))["action_param"]
+            # the backbone (scale -> MLP, a plain nn.Module) shares its parameters with the loss's
+            # actor_network_params; calling it on the tensor skips the TensorDict machinery
+            pre_tanh = actor_backbone(actor)(sample.get("observation"))
             objective = objective + cfg.agent.preactivation_penalty * pre_tanh.pow(2).mean()
         if not torch.isfinite(objective):
             raise FloatingPointError(
