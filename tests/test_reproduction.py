@@ -134,9 +134,9 @@ TINY = [
 ]
 VARIANT_OVERRIDES = {
     "boundary": ["reward=boundary"],
-    "boundary_rudder": ["reward=boundary", "reward.c_delta_dot=0.05"],
+    "boundary_rudder": ["reward=boundary", "reward.c_delta_dot=0.01"],
     "gaussian": ["reward=gaussian"],
-    "gaussian_rudder": ["reward=gaussian", "reward.c_delta_dot=0.05"],
+    "gaussian_rudder": ["reward=gaussian", "reward.c_delta_dot=0.01"],
     "gaussian_current": ["reward=gaussian", "current=random"],
 }
 

@@ -49,7 +49,7 @@ def _save(fig, path: Path) -> Path:
 
 
 def plot_tracks(rollouts: dict[str, TensorDictBase], path: Path, title: str) -> Path:
-    fig, ax = plt.subplots(figsize=(7, 6))
+    fig, ax = plt.subplots(figsize=(9, 7))
     first = _series(next(iter(rollouts.values())))
     wps = first["waypoints"]
     ax.plot(wps[:, 1], wps[:, 0], "k--", lw=1, label="path")
@@ -58,7 +58,7 @@ def plot_tracks(rollouts: dict[str, TensorDictBase], path: Path, title: str) -> 
         s = _series(rollout)
         ax.plot(s["east"], s["north"], lw=1.2, label=name)
     ax.set(xlabel="East (m)", ylabel="North (m)", title=title, aspect="equal")
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.02, 0.5))
     return _save(fig, path)
 
 
@@ -198,7 +198,7 @@ def write_report(
         metrics_table(results_b),
         "",
         "R = cumulative reward under each reward function (the rudder penalty uses the settings' c);"
-        " steady |y_e| = mean over the last 200 s of each leg followed for at least 400 s.",
+        " steady |y_e| = mean over the last 200 s of each leg followed for at least 200 s.",
         "",
         "## Figures",
         "",

@@ -126,7 +126,7 @@ def run_scenario(env: TransformedEnv, scenario: ScenarioConfig, policy) -> Tenso
 
 
 def leg_steady_abs_y_e(rollout: TensorDictBase, settle_time: float = 200.0) -> float:
-    """Mean |y_e| over the last `settle_time` s of every leg the ship followed for 2 x that long.
+    """Mean |y_e| over the last `settle_time` s of every leg the ship followed at least that long.
 
     A leg ends at a waypoint switch or at the end of the episode; the mean is over legs and ships.
     """
@@ -138,7 +138,7 @@ def leg_steady_abs_y_e(rollout: TensorDictBase, settle_time: float = 200.0) -> f
         for k in leg.unique().tolist():
             on = leg == k
             t_leg = t[on]
-            if t_leg.numel() and float(t_leg[-1] - t_leg[0]) >= 2 * settle_time:
+            if t_leg.numel() and float(t_leg[-1] - t_leg[0]) >= settle_time:
                 tail = t_leg > t_leg[-1] - settle_time
                 values.append(float(y_e[on][tail].abs().mean()))
     return sum(values) / len(values) if values else float("nan")
@@ -181,7 +181,9 @@ def reward_config(rudder_penalty: float) -> RewardConfig:
 @dataclass
 class SSESettings:
     k_i: float = 0.01  # 1/s, integral gain of eq. 17
-    limit: float = 60.0  # m, anti-windup clamp of y_ss
+    # m, anti-windup clamp of y_ss: above the trained policies' offset under 0.9 m/s current (4-6 m
+    # measured), small enough that a 100 m approach cannot wind it up (60 m overshot by 47 m)
+    limit: float = 10.0
 
     def __post_init__(self) -> None:
         _require(self.k_i > 0, "sse.k_i", "must be > 0", self.k_i)
@@ -189,9 +191,10 @@ class SSESettings:
 
 
 def _scenario_a() -> ScenarioConfig:
-    # four legs of 2.5 km with turns of +-37 deg; the ship starts 100 m to starboard of the first
+    # legs of ~3.2 km turning +37, -37 and -42 deg: in 1000 s the ship follows three of them for
+    # 280-360 s each (switching 400 m before a waypoint); it starts 100 m to starboard of the first
     return ScenarioConfig(
-        waypoints=[[0.0, 0.0], [2500.0, 0.0], [4500.0, 1500.0], [6500.0, 0.0], [9000.0, 0.0]],
+        waypoints=[[0.0, 0.0], [3200.0, 0.0], [5700.0, 1900.0], [8900.0, 1900.0], [11000.0, 0.0]],
         start=[0.0, 100.0, 0.0],
     )
 
@@ -212,7 +215,9 @@ class EvaluateConfig:
     runs: list[str] = field(default_factory=list)  # training run directories
     scenario_a: ScenarioConfig = field(default_factory=_scenario_a)
     scenario_b: ScenarioConfig = field(default_factory=_scenario_b)
-    rudder_penalty: float = 0.05  # c of the penalised reward variants when scoring every controller
+    # c of the penalised reward variants (deg/s squared per step) when scoring every controller; 0.05
+    # was tried first: both penalised agents then learned to barely move the rudder and left the path
+    rudder_penalty: float = 0.01
     sse: SSESettings = field(default_factory=SSESettings)
     lookahead: float = 3.0 * 160.93  # m, LOS/ILOS look-ahead: 3 ship lengths
     ilos_kappa: float = 1.0  # ILOS integral gain
@@ -351,7 +356,7 @@ def write_report_for(cfg: EvaluateConfig, result: dict, out_dir: str | Path, tim
 
 
 def _variants() -> dict[str, list[str]]:
-    penalty = "reward.c_delta_dot=0.05"
+    penalty = "reward.c_delta_dot=0.01"  # = EvaluateConfig.rudder_penalty
     return {
         "boundary": ["reward=boundary"],
         "boundary_rudder": ["reward=boundary", penalty],

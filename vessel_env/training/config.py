@@ -99,7 +99,9 @@ class TrainConfig:
     buffer_size: int = 1_000_000
     eval_interval: int = 5  # iterations between evaluations (and one at the end)
     checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
-    num_threads: int = 0  # torch intra-op threads; 0 keeps torch's default
+    # torch intra-op threads; 0 keeps torch's default (one per core). One thread measured ~2.4x faster
+    # than two on the 2-core CPU (26 s vs 11 s per default iteration): the ops are too small to share
+    num_threads: int = 1
     compile_update: bool = False  # torch.compile DDPGLoss (see benchmarks/train_throughput.py)
     progress: bool = True
     resume: str | None = None  # a run directory to continue
