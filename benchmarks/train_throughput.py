@@ -71,13 +71,13 @@ def filled_buffer(cfg, env, actor, exploration, frames_per_iteration: int):
 class PlainDDPG:
     """The same DDPG update in plain PyTorch: no TensorDict, no functional parameter swapping."""
 
-    def __init__(self, actor, critic, buffer, cfg) -> None:
+    def __init__(self, actor, critic, buffer, cfg, high: float) -> None:
         agent = cfg.agent
         self.actor_net = copy.deepcopy(actor[0].module)  # scale -> MLP (pre-tanh)
         self.critic_net = copy.deepcopy(critic.module)
         self.actor_target = copy.deepcopy(self.actor_net).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic_net).requires_grad_(False)
-        self.high = float(actor[1].spec.space.high.reshape(-1)[0])
+        self.high = high
         self.opt_actor = torch.optim.Adam(self.actor_net.parameters(), lr=agent.actor_lr, fused=True)
         self.opt_critic = torch.optim.Adam(self.critic_net.parameters(), lr=agent.critic_lr, fused=True)
         self.sources = [*self.actor_net.parameters(), *self.critic_net.parameters()]
@@ -141,7 +141,7 @@ def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> tuple[floa
         cfg.train.updates_per_iteration = k
         _update(loss_fn, actor, updater, opt_a, opt_c, buffer, cfg, state)
 
-    plain = PlainDDPG(actor, critic, buffer, cfg)
+    plain = PlainDDPG(actor, critic, buffer, cfg, float(env.action_spec_unbatched.space.high.reshape(-1)[0]))
 
     def plain_run(k: int) -> None:
         for _ in range(k):

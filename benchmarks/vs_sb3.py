@@ -43,11 +43,17 @@ def compose_cfg(overrides: list[str]):
 
 def run_ours(frames: int, seed: int) -> tuple[float, torch.nn.Module]:
     cfg = to_config(compose_cfg([]))
+    cfg.train.num_threads = torch.get_num_threads()
     per_iteration = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
     iterations = max(1, frames // per_iteration)
     with TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        train(compose_cfg([f"train.iterations={iterations}", f"train.seed={seed}", "train.eval_interval=1000"]), tmp)
+        overrides = [
+            f"train.iterations={iterations}",
+            f"train.seed={seed}",
+            f"train.num_threads={cfg.train.num_threads}",
+        ]
+        train(compose_cfg([*overrides, "train.eval_interval=1000"]), tmp)
         wall = time.perf_counter() - t0
         actor = torch.jit.load(str(Path(tmp) / "actor" / "actor.pt"))
     return wall, actor
@@ -127,8 +133,10 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=96_000, help="environment steps per learner")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
     args = parser.parse_args()
     register_configs()
+    torch.set_num_threads(args.threads)
     cfg = to_config(compose_cfg([]))
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     los = episode_metrics(run_episode(eval_env, los_policy(), seed=cfg.eval.seed))
