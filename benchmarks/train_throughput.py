@@ -174,7 +174,6 @@ def main() -> None:
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
     exploration, _ = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     frames = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
-    make_critic(cfg.agent, "cpu")
     buffer, _ = filled_buffer(cfg, env, actor, exploration, frames)  # compiles the env
     _, collect_fps = filled_buffer(cfg, env, actor, exploration, frames)  # warm
     data = buffer[: len(buffer)]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +38,9 @@ from vessel_env.config import (
 )
 from vessel_env.env import MarinerPathEnv
 from vessel_env.evaluation import alive_mask, episode_metrics, run_episode
+from vessel_env.guidance import los_policy
+from vessel_env.recording import record_rollouts
+from vessel_env.sse import SSECompensatedPolicy
 
 # the four reward variants of Table 1, in its row order: (tracking term, rudder penalty on?)
 VARIANTS = {
@@ -233,12 +237,7 @@ class EvaluateConfig:
 
 def evaluate_runs(cfg: EvaluateConfig, out_dir: str | Path) -> dict:
     """Run every controller on scenarios A and B; write metrics, figures, recordings and report.md."""
-    import time
-
-    from vessel_env import report
-    from vessel_env.guidance import los_policy
-    from vessel_env.recording import record_rollouts
-    from vessel_env.sse import SSECompensatedPolicy
+    from vessel_env import report  # report imports this module
 
     t0 = time.perf_counter()
     out = Path(out_dir)

@@ -183,9 +183,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 run_episode(eval_env, los_policy(control_interval=cfg.env.control_interval), seed=cfg.eval.seed)
             )
             state["los_return"] = los["return"]
-            metrics.write(
-                {"kind": "los", **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")}} | los
-            )
+            metrics.write({"kind": "los", **_progress(state)} | los)
             checkpoint()
         for batch in collector:
             t_iter = time.perf_counter()
@@ -197,7 +195,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
-                **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")},
+                **_progress(state),
                 **losses,
                 "train_return": float(_step_rewards(batch).sum(-2).mean()),
             }
@@ -205,10 +203,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             last = state["iteration"] == cfg.train.iterations
             if state["iteration"] % cfg.train.eval_interval == 0 or last:
                 latest_eval = evaluate(actor, eval_env, cfg, run_dir, state["iteration"])
-                metrics.write(
-                    {"kind": "eval", **{k: state[k] for k in ("iteration", "frames", "updates", "wall_time_s")}}
-                    | latest_eval
-                )
+                metrics.write({"kind": "eval", **_progress(state)} | latest_eval)
                 if latest_eval["return"] > state["best_return"]:
                     # keep the best evaluated actor too: DDPG's evaluation return fluctuates
                     state["best_return"], state["best_iteration"] = latest_eval["return"], state["iteration"]
@@ -239,6 +234,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     final = {"run_dir": str(run_dir), **{k: state[k] for k in COUNTERS}, **latest_eval}
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
     return final
+
+
+def _progress(state: dict) -> dict:
+    """The counters every metrics row starts with."""
+    return {k: state[k] for k in COUNTERS[:4]}
 
 
 def _step_rewards(batch) -> torch.Tensor:
