@@ -1,12 +1,14 @@
 """Training throughput: DDPG update steps/s, collection frames/s, end-to-end training.
 
-    python benchmarks/train_throughput.py [--updates 300] [--iterations 3] [--threads 0]
+    python benchmarks/train_throughput.py [--updates 1000] [--iterations 3] [--threads 0]
 
 1. Update steps/s at batch 64, 256, 1024 through the project's update path
-   (`trainer._update`: TensorDictReplayBuffer.sample -> DDPGLoss -> fused Adam x2 -> SoftUpdate),
-   next to a plain-PyTorch DDPG update of the same networks on the same data, measured in the
-   same run: tensors indexed with randint, the same TD target (10-step, gamma^n), fused Adam and
-   one foreach lerp. The ratio project / plain is the overhead of the TorchRL path.
+   (`trainer._update`: TensorDictReplayBuffer.sample -> DDPGLoss (+ pre-tanh penalty) -> fused
+   Adam x2 -> SoftUpdate), eager and (batch 64) compiled as `train.compile_update=true` does, next
+   to a plain-PyTorch DDPG update of the same networks on the same data: tensors indexed with
+   randint, the same TD target (10-step, gamma^n), fused Adam and one foreach lerp. Candidates are
+   timed in alternating blocks of 25 updates. The ratio plain-rate / project-rate is the time
+   overhead of the TorchRL path.
 2. Collection frames/s: TorchRL's Collector over the default (compiled) env with the actor and OU
    noise in the loop, one iteration of the default training (16 ships x 1000 steps).
 3. End-to-end: the default training for a few iterations (frames/s and updates/s from its metrics).
@@ -115,17 +117,26 @@ class PlainDDPG:
             torch._foreach_lerp_(self.targets, self.sources, self.tau)
 
 
-def per_second(fn, n: int, repeats: int = 3) -> float:
-    fn(max(n // 10, 5))  # warm-up
-    best = float("inf")
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn(n)
-        best = min(best, time.perf_counter() - t0)
-    return n / best
+def interleaved_rates(fns: dict, n: int, block: int = 25) -> dict:
+    """Updates/s of each fn(k) (k updates per call), timed in alternating blocks of `block` updates.
+
+    Alternating the candidates block by block exposes them to the same machine state (frequency,
+    neighbours, allocator): on this 2-core VM a single timing drifted by +-15 % from one minute to
+    the next, far more than the differences being measured.
+    """
+    for fn in fns.values():
+        fn(max(block // 5, 2))  # warm-up
+    elapsed = dict.fromkeys(fns, 0.0)
+    for _ in range(max(n // block, 1)):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn(block)
+            elapsed[name] += time.perf_counter() - t0
+    return {name: max(n // block, 1) * block / seconds for name, seconds in elapsed.items()}
 
 
-def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> tuple[float, float, float]:
+def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> dict:
+    """Updates/s of the project's update path (eager, and compiled if asked) and of PlainDDPG."""
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
     critic = make_critic(cfg.agent, "cpu")
@@ -137,9 +148,12 @@ def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> tuple[floa
     buffer.extend(buffer_data)
     state = {"updates": 0, "iteration": 0}
 
-    def project(k: int, loss_fn=loss) -> None:
-        cfg.train.updates_per_iteration = k
-        _update(loss_fn, actor, updater, opt_a, opt_c, buffer, cfg, state)
+    def project(loss_fn):
+        def run(k: int) -> None:
+            cfg.train.updates_per_iteration = k
+            _update(loss_fn, updater, opt_a, opt_c, buffer, cfg, state)
+
+        return run
 
     plain = PlainDDPG(actor, critic, buffer, cfg, float(env.action_spec_unbatched.space.high.reshape(-1)[0]))
 
@@ -147,19 +161,19 @@ def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> tuple[floa
         for _ in range(k):
             plain.update()
 
-    eager, floor = per_second(project, n), per_second(plain_run, n)
-    if not compiled:
-        return eager, floor, float("nan")
-    compiled_loss = torch.compile(loss)  # what train.compile_update=true does
-    t0 = time.perf_counter()
-    project(2, compiled_loss)
-    print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
-    return eager, floor, per_second(lambda k: project(k, compiled_loss), n)
+    fns = {"project": project(loss), "plain": plain_run}
+    if compiled:
+        compiled_loss = torch.compile(loss)  # what train.compile_update=true does
+        t0 = time.perf_counter()
+        project(compiled_loss)(2)
+        print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
+        fns["compiled"] = project(compiled_loss)
+    return interleaved_rates(fns, n)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--updates", type=int, default=300, help="updates per timing at each batch size")
+    parser.add_argument("--updates", type=int, default=1000, help="updates per candidate at each batch size")
     parser.add_argument("--iterations", type=int, default=3, help="iterations of the end-to-end training")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
     parser.add_argument("--no-compile", action="store_true", help="skip the compiled-loss timing at batch 64")
@@ -182,8 +196,9 @@ def main() -> None:
     print(f"{'batch':>6} {'project /s':>11} {'plain /s':>9} {'time ratio':>11} {'compiled /s':>12} {'ratio':>6}")
     for batch in (64, 256, 1024):
         bcfg = config([f"agent.batch_size={batch}"])
-        n = args.updates if batch < 1024 else max(args.updates // 4, 20)
-        ups, plain, comp = update_rates(bcfg, data, n, compiled=batch == 64 and not args.no_compile)
+        n = args.updates if batch < 1024 else max(args.updates // 4, 25)
+        rates = update_rates(bcfg, data, n, compiled=batch == 64 and not args.no_compile)
+        ups, plain, comp = rates["project"], rates["plain"], rates.get("compiled", float("nan"))
         print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>10.2f}x {comp:>12.0f} {plain / comp:>5.2f}x")
 
     print(

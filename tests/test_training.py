@@ -20,6 +20,7 @@ from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
     FusedSoftUpdate,
     NStepTargets,
+    actor_backbone,
     ddpg_objective,
     make_actor,
     make_critic,
@@ -138,6 +139,31 @@ def test_objective_uses_only_the_loss_terms():
     naive = critic_grad(lambda out: sum(v.sum() for k, v in out.items() if v.requires_grad))
     torch.testing.assert_close(ours, value_only)  # the actor loss leaves the critic untouched
     assert not torch.allclose(naive, value_only)  # the trap this guards against
+
+
+def test_preactivation_penalty_is_read_off_the_actor_loss_forward():
+    """loss_preactivation = c * mean(pre-tanh^2) of the online actor; c = 0 is DDPGLoss's output."""
+    outputs, grads = {}, {}
+    for penalty in (0.0, 0.5):
+        cfg = to_config(compose_cfg([*TINY, f"agent.preactivation_penalty={penalty}"]))
+        env = make_env(cfg)
+        torch.manual_seed(0)
+        actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+        critic = make_critic(cfg.agent, "cpu")
+        with torch.no_grad():
+            td = critic(env.rollout(4, actor))
+        loss, _ = make_loss(actor, critic, cfg.agent)
+        batch = td.reshape(-1)
+        out = loss(batch)
+        outputs[penalty] = out
+        ddpg_objective(out).backward()
+        grads[penalty] = [p.grad.clone() for p in loss.actor_network_params.values(True, True) if p.grad is not None]
+        if penalty:
+            pre_tanh = actor_backbone(actor)(batch["observation"])
+            torch.testing.assert_close(out["loss_preactivation"], penalty * pre_tanh.pow(2).mean())
+    assert "loss_preactivation" not in outputs[0.0]
+    torch.testing.assert_close(outputs[0.5]["loss_actor"], outputs[0.0]["loss_actor"])  # -Q, unchanged
+    assert not torch.allclose(grads[0.5][0], grads[0.0][0])  # and the penalty reaches the actor
 
 
 COMBOS = list(itertools.product(GROUPS["reward"], GROUPS["current"], GROUPS["sse"]))

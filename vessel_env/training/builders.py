@@ -4,7 +4,8 @@ make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
 make_critic         ValueOperator on (observation, action), action entering at layer 2
 make_exploration    actor + OrnsteinUhlenbeckProcessModule
-make_loss           DDPGLoss (delayed actor and value) with a TD(0) target, + SoftUpdate (one fused lerp)
+make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) with a TD(0) target,
+                    + SoftUpdate (one fused lerp)
 make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
 make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
 make_optimizers     Adam (fused kernels) for actor and critic
@@ -142,8 +143,53 @@ class FusedSoftUpdate(SoftUpdate):
         torch._foreach_lerp_(targets, sources, 1 - self.eps)
 
 
-def make_loss(actor, critic, agent: AgentConfig) -> tuple[DDPGLoss, SoftUpdate]:
-    loss = DDPGLoss(actor, critic, delay_actor=True, delay_value=True, loss_function="l2")
+class PenalisedDDPGLoss(DDPGLoss):
+    """TorchRL's DDPGLoss, plus `loss_preactivation` = c * mean(pre-tanh actor output ** 2).
+
+    The penalty is read from the actor forward that the actor loss already runs (the actor writes
+    its pre-tanh output to `action_param`), so it costs no extra network call; with c = 0 the loss
+    is DDPGLoss exactly and no `loss_preactivation` is written. `loss_actor` below is TorchRL
+    0.14's `DDPGLoss.loss_actor` with the penalty read off its intermediate tensordict.
+    """
+
+    def __init__(self, *args, preactivation_penalty: float = 0.0, preactivation_key: str = "action_param", **kwargs):
+        super().__init__(*args, **kwargs)
+        self.preactivation_penalty = float(preactivation_penalty)
+        self.preactivation_key = preactivation_key
+
+    def loss_actor(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
+        weights = self._maybe_get_priority_weight(tensordict)
+        td_copy = tensordict.select(*self.actor_in_keys, *self.value_exclusive_keys, strict=False).detach()
+        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+            td_copy = self.actor_network(td_copy)
+        with self._cached_detached_value_params.to_module(self.value_network, preserve_module_state=False):
+            td_copy = self.value_network(td_copy)
+        loss_actor = -td_copy.get(self.tensor_keys.state_action_value).squeeze(-1)
+        loss_actor = self._reduce_loss(loss_actor, tensordict=tensordict, weights=weights)
+        metadata = {}
+        if self.preactivation_penalty > 0:
+            pre_tanh = td_copy.get(self.preactivation_key)
+            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
+        self._clear_weakrefs(
+            tensordict,
+            loss_actor,
+            "value_network_params",
+            "target_value_network_params",
+            "target_actor_network_params",
+            "actor_network_params",
+        )
+        return loss_actor, metadata
+
+
+def make_loss(actor, critic, agent: AgentConfig) -> tuple[PenalisedDDPGLoss, SoftUpdate]:
+    loss = PenalisedDDPGLoss(
+        actor,
+        critic,
+        delay_actor=True,
+        delay_value=True,
+        loss_function="l2",
+        preactivation_penalty=agent.preactivation_penalty,
+    )
     loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
     return loss, FusedSoftUpdate(loss, tau=agent.tau)
 
@@ -176,12 +222,14 @@ def make_multistep(agent: AgentConfig) -> NStepTargets | None:
 
 
 def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
-    """The scalar to back-propagate: the actor and value losses only.
+    """The scalar to back-propagate: the actor and value losses (and the pre-tanh penalty) only.
 
     DDPGLoss also returns `pred_value` (and `target_value`), with a gradient attached to the
     former: summing every key would add sum(Q) to the critic's objective.
     """
-    return loss_td["loss_actor"] + loss_td["loss_value"]
+    objective = loss_td["loss_actor"] + loss_td["loss_value"]
+    penalty = loss_td.get("loss_preactivation", None)
+    return objective if penalty is None else objective + penalty
 
 
 def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:

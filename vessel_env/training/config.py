@@ -102,7 +102,7 @@ class TrainConfig:
     # torch intra-op threads; 0 keeps torch's default (one per core). One thread measured ~2.4x faster
     # than two on the 2-core CPU (26 s vs 11 s per default iteration): the ops are too small to share
     num_threads: int = 1
-    compile_update: bool = False  # torch.compile DDPGLoss (see benchmarks/train_throughput.py)
+    compile_update: bool = False  # torch.compile the DDPG loss (README, Training throughput)
     progress: bool = True
     resume: str | None = None  # a run directory to continue
 

@@ -26,7 +26,6 @@ from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
-    actor_backbone,
     ddpg_objective,
     make_actor,
     make_critic,
@@ -128,7 +127,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     loss, target_updater = make_loss(actor, critic, cfg.agent)
     opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
-    # torch.compile of DDPGLoss's forward (and, through AOTAutograd, its backward): ~40 s to compile
+    # torch.compile of the loss's forward (and, through AOTAutograd, its backward): ~12 s to compile,
+    # ~25 % faster updates at batch 64 on the 2-core CPU (benchmarks/train_throughput.py)
     loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
@@ -191,7 +191,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["frames"] += batch.numel()
             buffer.extend(batch.select(*replay_keys).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
-            losses = _update(loss_fn, actor, target_updater, opt_actor, opt_critic, buffer, cfg, state)
+            losses = _update(loss_fn, target_updater, opt_actor, opt_critic, buffer, cfg, state)
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
@@ -247,36 +247,36 @@ def _step_rewards(batch) -> torch.Tensor:
     return original if original is not None else batch.get(("next", "reward"))
 
 
-def _update(loss, actor, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
-    """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written)."""
-    totals = torch.zeros(3, device=cfg.train.device)
+def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
+    """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written).
+
+    Nothing is read back to the host inside the loop: the losses of every update are kept on the
+    device and checked once at the end, which names the first update that went non-finite.
+    """
     n = cfg.train.updates_per_iteration
-    for _ in range(n):
-        sample = buffer.sample().to(cfg.train.device)
-        loss_td = loss(sample)
+    stats = torch.empty(n, 4, device=cfg.train.device)  # objective, loss_actor, loss_value, mean Q
+    for i in range(n):
+        loss_td = loss(buffer.sample().to(cfg.train.device))
         objective = ddpg_objective(loss_td)
-        if cfg.agent.preactivation_penalty > 0:
-            # the backbone (scale -> MLP, a plain nn.Module) shares its parameters with the loss's
-            # actor_network_params; calling it on the tensor skips the TensorDict machinery
-            pre_tanh = actor_backbone(actor)(sample.get("observation"))
-            objective = objective + cfg.agent.preactivation_penalty * pre_tanh.pow(2).mean()
-        if not torch.isfinite(objective):
-            raise FloatingPointError(
-                f"non-finite DDPG loss at update {state['updates'] + 1} (iteration {state['iteration']}): "
-                f"loss_actor={float(loss_td['loss_actor'])}, loss_value={float(loss_td['loss_value'])}; "
-                "the last good checkpoint is kept"
-            )
         opt_actor.zero_grad(set_to_none=True)
         opt_critic.zero_grad(set_to_none=True)
         objective.backward()
         opt_critic.step()
         opt_actor.step()
         target_updater.step()
-        state["updates"] += 1
-        totals += torch.stack(
-            [loss_td["loss_actor"].detach(), loss_td["loss_value"].detach(), loss_td["pred_value"].detach().mean()]
+        with torch.no_grad():
+            q_mean = loss_td["pred_value"].mean()
+            stats[i] = torch.stack([objective, loss_td["loss_actor"], loss_td["loss_value"], q_mean])
+    finite = torch.isfinite(stats).all(-1)
+    if not bool(finite.all()):
+        first = int((~finite).nonzero()[0])
+        raise FloatingPointError(
+            f"non-finite DDPG loss at update {state['updates'] + first + 1} (iteration {state['iteration']}): "
+            f"loss_actor={float(stats[first, 1])}, loss_value={float(stats[first, 2])}; "
+            "the last good checkpoint is kept"
         )
-    means = (totals / max(n, 1)).tolist()
+    state["updates"] += n
+    means = stats[:, 1:].mean(0).tolist()
     return dict(zip(("loss_actor", "loss_value", "q_mean"), means, strict=True)) if n else {}
 
 
