@@ -18,6 +18,7 @@ from torchrl.objectives import SoftUpdate
 
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
+    REPLAY_KEYS,
     FusedSoftUpdate,
     NStepTargets,
     actor_backbone,
@@ -27,6 +28,8 @@ from vessel_env.training.builders import (
     make_env,
     make_loss,
     make_multistep,
+    make_optimizers,
+    make_replay_buffer,
 )
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.trainer import train
@@ -232,6 +235,36 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
     for a, b in zip(full, resumed, strict=True):
         a.pop("wall_time_s"), b.pop("wall_time_s")
         assert a == b
+
+
+def test_update_draws_a_fresh_replay_batch_for_every_update():
+    """Batches are drawn SAMPLE_CHUNK updates at a time; each update still gets its own batch."""
+    cfg = to_config(compose_cfg([*TINY, "agent.batch_size=8"]))
+    env = make_env(cfg)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    critic = make_critic(cfg.agent, "cpu")
+    with torch.no_grad():
+        td = critic(env.rollout(6, actor))
+    loss, updater = make_loss(actor, critic, cfg.agent)
+    opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
+    buffer = make_replay_buffer(100, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer.extend(td.reshape(-1).select(*REPLAY_KEYS))
+    seen = []
+
+    def recording_loss(batch):
+        seen.append(batch["observation"].clone())
+        return loss(batch)
+
+    n = 2 * trainer_module.SAMPLE_CHUNK + 3
+    cfg.train.updates_per_iteration = n
+    state = {"updates": 0, "iteration": 1}
+    out = trainer_module._update(recording_loss, updater, opt_actor, opt_critic, buffer, cfg, state)
+    assert state["updates"] == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
+    assert all(b.shape == (8, 6) for b in seen)
+    stacked = torch.stack(seen)
+    assert all(not torch.equal(stacked[i], stacked[i + 1]) for i in range(n - 1))
+    # every stored transition is reachable: 12 transitions, 1624 draws
+    assert torch.unique(stacked.reshape(-1, 6), dim=0).shape[0] == 12
 
 
 def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path, monkeypatch):

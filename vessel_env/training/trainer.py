@@ -247,16 +247,25 @@ def _step_rewards(batch) -> torch.Tensor:
     return original if original is not None else batch.get(("next", "reward"))
 
 
+SAMPLE_CHUNK = 100  # updates whose replay batches are drawn at once
+
+
 def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
     """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written).
 
     Nothing is read back to the host inside the loop: the losses of every update are kept on the
     device and checked once at the end, which names the first update that went non-finite.
     """
-    n = cfg.train.updates_per_iteration
+    n, batch_size = cfg.train.updates_per_iteration, cfg.agent.batch_size
     stats = torch.empty(n, 4, device=cfg.train.device)  # objective, loss_actor, loss_value, mean Q
     for i in range(n):
-        loss_td = loss(buffer.sample().to(cfg.train.device))
+        if i % SAMPLE_CHUNK == 0:
+            # the batches of the next SAMPLE_CHUNK updates in one draw (each is still an i.i.d.
+            # uniform sample of the buffer, which does not change during the loop): one gather per
+            # key instead of one per key and update
+            draws = min(SAMPLE_CHUNK, n - i)
+            batches = buffer.sample(batch_size=draws * batch_size).to(cfg.train.device).split(batch_size)
+        loss_td = loss(batches[i % SAMPLE_CHUNK])
         objective = ddpg_objective(loss_td)
         opt_actor.zero_grad(set_to_none=True)
         opt_critic.zero_grad(set_to_none=True)
