@@ -120,16 +120,22 @@ def test_bad_resume_dir_is_named(tmp_path):
         train(compose_cfg([*TINY, f"train.resume={tmp_path / 'nope'}"]), output_dir=tmp_path / "run")
 
 
-def test_objective_uses_only_the_loss_terms():
-    """DDPGLoss's pred_value carries a gradient: summing every key would add sum(Q) to the critic."""
-    cfg = to_config(compose_cfg(TINY))
+def _agent_on_rollout(overrides=(), steps: int = 4):
+    """The TINY config's actor and loss (seed 0), with a rollout of `steps` steps (Q filled in)."""
+    cfg = to_config(compose_cfg([*TINY, *overrides]))
     env = make_env(cfg)
+    torch.manual_seed(0)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
     critic = make_critic(cfg.agent, "cpu")
     with torch.no_grad():
-        td = critic(env.rollout(4, actor))
-    loss, _ = make_loss(actor, critic, cfg.agent)
-    batch = td.reshape(-1)
+        td = critic(env.rollout(steps, actor))
+    loss, updater = make_loss(actor, critic, cfg.agent)
+    return cfg, actor, loss, updater, td.reshape(-1)
+
+
+def test_objective_uses_only_the_loss_terms():
+    """DDPGLoss's pred_value carries a gradient: summing every key would add sum(Q) to the critic."""
+    _, _, loss, _, batch = _agent_on_rollout()
 
     def critic_grad(objective_fn):
         loss.zero_grad()
@@ -148,15 +154,7 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward():
     """loss_preactivation = c * mean(pre-tanh^2) of the online actor; c = 0 is DDPGLoss's output."""
     outputs, grads = {}, {}
     for penalty in (0.0, 0.5):
-        cfg = to_config(compose_cfg([*TINY, f"agent.preactivation_penalty={penalty}"]))
-        env = make_env(cfg)
-        torch.manual_seed(0)
-        actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-        critic = make_critic(cfg.agent, "cpu")
-        with torch.no_grad():
-            td = critic(env.rollout(4, actor))
-        loss, _ = make_loss(actor, critic, cfg.agent)
-        batch = td.reshape(-1)
+        _, actor, loss, _, batch = _agent_on_rollout([f"agent.preactivation_penalty={penalty}"])
         out = loss(batch)
         outputs[penalty] = out
         ddpg_objective(out).backward()
@@ -239,16 +237,10 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
 
 def test_update_draws_a_fresh_replay_batch_for_every_update():
     """Batches are drawn SAMPLE_CHUNK updates at a time; each update still gets its own batch."""
-    cfg = to_config(compose_cfg([*TINY, "agent.batch_size=8"]))
-    env = make_env(cfg)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    critic = make_critic(cfg.agent, "cpu")
-    with torch.no_grad():
-        td = critic(env.rollout(6, actor))
-    loss, updater = make_loss(actor, critic, cfg.agent)
+    cfg, _, loss, updater, transitions = _agent_on_rollout(["agent.batch_size=8"], steps=6)
     opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
     buffer = make_replay_buffer(100, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
-    buffer.extend(td.reshape(-1).select(*REPLAY_KEYS))
+    buffer.extend(transitions.select(*REPLAY_KEYS))
     seen = []
 
     def recording_loss(batch):
