@@ -7,7 +7,9 @@
    Adam x2 -> SoftUpdate), eager and (batch 64) compiled as `train.compile_update=true` does, next
    to a plain-PyTorch DDPG update of the same networks on the same data: tensors indexed with
    randint, the same TD target (10-step, gamma^n), fused Adam and one foreach lerp. Candidates are
-   timed in alternating blocks of 25 updates. The ratio plain-rate / project-rate is the time
+   timed in alternating blocks of 100 updates (one `_update` call per block: the replay draw of
+   SAMPLE_CHUNK = 100 batches and the once-per-call loss check are paid as in training, where one
+   call makes 1000 updates). The ratio plain-rate / project-rate is the time
    overhead of the TorchRL path.
 2. Collection frames/s: TorchRL's Collector over the default (compiled) env with the actor and OU
    noise in the loop, one iteration of the default training (16 ships x 1000 steps).
@@ -28,6 +30,7 @@ from hydra import compose, initialize_config_dir
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
+    activation_class,
     make_actor,
     make_critic,
     make_env,
@@ -38,7 +41,7 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.config import register_configs, to_config
-from vessel_env.training.trainer import _update, train
+from vessel_env.training.trainer import SAMPLE_CHUNK, _update, train
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -117,7 +120,7 @@ class PlainDDPG:
             torch._foreach_lerp_(self.targets, self.sources, self.tau)
 
 
-def interleaved_rates(fns: dict, n: int, block: int = 25) -> dict:
+def interleaved_rates(fns: dict, n: int, block: int = SAMPLE_CHUNK) -> dict:
     """Updates/s of each fn(k) (k updates per call), timed in alternating blocks of `block` updates.
 
     Alternating the candidates block by block exposes them to the same machine state (frequency,
@@ -135,11 +138,17 @@ def interleaved_rates(fns: dict, n: int, block: int = 25) -> dict:
     return {name: max(n // block, 1) * block / seconds for name, seconds in elapsed.items()}
 
 
-def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> dict:
-    """Updates/s of the project's update path (eager, and compiled if asked) and of PlainDDPG."""
+def project_update(cfg, buffer_data, compiled: bool):
+    """fn(k): k updates through `trainer._update`, on networks, optimisers and a buffer of its own.
+
+    The eager and the compiled candidate must not share one loss module: calling the module eagerly
+    between compiled calls cost the compiled one ~15 % here (1.34x instead of 1.13-1.17x).
+    Returns (fn, actor, critic, buffer, action bound).
+    """
     env = make_env(cfg)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    critic = make_critic(cfg.agent, "cpu")
+    torch.manual_seed(0)  # the same initial networks for every candidate
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu", activation_class(compiled))
+    critic = make_critic(cfg.agent, "cpu", activation_class(compiled))
     with torch.no_grad():
         critic(actor(env.fake_tensordict()))
     loss, updater = make_loss(actor, critic, cfg.agent)
@@ -147,27 +156,31 @@ def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> dict:
     buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(buffer_data)
     state = {"updates": 0, "iteration": 0}
+    loss_fn = torch.compile(loss) if compiled else loss  # what train.compile_update=true does
 
-    def project(loss_fn):
-        def run(k: int) -> None:
-            cfg.train.updates_per_iteration = k
-            _update(loss_fn, updater, opt_a, opt_c, buffer, cfg, state)
+    def run(k: int) -> None:
+        cfg.train.updates_per_iteration = k
+        _update(loss_fn, updater, opt_a, opt_c, buffer, cfg, state)
 
-        return run
+    if compiled:
+        t0 = time.perf_counter()
+        run(2)
+        print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
+    return run, actor, critic, buffer, float(env.action_spec_unbatched.space.high.reshape(-1)[0])
 
-    plain = PlainDDPG(actor, critic, buffer, cfg, float(env.action_spec_unbatched.space.high.reshape(-1)[0]))
+
+def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> dict:
+    """Updates/s of the project's update path (eager, and compiled if asked) and of PlainDDPG."""
+    project, actor, critic, buffer, high = project_update(cfg, buffer_data, compiled=False)
+    plain = PlainDDPG(actor, critic, buffer, cfg, high)
 
     def plain_run(k: int) -> None:
         for _ in range(k):
             plain.update()
 
-    fns = {"project": project(loss), "plain": plain_run}
+    fns = {"project": project, "plain": plain_run}
     if compiled:
-        compiled_loss = torch.compile(loss)  # what train.compile_update=true does
-        t0 = time.perf_counter()
-        project(compiled_loss)(2)
-        print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
-        fns["compiled"] = project(compiled_loss)
+        fns["compiled"] = project_update(cfg, buffer_data, compiled=True)[0]
     return interleaved_rates(fns, n)
 
 
@@ -196,7 +209,7 @@ def main() -> None:
     print(f"{'batch':>6} {'project /s':>11} {'plain /s':>9} {'time ratio':>11} {'compiled /s':>12} {'ratio':>6}")
     for batch in (64, 256, 1024):
         bcfg = config([f"agent.batch_size={batch}"])
-        n = args.updates if batch < 1024 else max(args.updates // 4, 25)
+        n = args.updates if batch < 1024 else max(args.updates // 4, SAMPLE_CHUNK)
         rates = update_rates(bcfg, data, n, compiled=batch == 64 and not args.no_compile)
         ups, plain, comp = rates["project"], rates["plain"], rates.get("compiled", float("nan"))
         print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>10.2f}x {comp:>12.0f} {plain / comp:>5.2f}x")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 import json
 import subprocess
@@ -19,8 +20,10 @@ from torchrl.objectives import SoftUpdate
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
     REPLAY_KEYS,
+    CompiledReLU,
     FusedSoftUpdate,
     NStepTargets,
+    activation_class,
     actor_backbone,
     ddpg_objective,
     make_actor,
@@ -338,6 +341,32 @@ def test_preactivation_penalty_changes_the_actor_update(tmp_path):
     assert weights[0.0].keys() == weights[5.0].keys()
     changed = [k for k in weights[0.0] if not torch.equal(weights[0.0][k], weights[5.0][k])]
     assert changed  # same seed, same data: only the penalty differs
+
+
+def test_compiled_relu_has_relus_values_and_gradients():
+    x = torch.tensor([[-2.0, -0.0, 0.0, 1e-30, 3.0], [0.5, -1e-30, 0.0, -4.0, 2.0]])
+    grad_out = torch.tensor([[1.0, -2.0, 3.0, -4.0, 5.0], [-6.0, 7.0, -8.0, 9.0, 1.5]])
+    grads = {}
+    for cls in (torch.nn.ReLU, CompiledReLU):
+        xi = x.clone().requires_grad_(True)
+        out = cls()(xi)
+        out.backward(grad_out)
+        torch.testing.assert_close(out, torch.relu(x))
+        grads[cls] = xi.grad
+    assert torch.equal(grads[torch.nn.ReLU], grads[CompiledReLU])
+    assert torch.equal(grads[CompiledReLU], torch.where(x > 0, grad_out, 0.0))
+    # without gradients (collection, evaluation) and under tracing (the export) it is plain relu
+    with torch.no_grad():
+        assert torch.equal(CompiledReLU()(x), torch.relu(x))
+    net = torch.nn.Sequential(torch.nn.Linear(5, 3), CompiledReLU())
+    traced = torch.jit.trace(net, x)
+    graph = str(traced.inlined_graph)
+    assert "aten::relu" in graph and "PythonOp" not in graph
+    saved = io.BytesIO()
+    torch.jit.save(traced, saved)
+    saved.seek(0)
+    assert torch.equal(torch.jit.load(saved)(x), net(x))
+    assert activation_class(True) is CompiledReLU and activation_class(False) is torch.nn.ReLU
 
 
 def test_fused_soft_update_is_torchrls_soft_update():

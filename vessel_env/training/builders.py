@@ -2,6 +2,7 @@
 
 make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is_init`)
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
+                    (ReLU: nn.ReLU, or CompiledReLU for a compiled update)
 make_critic         ValueOperator on (observation, action), action entering at layer 2
 make_exploration    actor + OrnsteinUhlenbeckProcessModule
 make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) with a TD(0) target,
@@ -51,15 +52,58 @@ class ObservationScale(nn.Module):
         return observation / self.scale.to(observation.dtype)
 
 
+class _ReLUFromOutput(torch.autograd.Function):
+    """relu, with its backward written on the saved output: grad * sign(out).
+
+    For out = relu(x) >= 0 this is threshold_backward(grad, out, 0), the gradient of nn.ReLU
+    (0 at x <= 0). Written this way, Inductor fuses the mask into the multiply instead of saving
+    a boolean mask in the forward; on the AVX-512 CPU here its kernels that store or load
+    boolean masks ran ~10x slower than eager (README, Training throughput).
+    """
+
+    @staticmethod
+    def forward(x: torch.Tensor) -> torch.Tensor:
+        return torch.relu(x)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output) -> None:
+        ctx.save_for_backward(output)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        (out,) = ctx.saved_tensors
+        return grad * out.sign()
+
+
+class CompiledReLU(nn.ReLU):
+    """nn.ReLU for networks trained through torch.compile (`train.compile_update=true`).
+
+    With gradients it goes through `_ReLUFromOutput`; without (collection, evaluation) and under
+    `torch.jit.trace` (the actor export) it is torch.relu. Eagerly the autograd Function's Python
+    overhead made the update ~5 % slower, so eager training keeps nn.ReLU; the two have the same
+    values and gradients and no parameters, so checkpoints load into either.
+    """
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if torch.jit.is_tracing() or not (torch.is_grad_enabled() and x.requires_grad):
+            return torch.relu(x)
+        return _ReLUFromOutput.apply(x)
+
+
+def activation_class(compile_update: bool) -> type[nn.ReLU]:
+    """The networks' ReLU: CompiledReLU when the update is compiled, else nn.ReLU."""
+    return CompiledReLU if compile_update else nn.ReLU
+
+
 class ScaledQNet(nn.Module):
     """DDPG critic Q(s, a) of Lillicrap et al. (2016): the action joins at the second layer."""
 
-    def __init__(self, agent: AgentConfig) -> None:
+    def __init__(self, agent: AgentConfig, activation: type[nn.Module] = nn.ReLU) -> None:
         super().__init__()
         self.scale = ObservationScale(agent.observation_scale)
         self.q = DdpgMlpQNet(
-            mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": nn.ReLU},
-            mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": nn.ReLU},
+            mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": activation},
+            mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": activation},
         )
 
     def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
@@ -82,8 +126,10 @@ def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = Non
     return TransformedEnv(base, InitTracker())
 
 
-def make_actor(agent: AgentConfig, action_spec, device: str | torch.device) -> TensorDictSequential:
-    mlp = MLP(in_features=6, out_features=1, num_cells=agent.actor_hidden, activation_class=nn.ReLU)
+def make_actor(
+    agent: AgentConfig, action_spec, device: str | torch.device, activation: type[nn.Module] = nn.ReLU
+) -> TensorDictSequential:
+    mlp = MLP(in_features=6, out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
     ddpg_init_last_layer(mlp, 3e-3)
     backbone = TensorDictModule(
         nn.Sequential(ObservationScale(agent.observation_scale), mlp),
@@ -99,8 +145,8 @@ def actor_backbone(actor: TensorDictSequential) -> nn.Module:
     return actor[0].module
 
 
-def make_critic(agent: AgentConfig, device: str | torch.device) -> ValueOperator:
-    return ValueOperator(ScaledQNet(agent), in_keys=["observation", "action"]).to(device)
+def make_critic(agent: AgentConfig, device: str | torch.device, activation: type[nn.Module] = nn.ReLU) -> ValueOperator:
+    return ValueOperator(ScaledQNet(agent, activation), in_keys=["observation", "action"]).to(device)
 
 
 def make_exploration(

@@ -26,6 +26,7 @@ from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
+    activation_class,
     ddpg_objective,
     make_actor,
     make_critic,
@@ -120,8 +121,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
 
     env = make_env(cfg)
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, device)
-    critic = make_critic(cfg.agent, device)
+    activation = activation_class(cfg.train.compile_update)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, device, activation)
+    critic = make_critic(cfg.agent, device, activation)
     with torch.no_grad():  # materialise the critic's lazy first layer
         critic(actor(env.fake_tensordict()))
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
