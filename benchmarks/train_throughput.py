@@ -4,7 +4,7 @@
 
 1. Update steps/s at batch 64, 256, 1024 through the project's update path
    (`trainer._update`: TensorDictReplayBuffer.sample -> DDPGLoss (+ pre-tanh penalty) -> fused
-   Adam x2 -> SoftUpdate), eager and (batch 64) compiled as `train.compile_update=true` does, next
+   Adam x2 -> SoftUpdate), eager and compiled as `train.compile_update=true` does, next
    to a plain-PyTorch DDPG update of the same networks on the same data: tensors indexed with
    randint, the same TD target (10-step, gamma^n), fused Adam and one foreach lerp. Candidates are
    timed in alternating blocks of 100 updates (one `_update` call per block: the replay draw of
@@ -189,7 +189,7 @@ def main() -> None:
     parser.add_argument("--updates", type=int, default=1000, help="updates per candidate at each batch size")
     parser.add_argument("--iterations", type=int, default=3, help="iterations of the end-to-end training")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
-    parser.add_argument("--no-compile", action="store_true", help="skip the compiled-loss timing at batch 64")
+    parser.add_argument("--no-compile", action="store_true", help="skip the compiled-update timings")
     args = parser.parse_args()
     register_configs()
     if args.threads:
@@ -210,7 +210,7 @@ def main() -> None:
     for batch in (64, 256, 1024):
         bcfg = config([f"agent.batch_size={batch}"])
         n = args.updates if batch < 1024 else max(args.updates // 4, SAMPLE_CHUNK)
-        rates = update_rates(bcfg, data, n, compiled=batch == 64 and not args.no_compile)
+        rates = update_rates(bcfg, data, n, compiled=not args.no_compile)
         ups, plain, comp = rates["project"], rates["plain"], rates.get("compiled", float("nan"))
         print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>10.2f}x {comp:>12.0f} {plain / comp:>5.2f}x")
 
