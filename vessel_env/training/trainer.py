@@ -129,8 +129,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     loss, target_updater = make_loss(actor, critic, cfg.agent)
     opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
-    # torch.compile of the loss's forward (and, through AOTAutograd, its backward): ~12 s to compile,
-    # ~25 % faster updates at batch 64 on the 2-core CPU (benchmarks/train_throughput.py)
+    # torch.compile of the loss's forward (and, through AOTAutograd, its backward), 13-23 s to compile:
+    # with CompiledReLU the update then runs at the plain-PyTorch update's speed, ~1.7x the eager one
+    # at batch 64 on the 2-core CPU (benchmarks/train_throughput.py)
     loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
