@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import copy
 import time
+from dataclasses import replace
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
@@ -30,14 +31,11 @@ from hydra import compose, initialize_config_dir
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
-    activation_class,
     make_actor,
-    make_critic,
+    make_agent,
     make_env,
     make_exploration,
-    make_loss,
     make_multistep,
-    make_optimizers,
     make_replay_buffer,
 )
 from vessel_env.training.config import register_configs, to_config
@@ -145,28 +143,23 @@ def project_update(cfg, buffer_data, compiled: bool):
     between compiled calls cost the compiled one ~15 % here (1.34x instead of 1.13-1.17x).
     Returns (fn, actor, critic, buffer, action bound).
     """
+    cfg = replace(cfg, train=replace(cfg.train, compile_update=compiled))
     env = make_env(cfg)
     torch.manual_seed(0)  # the same initial networks for every candidate
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu", activation_class(compiled))
-    critic = make_critic(cfg.agent, "cpu", activation_class(compiled))
-    with torch.no_grad():
-        critic(actor(env.fake_tensordict()))
-    loss, updater = make_loss(actor, critic, cfg.agent)
-    opt_a, opt_c = make_optimizers(loss, cfg.agent)
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())  # as train() builds it
     buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(buffer_data)
     state = {"updates": 0, "iteration": 0}
-    loss_fn = torch.compile(loss) if compiled else loss  # what train.compile_update=true does
 
     def run(k: int) -> None:
         cfg.train.updates_per_iteration = k
-        _update(loss_fn, updater, opt_a, opt_c, buffer, cfg, state)
+        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state)
 
     if compiled:
         t0 = time.perf_counter()
         run(2)
         print(f"       (compiling the loss took {time.perf_counter() - t0:.0f} s)")
-    return run, actor, critic, buffer, float(env.action_spec_unbatched.space.high.reshape(-1)[0])
+    return run, agent.actor, agent.critic, buffer, float(env.action_spec_unbatched.space.high.reshape(-1)[0])
 
 
 def update_rates(cfg, buffer_data, n: int, compiled: bool = False) -> dict:

@@ -26,12 +26,9 @@ from vessel_env.training.builders import (
     activation_class,
     actor_backbone,
     ddpg_objective,
-    make_actor,
-    make_critic,
+    make_agent,
     make_env,
-    make_loss,
     make_multistep,
-    make_optimizers,
     make_replay_buffer,
 )
 from vessel_env.training.config import register_configs, to_config
@@ -124,21 +121,20 @@ def test_bad_resume_dir_is_named(tmp_path):
 
 
 def _agent_on_rollout(overrides=(), steps: int = 4):
-    """The TINY config's actor and loss (seed 0), with a rollout of `steps` steps (Q filled in)."""
+    """The TINY config's agent (seed 0), with a rollout of its actor of `steps` steps (Q filled in)."""
     cfg = to_config(compose_cfg([*TINY, *overrides]))
     env = make_env(cfg)
     torch.manual_seed(0)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    critic = make_critic(cfg.agent, "cpu")
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
     with torch.no_grad():
-        td = critic(env.rollout(steps, actor))
-    loss, updater = make_loss(actor, critic, cfg.agent)
-    return cfg, actor, loss, updater, td.reshape(-1)
+        td = agent.critic(env.rollout(steps, agent.actor))
+    return cfg, agent, td.reshape(-1)
 
 
 def test_objective_uses_only_the_loss_terms():
     """DDPGLoss's pred_value carries a gradient: summing every key would add sum(Q) to the critic."""
-    _, _, loss, _, batch = _agent_on_rollout()
+    _, agent, batch = _agent_on_rollout()
+    loss = agent.loss
 
     def critic_grad(objective_fn):
         loss.zero_grad()
@@ -157,7 +153,8 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward():
     """loss_preactivation = c * mean(pre-tanh^2) of the online actor; c = 0 is DDPGLoss's output."""
     outputs, grads = {}, {}
     for penalty in (0.0, 0.5):
-        _, actor, loss, _, batch = _agent_on_rollout([f"agent.preactivation_penalty={penalty}"])
+        _, agent, batch = _agent_on_rollout([f"agent.preactivation_penalty={penalty}"])
+        actor, loss = agent.actor, agent.loss
         out = loss(batch)
         outputs[penalty] = out
         ddpg_objective(out).backward()
@@ -214,10 +211,7 @@ def test_exported_actor_loads_standalone_and_matches(tmp_path):
     ckpt = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
     typed = to_config(cfg)
     env = make_env(typed)
-    actor = make_actor(typed.agent, env.action_spec_unbatched, "cpu")
-    critic = make_critic(typed.agent, "cpu")
-    critic(actor(env.fake_tensordict()))
-    loss, _ = make_loss(actor, critic, typed.agent)
+    actor, _, loss, *_ = make_agent(typed, env.action_spec_unbatched, env.fake_tensordict())
     loss.load_state_dict(ckpt["loss"])
     obs = torch.tensor([[20.0, 1.0, 0.1, 0.001, 0.0, 0.0]])
     with loss.actor_network_params.to_module(actor):
@@ -240,20 +234,20 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
 
 def test_update_draws_a_fresh_replay_batch_for_every_update():
     """Batches are drawn SAMPLE_CHUNK updates at a time; each update still gets its own batch."""
-    cfg, _, loss, updater, transitions = _agent_on_rollout(["agent.batch_size=8"], steps=6)
-    opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
+    cfg, agent, transitions = _agent_on_rollout(["agent.batch_size=8"], steps=6)
     buffer = make_replay_buffer(100, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(transitions.select(*REPLAY_KEYS))
     seen = []
 
     def recording_loss(batch):
         seen.append(batch["observation"].clone())
-        return loss(batch)
+        return agent.loss(batch)
 
     n = 2 * trainer_module.SAMPLE_CHUNK + 3
     cfg.train.updates_per_iteration = n
     state = {"updates": 0, "iteration": 1}
-    out = trainer_module._update(recording_loss, updater, opt_actor, opt_critic, buffer, cfg, state)
+    updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
+    out = trainer_module._update(recording_loss, *updaters, buffer, cfg, state)
     assert state["updates"] == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
     assert all(b.shape == (8, 6) for b in seen)
     stacked = torch.stack(seen)
@@ -375,11 +369,7 @@ def test_fused_soft_update_is_torchrls_soft_update():
     results = []
     for updater_cls in (SoftUpdate, FusedSoftUpdate):
         torch.manual_seed(0)
-        actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-        critic = make_critic(cfg.agent, "cpu")
-        with torch.no_grad():
-            critic(actor(env.fake_tensordict()))
-        loss, _ = make_loss(actor, critic, cfg.agent)
+        loss = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict()).loss
         updater = updater_cls(loss, tau=0.1)
         with torch.no_grad():  # move the online networks away from their targets
             for p in loss.actor_network_params.values(True, True):

@@ -10,9 +10,12 @@ make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) with 
 make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
 make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
 make_optimizers     Adam (fused kernels) for actor and critic
+make_agent          all of the above that learns: actor, critic, loss (compiled if asked), optimisers
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import torch
 from tensordict import TensorDictBase
@@ -286,6 +289,34 @@ def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Ada
         torch.optim.Adam(actor_params, lr=agent.actor_lr, fused=True),
         torch.optim.Adam(critic_params, lr=agent.critic_lr, fused=True),
     )
+
+
+class Agent(NamedTuple):
+    actor: TensorDictSequential
+    critic: ValueOperator
+    loss: PenalisedDDPGLoss
+    loss_fn: PenalisedDDPGLoss  # the loss, or its torch.compile (`train.compile_update=true`)
+    target_updater: SoftUpdate
+    opt_actor: torch.optim.Adam
+    opt_critic: torch.optim.Adam
+
+
+def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Agent:
+    """Actor, critic (its lazy first layer materialised on `fake_tensordict`), loss, optimisers.
+
+    With `train.compile_update` the networks use CompiledReLU and `loss_fn` is torch.compile of the
+    loss (forward and, through AOTAutograd, backward; 13-23 s to compile): the update then runs at
+    the plain-PyTorch update's speed, ~1.7x the eager one at batch 64 on the 2-core CPU
+    (benchmarks/train_throughput.py).
+    """
+    device, activation = cfg.train.device, activation_class(cfg.train.compile_update)
+    actor = make_actor(cfg.agent, action_spec, device, activation)
+    critic = make_critic(cfg.agent, device, activation)
+    with torch.no_grad():
+        critic(actor(fake_tensordict))
+    loss, target_updater = make_loss(actor, critic, cfg.agent)
+    loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
+    return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
 
 def make_replay_buffer(

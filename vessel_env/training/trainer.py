@@ -26,15 +26,11 @@ from vessel_env.recording import record_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
-    activation_class,
     ddpg_objective,
-    make_actor,
-    make_critic,
+    make_agent,
     make_env,
     make_exploration,
-    make_loss,
     make_multistep,
-    make_optimizers,
     make_replay_buffer,
 )
 from vessel_env.training.checkpoint import export_actor, load_checkpoint, save_atomic
@@ -121,18 +117,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
 
     env = make_env(cfg)
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
-    activation = activation_class(cfg.train.compile_update)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, device, activation)
-    critic = make_critic(cfg.agent, device, activation)
-    with torch.no_grad():  # materialise the critic's lazy first layer
-        critic(actor(env.fake_tensordict()))
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
+    actor = agent.actor
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
-    loss, target_updater = make_loss(actor, critic, cfg.agent)
-    opt_actor, opt_critic = make_optimizers(loss, cfg.agent)
-    # torch.compile of the loss's forward (and, through AOTAutograd, its backward), 13-23 s to compile:
-    # with CompiledReLU the update then runs at the plain-PyTorch update's speed, ~1.7x the eager one
-    # at batch 64 on the 2-core CPU (benchmarks/train_throughput.py)
-    loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
     steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-9)
@@ -153,7 +140,12 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         postproc=make_multistep(cfg.agent),
     )
     replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
-    modules = {"loss": loss, "exploration": exploration, "opt_actor": opt_actor, "opt_critic": opt_critic}
+    modules = {
+        "loss": agent.loss,
+        "exploration": exploration,
+        "opt_actor": agent.opt_actor,
+        "opt_critic": agent.opt_critic,
+    }
     if resume:
         for name, module in modules.items():
             module.load_state_dict(resume[name])
@@ -194,7 +186,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["frames"] += batch.numel()
             buffer.extend(batch.select(*replay_keys).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
-            losses = _update(loss_fn, target_updater, opt_actor, opt_critic, buffer, cfg, state)
+            losses = _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state)
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
