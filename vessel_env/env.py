@@ -31,16 +31,13 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from vessel_env.config import CurrentConfig, CurrentKind, EnvConfig, PathKind, RewardConfig, RewardKind, SSEConfig
-from vessel_env.dynamics import ShipState, current_ned, ship_derivatives
-from vessel_env.integrators import INTEGRATORS
+from vessel_env.config import CurrentConfig, CurrentKind, EnvConfig, PathKind, RewardConfig, SSEConfig
+from vessel_env.control_step import REWARD_TERMS, StepParams, control_step, observe
+from vessel_env.dynamics import ShipState, current_ned
 from vessel_env.mariner import DELTA_MAX
-from vessel_env.path import PathErrors, next_wp_index, path_errors, segment_lengths, wrap_to_pi
-from vessel_env.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
-from vessel_env.sse import integrate_steady_state_error
+from vessel_env.path import PathErrors, path_errors, segment_lengths
 
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
-REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
 SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
@@ -91,12 +88,35 @@ class MarinerPathEnv(EnvBase):
         else:
             self._fixed_waypoints = None
         self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
-        substep = partial(INTEGRATORS[self.env_cfg.integrator.value], h=self.env_cfg.sub_step)
-        self._substep = partial(_substep, substep, U0=self.env_cfg.U0)
+        self._control_step = partial(control_step, self._step_params())
         if self.env_cfg.compile:
-            self._substep = torch.compile(self._substep, dynamic=False)
+            self._control_step = torch.compile(
+                self._control_step, dynamic=False, options={"cpp.enable_tiling_heuristics": False}
+            )
         self._make_spec()
         self.set_seed(seed)
+
+    def _step_params(self) -> StepParams:
+        cfg, rc, sse = self.env_cfg, self.reward_cfg, self.sse_cfg
+        return StepParams(
+            U0=cfg.U0,
+            integrator=cfg.integrator.value,
+            sub_step=cfg.sub_step,
+            substeps=cfg.substeps,
+            control_interval=cfg.control_interval,
+            switch_radius=cfg.path.switch_radius,
+            n_waypoints=self.n_waypoints,
+            reward_kind=rc.kind.value,
+            b=rc.b,
+            a=rc.a,
+            sigma=rc.sigma,
+            c_delta_dot=rc.c_delta_dot,
+            sse_enabled=sse.enabled,
+            k_i=sse.k_i,
+            sse_limit=sse.limit,
+            corridor=cfg.corridor,
+            episode_length=cfg.episode_length,
+        )
 
     # --- specs -------------------------------------------------------------------------------
     def _make_spec(self) -> None:
@@ -205,11 +225,24 @@ class MarinerPathEnv(EnvBase):
         waypoints, wp_index = state["waypoints"], state["wp_index"]
         errors = path_errors(ship.x, ship.y, waypoints, wp_index)
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
-        out = self._output(ship, state, waypoints, wp_index, errors, t=zero, y_ss=zero, delta_c=zero)
-        out["reward_terms"] = TensorDict({name: zero for name in REWARD_TERMS}, batch_size=self.batch_size)
+        psi_tilde, observation = observe(ship, errors, zero, self.env_cfg.U0)
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        out.update({"done": done, "terminated": done.clone(), "truncated": done.clone()})
-        return out
+        return self._output(
+            ship,
+            state,
+            waypoints,
+            wp_index,
+            errors,
+            psi_tilde,
+            observation,
+            t=zero,
+            y_ss=zero,
+            delta_c=zero,
+            reward_terms=dict.fromkeys(REWARD_TERMS, zero),
+            done=done,
+            terminated=done.clone(),
+            truncated=done.clone(),
+        )
 
     def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
         expected = self.state_spec[key]
@@ -245,50 +278,32 @@ class MarinerPathEnv(EnvBase):
 
     # --- step --------------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        cfg, rc = self.env_cfg, self.reward_cfg
         action = self._checked_action(tensordict.get("action"))
         ui = action.squeeze(-1)
         ship0 = ShipState(*(tensordict.get(k) for k in SHIP_KEYS))
         V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
-        current_north, current_east = current_ned(V_c, beta_c)
-        ship = ship0
-        for _ in range(cfg.substeps):
-            ship = self._substep(ship, ui, current_north, current_east)
         waypoints = tensordict.get("waypoints")
-        wp_index = next_wp_index(
-            path_errors(ship.x, ship.y, waypoints, tensordict.get("wp_index")),
-            tensordict.get("wp_index"),
-            cfg.path.switch_radius,
-            self.n_waypoints,
+        step = self._control_step(
+            ship0, ui, V_c, beta_c, waypoints, tensordict.get("wp_index"), tensordict.get("t"), tensordict.get("y_ss")
         )
-        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
-        y_ss = tensordict.get("y_ss")
-        if self.sse_cfg.enabled:
-            y_ss = integrate_steady_state_error(
-                y_ss, errors.y_e, cfg.control_interval, self.sse_cfg.k_i, self.sse_cfg.limit
-            )
-        t = tensordict.get("t") + cfg.control_interval
-        state = {k: tensordict.get(k) for k in CURRENT_KEYS}
-        out = self._output(ship, state, waypoints, wp_index, errors, t=t, y_ss=y_ss, delta_c=ui)
-
-        psi_tilde = out.get("psi_tilde")
-        delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / cfg.control_interval
-        terms = {
-            "boundary": boundary_reward(errors.y_e, psi_tilde, rc.b),
-            "gaussian": gaussian_reward(errors.y_e, psi_tilde, rc.a, rc.sigma),
-            "rudder_rate": rudder_rate_penalty(delta_dot_deg, rc.c_delta_dot),
-        }
-        tracking = terms["boundary"] if rc.kind == RewardKind.boundary else terms["gaussian"]
-        out["reward_terms"] = TensorDict(terms, batch_size=self.batch_size)
-        out["reward"] = (tracking + terms["rudder_rate"]).unsqueeze(-1)
-
-        finite = torch.stack([torch.isfinite(s) for s in ship], -1).all(-1)
-        terminated = ~finite | (errors.y_e.abs() > cfg.corridor)
-        truncated = t >= cfg.episode_length - 1e-6 * cfg.control_interval
-        out["terminated"] = terminated.unsqueeze(-1)
-        out["truncated"] = truncated.unsqueeze(-1)
-        out["done"] = (terminated | truncated).unsqueeze(-1)
-        return out
+        terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
+        return self._output(
+            step.ship,
+            {k: tensordict.get(k) for k in CURRENT_KEYS},
+            waypoints,
+            step.wp_index,
+            step.errors,
+            step.psi_tilde,
+            step.observation,
+            t=step.t,
+            y_ss=step.y_ss,
+            delta_c=ui,
+            reward_terms=dict(zip(REWARD_TERMS, step.reward_terms, strict=True)),
+            reward=step.reward.unsqueeze(-1),
+            terminated=terminated,
+            truncated=truncated,
+            done=terminated | truncated,
+        )
 
     def _checked_action(self, action: torch.Tensor | None) -> torch.Tensor:
         expected = (*self.batch_size, 1)
@@ -304,19 +319,29 @@ class MarinerPathEnv(EnvBase):
         return action
 
     def _output(
-        self, ship: ShipState, state: dict, waypoints, wp_index, errors: PathErrors, *, t, y_ss, delta_c
+        self,
+        ship: ShipState,
+        state: dict,
+        waypoints,
+        wp_index,
+        errors: PathErrors,
+        psi_tilde,
+        observation,
+        *,
+        t,
+        y_ss,
+        delta_c,
+        **entries,
     ) -> TensorDict:
-        """The observation and the carried state, as a TensorDict (shared by reset and step)."""
-        U0 = self.env_cfg.U0
-        psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
-        # cross-track rate from the velocity over ground: d/dt of eq. 2 with gamma_p constant
-        y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
-        observation = torch.stack([errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v], dim=-1)
-        observation = torch.nan_to_num(observation, nan=0.0, posinf=0.0, neginf=0.0)
-        out = TensorDict(
+        """The observation, the carried state and `entries`, as one TensorDict (for reset and step).
+
+        Built in one constructor from nested dicts: one nested TensorDict per group cost ~2.5x more
+        (~130 us per step at 16 ships, a tenth of a collection step).
+        """
+        return TensorDict(
             {
-                "ship": TensorDict(ship._asdict(), batch_size=self.batch_size),
-                "current": TensorDict({k[-1]: state[k] for k in CURRENT_KEYS}, batch_size=self.batch_size),
+                "ship": ship._asdict(),
+                "current": {k[-1]: state[k] for k in CURRENT_KEYS},
                 "waypoints": waypoints,
                 "wp_index": wp_index,
                 "t": t,
@@ -326,18 +351,8 @@ class MarinerPathEnv(EnvBase):
                 "psi_tilde": psi_tilde,
                 "gamma_p": errors.gamma_p,
                 "delta_c": delta_c,
+                **entries,
             },
             batch_size=self.batch_size,
             device=self.device,
         )
-        return out
-
-
-def _substep(integrate, ship: ShipState, ui, current_north, current_east, *, U0: float) -> ShipState:
-    """One integrator sub-step of the ship in current with the command held (compilable)."""
-    f = partial(_derivatives, ui=ui, current_north=current_north, current_east=current_east, U0=U0)
-    return ShipState(*integrate(f, tuple(ship)))
-
-
-def _derivatives(x: tuple, *, ui, current_north, current_east, U0: float) -> tuple:
-    return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, U0))

@@ -31,11 +31,15 @@ class PathErrors(NamedTuple):
 def active_segment(waypoints: Tensor, wp_index: Tensor) -> tuple[Tensor, Tensor]:
     """First and second waypoint of each ship's active segment, each (B, 2).
 
-    waypoints: (B, N, 2) NED positions in m; wp_index: (B,) int64 in [0, N-2].
+    waypoints: (B, N, 2) NED positions in m; wp_index: (B,) int64 in [0, N-2]. Selected with a
+    mask over the N waypoints rather than a gather: exactly the same values, and a compiled step
+    stays a vectorised loop (Inductor's CPU code for a gather is a scalar loop, ~5x slower here).
     """
-    idx = wp_index.view(-1, 1, 1).expand(-1, 2, 2) + torch.arange(2, device=waypoints.device).view(1, 2, 1)
-    pair = waypoints.gather(1, idx)
-    return pair[:, 0], pair[:, 1]
+    k = torch.arange(waypoints.shape[-2], device=waypoints.device)
+    first = (k == wp_index.unsqueeze(-1)).unsqueeze(-1)  # (B, N, 1)
+    second = (k == wp_index.unsqueeze(-1) + 1).unsqueeze(-1)
+    zero = waypoints.new_zeros(())
+    return torch.where(first, waypoints, zero).sum(-2), torch.where(second, waypoints, zero).sum(-2)
 
 
 def path_errors(x: Tensor, y: Tensor, waypoints: Tensor, wp_index: Tensor) -> PathErrors:

@@ -1,0 +1,155 @@
+"""One control step of the path-following task as a pure tensor function (compilable as one graph).
+
+    ship, ui, current  -> `substeps` integrator sub-steps with the command held (zero-order hold)
+                       -> waypoint switching (MSS rule), y_e, gamma_p, psi_tilde at the new position
+                       -> SSE integrator, observation (eqs. 10, 18)
+                       -> reward terms (§3.3), termination (non-finite state, corridor), truncation
+
+`MarinerPathEnv._step` calls `control_step` on the tensors of its input TensorDict and assembles
+the output TensorDict around the result, outside the (compiled) graph. Under `torch.compile` the
+sub-steps run as a `while_loop` whose body is traced once: unrolled, the ten RK4 sub-steps made a
+graph of ~7,000 ops that took ~3 min to compile and ran slower at 16k ships than the loop
+(README, Performance). Eagerly they are the plain Python loop, so eager results are those of the
+sub-step called `substeps` times.
+
+Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6). SI units.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import torch
+from torch import Tensor
+from torch._higher_order_ops.while_loop import while_loop
+
+from vessel_env.dynamics import ShipState, current_ned, ship_derivatives
+from vessel_env.integrators import INTEGRATORS
+from vessel_env.path import PathErrors, next_wp_index, path_errors, wrap_to_pi
+from vessel_env.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
+from vessel_env.sse import integrate_steady_state_error
+
+REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
+
+
+@dataclass(frozen=True)
+class StepParams:
+    """The constants of a control step, from the env's config (baked into a compiled graph)."""
+
+    U0: float  # m/s, nominal speed
+    integrator: str  # "rk4" or "euler"
+    sub_step: float  # s
+    substeps: int  # sub-steps per control interval
+    control_interval: float  # s
+    switch_radius: float  # m
+    n_waypoints: int
+    reward_kind: str  # "boundary" or "gaussian": the tracking term of the reward
+    b: float  # m
+    a: float
+    sigma: float  # m
+    c_delta_dot: float  # per (deg/s)^2
+    sse_enabled: bool
+    k_i: float  # 1/s
+    sse_limit: float  # m
+    corridor: float  # m
+    episode_length: float  # s
+
+
+class StepResult(NamedTuple):
+    ship: ShipState
+    wp_index: Tensor
+    errors: PathErrors
+    psi_tilde: Tensor
+    observation: Tensor
+    y_ss: Tensor
+    t: Tensor
+    reward_terms: tuple[Tensor, Tensor, Tensor]  # in the order of REWARD_TERMS
+    reward: Tensor  # (B,), the tracking term plus the rudder-rate penalty
+    # (B,) flags as 1.0 / 0.0 in the state's dtype, not bool: a compiled kernel that stores bools is
+    # not vectorised by Inductor on CPU (the whole fused step ran ~4x slower at 16k ships)
+    terminated: Tensor
+    truncated: Tensor
+
+
+def observe(ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float) -> tuple[Tensor, Tensor]:
+    """psi_tilde and the observation x = [y_e + y_ss, y_e_dot, psi_tilde, r, u, v] (eqs. 10, 18)."""
+    psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
+    # cross-track rate from the velocity over ground: d/dt of eq. 2 with gamma_p constant
+    y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
+    # stacked as (6, B) and viewed as (B, 6): compiled, a kernel storing an interleaved (B, 6) tensor
+    # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
+    observation = torch.stack([errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v], dim=0).movedim(0, -1)
+    # non-finite entries read as 0 (as nan_to_num; a where on |x| < inf compiles to a vector loop)
+    return psi_tilde, torch.where(observation.abs() < math.inf, observation, 0.0)
+
+
+def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor) -> ShipState:
+    """`p.substeps` integrator sub-steps of the ship in current, command ui held."""
+    step = INTEGRATORS[p.integrator]
+
+    def substep(s: tuple) -> tuple:
+        def f(x: tuple) -> tuple:
+            return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, p.U0))
+
+        return tuple(step(f, s, p.sub_step))
+
+    if not torch.compiler.is_compiling():
+        state = tuple(ship)
+        for _ in range(p.substeps):
+            state = substep(state)
+        return ShipState(*state)
+    count = torch.zeros((), dtype=torch.int64, device=ship.x.device)
+    # while_loop refuses carries that alias each other (a reset stores one zero tensor as u, v, r, delta)
+    carry = (count, *(x.clone() for x in ship))
+    out = while_loop(lambda i, *_: i < p.substeps, lambda i, *s: (i + 1, *substep(s)), carry)
+    return ShipState(*out[1:])
+
+
+def control_step(
+    p: StepParams,
+    ship0: ShipState,
+    ui: Tensor,
+    V_c: Tensor,
+    beta_c: Tensor,
+    waypoints: Tensor,
+    wp_index: Tensor,
+    t: Tensor,
+    y_ss: Tensor,
+) -> StepResult:
+    """Advance every ship by one control interval under the commanded rudder ui (rad, (B,))."""
+    ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
+    wp_index = next_wp_index(path_errors(ship.x, ship.y, waypoints, wp_index), wp_index, p.switch_radius, p.n_waypoints)
+    errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+    if p.sse_enabled:
+        y_ss = integrate_steady_state_error(y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit)
+    t = t + p.control_interval
+    psi_tilde, observation = observe(ship, errors, y_ss, p.U0)
+
+    delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
+    terms = (
+        boundary_reward(errors.y_e, psi_tilde, p.b),
+        gaussian_reward(errors.y_e, psi_tilde, p.a, p.sigma),
+        rudder_rate_penalty(delta_dot_deg, p.c_delta_dot),
+    )
+    tracking = terms[0] if p.reward_kind == "boundary" else terms[1]
+
+    # one comparison on the sum of magnitudes: NaN or inf in any state variable makes it non-finite
+    finite = sum(s.abs() for s in ship) < math.inf
+    terminated = ~finite | (errors.y_e.abs() > p.corridor)
+    truncated = t >= p.episode_length - 1e-6 * p.control_interval
+    dtype = observation.dtype
+    return StepResult(
+        ship,
+        wp_index,
+        errors,
+        psi_tilde,
+        observation,
+        y_ss,
+        t,
+        terms,
+        tracking + terms[2],
+        terminated.to(dtype),
+        truncated.to(dtype),
+    )
