@@ -80,7 +80,9 @@ def main() -> None:
     jobs = [(label, seed) for seed in args.seeds for label in trees]
     with ThreadPoolExecutor(args.jobs) as pool:
         futures = {
-            job: pool.submit(run_one, trees[job[0]], (args.out / job[0] / f"seed_{job[1]}").resolve(), job[1], args.overrides)
+            job: pool.submit(
+                run_one, trees[job[0]], (args.out / job[0] / f"seed_{job[1]}").resolve(), job[1], args.overrides
+            )
             for job in jobs
         }
         results = {job: future.result() for job, future in futures.items()}

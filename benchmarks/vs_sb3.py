@@ -2,6 +2,11 @@
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
     python benchmarks/vs_sb3.py [--frames 96000] [--seeds 0 1] [--sb3-train-freq 1]
+        [--learners sb3 ours] [--out DIR]
+
+With `--out`, each (learner, seed) result is written to DIR/<learner>_<seed>.json and a result
+already there is not redone: the learners can run in separate invocations (SB3's ~10-20 min per
+seed in the background, ours later) and the table is printed from all results present.
 
 Both learn the same task (the default EnvConfig, boundary reward, no current; SB3 on one ship
 through `vessel_env.gym_env`, ours on the default 16 ships), for the same number of environment
@@ -18,6 +23,7 @@ scenarios (eval seed 2018), return and RMS y_e, with LOS on the same scenarios f
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 from tempfile import TemporaryDirectory
@@ -134,6 +140,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
+    parser.add_argument("--learners", nargs="+", default=["sb3", "ours"], choices=["sb3", "ours"])
+    parser.add_argument("--out", type=Path, default=None, help="keep per-run results here (resumable)")
     args = parser.parse_args()
     register_configs()
     torch.set_num_threads(args.threads)
@@ -146,24 +154,35 @@ def main() -> None:
     rows = []
     for seed in args.seeds:
         for name in ("sb3", "ours"):
-            if name == "ours":
-                wall, policy = run_ours(args.frames, seed)
+            saved = args.out / f"{name}_{seed}.json" if args.out else None
+            if saved is not None and saved.exists():
+                row = tuple(json.loads(saved.read_text()))
+            elif name in args.learners:
+                if name == "ours":
+                    wall, policy = run_ours(args.frames, seed)
+                else:
+                    wall, policy = run_sb3(args.frames, seed, args.sb3_train_freq)
+                with torch.no_grad():
+                    m = score(policy, eval_env, cfg.eval.seed)
+                row = (name, seed, wall, m["return"], m["rms_y_e"])
+                if saved is not None:
+                    saved.parent.mkdir(parents=True, exist_ok=True)
+                    saved.write_text(json.dumps(row))
             else:
-                wall, policy = run_sb3(args.frames, seed, args.sb3_train_freq)
-            with torch.no_grad():
-                m = score(policy, eval_env, cfg.eval.seed)
-            rows.append((name, seed, wall, m["return"], m["rms_y_e"]))
-            print(f"{name:>8} {seed:>4} {wall:>8.0f} {m['return']:>8.1f} {m['rms_y_e']:>10.1f}", flush=True)
+                continue
+            rows.append(row)
+            print(f"{name:>8} {seed:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}", flush=True)
     print()
-    for name in ("sb3", "ours"):
+    for name in sorted({r[0] for r in rows}, reverse=True):
         sel = [r for r in rows if r[0] == name]
         print(
             f"{name:>8} mean: wall {np.mean([r[2] for r in sel]):.0f} s, return {np.mean([r[3] for r in sel]):.1f}, "
             f"RMS y_e {np.mean([r[4] for r in sel]):.1f} m"
         )
-    sb3_wall = np.mean([r[2] for r in rows if r[0] == "sb3"])
-    ours_wall = np.mean([r[2] for r in rows if r[0] == "ours"])
-    print(f"time ratio SB3 / ours: {sb3_wall / ours_wall:.1f}x")
+    if {r[0] for r in rows} == {"sb3", "ours"}:
+        sb3_wall = np.mean([r[2] for r in rows if r[0] == "sb3"])
+        ours_wall = np.mean([r[2] for r in rows if r[0] == "ours"])
+        print(f"time ratio SB3 / ours: {sb3_wall / ours_wall:.1f}x")
 
 
 if __name__ == "__main__":

@@ -178,11 +178,11 @@ class MarinerPathEnv(EnvBase):
         ship = ShipState(
             u=zero,
             v=zero,
-            r=zero,
+            r=zero.clone(),
             x=p0[:, 0] - y_e0 * torch.sin(gamma0),
             y=p0[:, 1] + y_e0 * torch.cos(gamma0),
             psi=gamma0 + psi_err,
-            delta=zero,
+            delta=zero.clone(),
         )
         cur = self.current_cfg
         if cur.kind == CurrentKind.random:
@@ -190,7 +190,7 @@ class MarinerPathEnv(EnvBase):
         elif cur.kind == CurrentKind.fixed:
             V_c, beta_c = zero + cur.speed, zero + math.radians(cur.direction_deg)
         else:
-            V_c, beta_c = zero, zero
+            V_c, beta_c = zero.clone(), zero.clone()
         out = {("ship", name): value for name, value in zip(ShipState._fields, ship, strict=True)}
         out.update({("current", "V_c"): V_c, ("current", "beta_c"): beta_c, "waypoints": waypoints})
         out["wp_index"] = torch.zeros(B, dtype=torch.int64, device=self.device)
@@ -224,6 +224,8 @@ class MarinerPathEnv(EnvBase):
         ship = ShipState(*(state[k] for k in SHIP_KEYS))
         waypoints, wp_index = state["waypoints"], state["wp_index"]
         errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        # state entries are distinct tensors: a compiled step given aliased inputs (one zero tensor as
+        # t and y_ss) would be guarded and compiled a second time for the first step of an episode
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
         psi_tilde, observation = observe(ship, errors, zero, self.env_cfg.U0)
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
@@ -236,8 +238,8 @@ class MarinerPathEnv(EnvBase):
             psi_tilde,
             observation,
             t=zero,
-            y_ss=zero,
-            delta_c=zero,
+            y_ss=zero.clone(),
+            delta_c=zero.clone(),
             reward_terms=dict.fromkeys(REWARD_TERMS, zero),
             done=done,
             terminated=done.clone(),

@@ -1,0 +1,187 @@
+"""Fused collection: the actor, the Ornstein-Uhlenbeck noise and the env's control step in one graph.
+
+`FusedCollector.collect()` returns what TorchRL's `Collector(env, actor + OU,
+reset_at_each_iter=True)` returns for one episode of every ship, restricted to the keys the
+trainer uses, (ships, steps):
+
+    observation, action, is_init, ("next", observation | reward | done | terminated | truncated)
+
+and with the same numbers: the same reset (`env.reset()`, partial resets of terminated ships through
+`env.reset(td)` with "_reset"), the same OU process (TorchRL's `OrnsteinUhlenbeckProcessModule`:
+its theta, mu, sigma, dt and annealed eps, its noise and step counters cleared where `is_init` is
+set, Gaussian draws from torch's global generator in the same order) and the same bounds (tanh onto
+the action spec, then the spec's clamp). Eagerly it equals the Collector's output (tested); compiled
+it agrees to float tolerance.
+
+Why not TorchRL's Collector: at 16 ships one step of the Collector with the policy compiled
+(`compile_policy=True`) and the env step compiled costs ~1.5 ms, of which the two graphs are
+~0.4 ms; the rest is per-step TensorDict work (env output assembly, InitTracker, the carrier's
+copies and device casts). Here one compiled call per step reads and returns plain tensors, and the
+(ships, steps) TensorDict is assembled once per iteration (README, Performance).
+"""
+
+from __future__ import annotations
+
+import math
+from functools import partial
+
+import torch
+from tensordict import TensorDict
+from torch import Tensor, nn
+from torchrl.envs import EnvBase
+from torchrl.modules import OrnsteinUhlenbeckProcessModule
+
+from vessel_env.control_step import StepParams, control_step
+from vessel_env.dynamics import ShipState
+from vessel_env.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
+
+# the env state a control step reads, in `_explore_and_step`'s argument order
+STATE_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index", "t", "y_ss")
+COLLECTED_KEYS = (
+    "observation",
+    "action",
+    "is_init",
+    ("next", "observation"),
+    ("next", "reward"),
+    ("next", "done"),
+    ("next", "terminated"),
+    ("next", "truncated"),
+)
+
+
+def _explore_and_step(
+    p: StepParams,
+    backbone: nn.Module,
+    low: float,
+    high: float,
+    theta: float,
+    mu: float,
+    sigma_slope: float,
+    sigma_start: float,
+    sigma_min: float,
+    dt: float,
+    observation: Tensor,
+    is_init: Tensor,
+    prev_noise: Tensor,
+    noise_steps: Tensor,
+    eps: Tensor,
+    gaussian: Tensor,
+    *state: Tensor,
+):
+    """Actor + OU noise (TorchRL's formulas) + one control step; returns action, noise, steps, step."""
+    # TanhModule: tanh onto [low, high]
+    action = low + (high - low) * (backbone(observation).tanh() + 1) / 2
+    # OrnsteinUhlenbeckProcessModule.add_sample (x0 = 0), counters cleared at an episode start
+    prev_noise = torch.where(is_init, 0.0, prev_noise)
+    noise_steps = torch.where(is_init.squeeze(-1), 0, noise_steps)
+    sigma = (sigma_slope * noise_steps.unsqueeze(-1) + sigma_start).clamp_min(sigma_min)
+    noise = prev_noise + theta * (mu - prev_noise) * dt + sigma * math.sqrt(dt) * gaussian
+    action = (action + eps * noise).clamp(low, high)  # the safe module's projection onto the spec
+    ship = ShipState(*state[:7])
+    step = control_step(p, ship, action.squeeze(-1), *state[7:])
+    return action, noise, noise_steps + 1, step
+
+
+class FusedCollector:
+    """One episode of every ship per `collect()` call, exploring with `actor` + `ou`.
+
+    Args:
+        env: the training env (a `MarinerPathEnv`, or a TransformedEnv around one).
+        actor: the actor TensorDictSequential (backbone -> TanhModule), see `builders.make_actor`.
+        backbone: its plain module from observation to the pre-tanh output.
+        ou: TorchRL's OU module; its state (eps) is read at every call, so `ou.step()` anneals here.
+        compile: compile the per-step function (one graph: actor, noise, sub-steps, path, rewards).
+    """
+
+    def __init__(
+        self,
+        env: EnvBase,
+        backbone: nn.Module,
+        action_spec,
+        ou: OrnsteinUhlenbeckProcessModule,
+        *,
+        compile: bool,
+    ) -> None:
+        base = env.base_env if hasattr(env, "base_env") else env
+        if not isinstance(base, MarinerPathEnv):
+            raise TypeError(f"FusedCollector needs a MarinerPathEnv, got {type(base).__name__}")
+        self.env = base
+        cfg = base.env_cfg
+        self.steps = math.ceil(cfg.episode_length / cfg.control_interval - 1e-9)
+        self.ou = ou
+        process = ou.ou
+        if process.x0 != 0:
+            raise ValueError(f"FusedCollector supports an OU process starting at x0 = 0, got {process.x0}")
+        low, high = (float(b.reshape(-1)[0]) for b in (action_spec.space.low, action_spec.space.high))
+        fn = partial(
+            _explore_and_step,
+            base._step_params(),
+            backbone,
+            low,
+            high,
+            float(process.theta),
+            float(process.mu),
+            float(process.m),
+            float(process.c),
+            float(process.sigma_min),
+            float(process.dt),
+        )
+        self._step = (
+            torch.compile(fn, dynamic=False, options={"cpp.enable_tiling_heuristics": False}) if compile else fn
+        )
+
+    @property
+    def frames_per_batch(self) -> int:
+        return self.env.batch_size.numel() * self.steps
+
+    @torch.no_grad()
+    def collect(self) -> TensorDict:
+        env, B = self.env, self.env.batch_size
+        td = env.reset()
+        state = [td.get(k) for k in STATE_KEYS]
+        observation = td.get("observation")
+        is_init = torch.ones((*B, 1), dtype=torch.bool, device=env.device)
+        noise = torch.zeros((*B, 1), dtype=observation.dtype, device=env.device)
+        noise_steps = torch.zeros(B, dtype=torch.int64, device=env.device)
+        out = {key: [] for key in COLLECTED_KEYS}
+        for _ in range(self.steps):
+            gaussian = torch.randn_like(noise)  # as the OU module's randn_like, same generator and order
+            action, noise, noise_steps, step = self._step(
+                observation, is_init, noise, noise_steps, self.ou.eps, gaussian, *state
+            )
+            terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
+            done = terminated | truncated
+            for key, value in zip(
+                COLLECTED_KEYS,
+                (
+                    observation,
+                    action,
+                    is_init,
+                    step.observation,
+                    step.reward.unsqueeze(-1),
+                    done,
+                    terminated,
+                    truncated,
+                ),
+                strict=True,
+            ):
+                out[key].append(value)
+            observation = step.observation
+            state = [*step.ship, *state[7:9], state[9], step.wp_index, step.t, step.y_ss]
+            is_init = torch.zeros_like(is_init)
+            if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
+                observation, state, is_init = self._partial_reset(observation, state, done)
+        batch = {key: torch.stack(values, dim=1) for key, values in out.items()}
+        return TensorDict(batch, batch_size=(*B, self.steps), device=env.device)
+
+    def _partial_reset(self, observation: Tensor, state: list[Tensor], done: Tensor):
+        """New starts for the done rows (the env's partial reset); the other rows keep their state."""
+        td = TensorDict(dict(zip(STATE_KEYS, state, strict=True)), batch_size=self.env.batch_size)
+        reset = self.env.reset(td.set("observation", observation).set("_reset", done), set_state=False)
+        rows = done.squeeze(-1)
+
+        def merged(key, old: Tensor) -> Tensor:
+            return torch.where(rows.view(-1, *([1] * (old.ndim - 1))), reset.get(key), old)
+
+        state = [merged(key, old) for key, old in zip(STATE_KEYS, state, strict=True)]
+        return merged("observation", observation), state, done.clone()
