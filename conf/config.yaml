@@ -15,9 +15,13 @@ defaults:
   - override hydra/launcher: joblib
   - _self_
 
-# the training run compiles the integrator sub-step (about 10x faster stepping after ~20 s)
+# the training run compiles the env step and the collection step (actor + OU noise + env) and the
+# DDPG update: ~30-40 s once per process on a fresh machine (a few s with torch's on-disk cache),
+# then ~2x faster training (README, Performance). Tests and Python users get eager code by default.
 env:
   compile: true
+train:
+  compile_update: true
 
 hydra:
   run:

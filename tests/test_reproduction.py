@@ -125,6 +125,7 @@ TINY = [
     "env.num_envs=2",
     "env.episode_length=5",
     "env.compile=false",
+    "train.compile_update=false",
     "train.iterations=1",
     "train.updates_per_iteration=2",
     "train.progress=false",

@@ -41,6 +41,7 @@ TINY = [
     "env.num_envs=2",
     "env.episode_length=6",
     "env.compile=false",
+    "train.compile_update=false",
     "train.iterations=2",
     "train.updates_per_iteration=4",
     "train.eval_interval=1",

@@ -147,7 +147,9 @@ class EnvConfig:
     # ship is reset instead of wandering for the rest of its 1000 s without reward
     corridor: float = 500.0
     dtype: DType = DType.float32
-    compile: bool = False  # torch.compile the integrator sub-step
+    # torch.compile the control step (one graph: sub-steps, path, rewards, SSE), and in training the
+    # collection step around it; conf/config.yaml turns it on for training runs
+    compile: bool = False
     validate_actions: bool = True  # raise on NaN actions (costs one device sync per step)
     path: PathConfig = field(default_factory=PathConfig)
 

@@ -4,7 +4,8 @@ make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
                     (ReLU: nn.ReLU, or CompiledReLU for a compiled update)
 make_critic         ValueOperator on (observation, action), action entering at layer 2
-make_exploration    actor + OrnsteinUhlenbeckProcessModule
+make_exploration    actor + OrnsteinUhlenbeckProcessModule (eps annealed in closed form)
+make_collector      FusedCollector: actor + OU + env control step, one compiled call per step
 make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) with a TD(0) target,
                     + SoftUpdate (one fused lerp)
 make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
@@ -29,6 +30,7 @@ from torchrl.modules.models.models import ddpg_init_last_layer
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
 from vessel_env.env import MarinerPathEnv
+from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
 
 # what the loss reads from a transition; nothing else is stored
@@ -152,11 +154,23 @@ def make_critic(agent: AgentConfig, device: str | torch.device, activation: type
     return ValueOperator(ScaledQNet(agent, activation), in_keys=["observation", "action"]).to(device)
 
 
+class AnnealedOU(OrnsteinUhlenbeckProcessModule):
+    """TorchRL's OU exploration module, with `step(frames)` annealing eps in one operation.
+
+    The parent's `step(frames)` runs one tensor operation per frame (16,000 per iteration of the
+    default run, ~60 ms); this is its closed form, eps <- max(eps_end, eps - frames * decrement).
+    """
+
+    def step(self, frames: int = 1) -> None:
+        decrement = (self.eps_init - self.eps_end) / self.annealing_num_steps
+        self.eps.data.copy_(torch.maximum(self.eps_end, self.eps - frames * decrement))
+
+
 def make_exploration(
     actor: TensorDictSequential, exploration: ExplorationConfig, action_spec
 ) -> tuple[TensorDictSequential, OrnsteinUhlenbeckProcessModule]:
     """The collection policy (actor + OU noise) and the OU module, whose `step` anneals the noise."""
-    ou = OrnsteinUhlenbeckProcessModule(
+    ou = AnnealedOU(
         spec=action_spec,
         theta=exploration.theta,
         sigma=exploration.sigma,
@@ -228,6 +242,11 @@ class PenalisedDDPGLoss(DDPGLoss):
             "actor_network_params",
         )
         return loss_actor, metadata
+
+
+def make_collector(env, actor: TensorDictSequential, ou: OrnsteinUhlenbeckProcessModule, cfg: Config) -> FusedCollector:
+    """One episode of every ship per call, compiled with the env (`env.compile`)."""
+    return FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=cfg.env.compile)
 
 
 def make_loss(actor, critic, agent: AgentConfig) -> tuple[PenalisedDDPGLoss, SoftUpdate]:

@@ -135,6 +135,19 @@ class FusedCollector:
         return self.env.batch_size.numel() * self.steps
 
     @torch.no_grad()
+    def warm_up(self) -> None:
+        """One step from a reset (compiles the step), leaving every random generator as it was."""
+        env_rng, torch_rng = self.env.rng.get_state(), torch.get_rng_state()
+        td = self.env.reset()
+        observation, state = td.get("observation"), [td.get(k) for k in STATE_KEYS]
+        is_init = torch.ones((*self.env.batch_size, 1), dtype=torch.bool, device=self.env.device)
+        noise = torch.zeros(is_init.shape, dtype=observation.dtype, device=self.env.device)
+        steps = torch.zeros(self.env.batch_size, dtype=torch.int64, device=self.env.device)
+        self._step(observation, is_init, noise, steps, self.ou.eps, torch.randn_like(noise), *state)
+        self.env.rng.set_state(env_rng)
+        torch.set_rng_state(torch_rng)
+
+    @torch.no_grad()
     def collect(self) -> TensorDict:
         env, B = self.env, self.env.batch_size
         td = env.reset()

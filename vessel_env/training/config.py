@@ -102,7 +102,9 @@ class TrainConfig:
     # torch intra-op threads; 0 keeps torch's default (one per core). One thread measured ~2.4x faster
     # than two on the 2-core CPU (26 s vs 11 s per default iteration): the ops are too small to share
     num_threads: int = 1
-    compile_update: bool = False  # torch.compile the DDPG loss (README, Training throughput)
+    # torch.compile the DDPG loss, forward and backward (README, Performance); conf/config.yaml turns
+    # it on for training runs
+    compile_update: bool = False
     progress: bool = True
     resume: str | None = None  # a run directory to continue
 

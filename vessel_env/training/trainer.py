@@ -1,7 +1,8 @@
 """`train(cfg)`: DDPG on the batched Mariner env. The recipe, in order:
 
     env -> actor, critic -> OU exploration -> DDPGLoss + SoftUpdate -> Adam x2 -> replay buffer
-    -> collector -> loop: collect one episode of every ship, store, update, log, evaluate, save
+    -> collector -> compile (env step, collection step, update; once per process, status lines)
+    -> loop: collect one episode of every ship, n-step targets, store, update, log, evaluate, save
 
 Every iteration starts all ships afresh (`reset_at_each_iter`), so a checkpoint taken between
 iterations holds the whole state of the run and a resumed run on CPU repeats the uninterrupted one.
@@ -17,7 +18,6 @@ from pathlib import Path
 
 import torch
 from omegaconf import DictConfig, OmegaConf
-from torchrl.collectors import Collector
 from tqdm import tqdm
 
 from vessel_env.evaluation import episode_metrics, run_episode
@@ -28,6 +28,7 @@ from vessel_env.training.builders import (
     REPLAY_KEYS,
     ddpg_objective,
     make_agent,
+    make_collector,
     make_env,
     make_exploration,
     make_multistep,
@@ -68,6 +69,26 @@ COUNTERS = (
     "beats_los_wall_time_s",
 )
 BEST_UNSET = {"best_return": -math.inf, "best_iteration": 0, "los_return": math.inf, "beats_los_wall_time_s": -1.0}
+# where the wall time goes (final_metrics.json "time_split_s"); "compile" is the explicit warm-ups
+PHASES = ("compile", "collection", "updates", "evaluation", "checkpoints")
+
+
+class PhaseClock:
+    """Accumulates wall time per phase: `with clock("updates"): ...`."""
+
+    def __init__(self, seconds: dict | None = None) -> None:
+        self.seconds = dict.fromkeys(PHASES, 0.0) | (seconds or {})
+        self._phase: str | None = None
+
+    def __call__(self, phase: str) -> PhaseClock:
+        self._phase = phase
+        return self
+
+    def __enter__(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def __exit__(self, *exc) -> None:
+        self.seconds[self._phase] += time.perf_counter() - self._t0
 
 
 class MetricsCSV:
@@ -122,23 +143,13 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
-    steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-9)
-    frames_per_iteration = cfg.env.num_envs * steps
+    collector = make_collector(env, actor, ou_noise, cfg)
+    postproc = make_multistep(cfg.agent)
 
     state = {"iteration": 0, "frames": 0, "updates": 0, "wall_time_s": 0.0, "metrics": []} | dict(BEST_UNSET)
     start_iteration = resume["counters"]["iteration"] if resume else 0
-    remaining = cfg.train.iterations - start_iteration
-    if remaining < 1:
+    if cfg.train.iterations - start_iteration < 1:
         raise ValueError(f"train.iterations={cfg.train.iterations} but the resumed run is at {start_iteration}")
-    collector = Collector(
-        env,
-        exploration,
-        frames_per_batch=frames_per_iteration,
-        total_frames=remaining * frames_per_iteration,
-        reset_at_each_iter=True,
-        device=device,
-        postproc=make_multistep(cfg.agent),
-    )
     replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
     modules = {
         "loss": agent.loss,
@@ -152,6 +163,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         buffer.load_state_dict(resume["replay_buffer"])
         state.update(resume["counters"], metrics=resume["metrics"])
         _set_rng_state(resume["rng"], env, buffer_rng)
+    clock = PhaseClock(resume.get("time_split_s") if resume else None)
 
     def checkpoint(tag: str = "last") -> Path:
         return save_atomic(
@@ -161,6 +173,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 "counters": {k: state[k] for k in COUNTERS},
                 "metrics": metrics.rows,
                 "rng": _rng_state(env, buffer_rng),
+                "time_split_s": clock.seconds,
                 "config": OmegaConf.to_container(OmegaConf.structured(cfg)),
             },
             run_dir / "checkpoints" / f"{tag}.pt",
@@ -168,25 +181,50 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
 
     metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"])
     actor_extra = {"config": "config_resolved.yaml"}
-    bar = tqdm(total=cfg.train.iterations, initial=start_iteration, disable=not cfg.train.progress, unit="it")
+    say = _status_printer(cfg.train.progress)
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
+    bar = None
     try:
+        if cfg.env.compile:
+            say("compiling the env step and the collection step (actor + OU noise + env), once per process ...")
+            with clock("compile"):
+                _warm_up_env(eval_env)
+                collector.warm_up()
+            say(f"  done in {clock.seconds['compile']:.0f} s")
         if not resume:
-            # LOS on the same evaluation scenarios: the bar a learned policy has to clear
-            los = episode_metrics(
-                run_episode(eval_env, los_policy(control_interval=cfg.env.control_interval), seed=cfg.eval.seed)
-            )
+            say("LOS on the evaluation scenarios (the bar to clear) ...")
+            with clock("evaluation"):
+                los = episode_metrics(
+                    run_episode(eval_env, los_policy(control_interval=cfg.env.control_interval), seed=cfg.eval.seed)
+                )
             state["los_return"] = los["return"]
+            say(f"  LOS return {los['return']:.1f} per ship")
             metrics.write({"kind": "los", **_progress(state)} | los)
-            checkpoint()
-        for batch in collector:
-            t_iter = time.perf_counter()
+            with clock("checkpoints"):
+                checkpoint()
+        bar = tqdm(total=cfg.train.iterations, initial=start_iteration, disable=not cfg.train.progress, unit="it")
+        for _ in range(start_iteration, cfg.train.iterations):
+            with clock("collection"):
+                batch = collector.collect()
+                if postproc is not None:
+                    batch = postproc(batch)
+                buffer.extend(batch.select(*replay_keys).reshape(-1))
+            collect_s = clock.seconds["collection"]
             state["iteration"] += 1
             state["frames"] += batch.numel()
-            buffer.extend(batch.select(*replay_keys).reshape(-1))
             ou_noise.step(batch.numel())  # anneal the OU noise
-            losses = _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state)
+            if cfg.train.compile_update and state["updates"] == 0 and cfg.train.updates_per_iteration:
+                bar.write("compiling the DDPG update (loss forward and backward), once per process ...")
+                with clock("compile"):
+                    _warm_up_update(agent, buffer, buffer_rng)
+                bar.write(f"  done in {clock.seconds['compile']:.0f} s of compiling in all")
+            update_s = clock.seconds["updates"]
+            with clock("updates"):
+                losses = _update(
+                    agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state
+                )
+            collect_s, update_s = clock.seconds["collection"] - collect_s, clock.seconds["updates"] - update_s
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
                 "kind": "train",
@@ -197,24 +235,25 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             metrics.write(row)
             last = state["iteration"] == cfg.train.iterations
             if state["iteration"] % cfg.train.eval_interval == 0 or last:
-                latest_eval = evaluate(actor, eval_env, cfg, run_dir, state["iteration"])
+                with clock("evaluation"):
+                    latest_eval = evaluate(actor, eval_env, cfg, run_dir, state["iteration"])
                 metrics.write({"kind": "eval", **_progress(state)} | latest_eval)
                 if latest_eval["return"] > state["best_return"]:
                     # keep the best evaluated actor too: DDPG's evaluation return fluctuates
                     state["best_return"], state["best_iteration"] = latest_eval["return"], state["iteration"]
-                    export_actor(actor, env.action_spec_unbatched, run_dir / "actor_best", extra=actor_extra)
+                    with clock("checkpoints"):
+                        export_actor(actor, env.action_spec_unbatched, run_dir / "actor_best", extra=actor_extra)
                 if latest_eval["return"] > state["los_return"] and state["beats_los_wall_time_s"] < 0:
                     state["beats_los_wall_time_s"] = state["wall_time_s"]
             if state["iteration"] % cfg.train.checkpoint_interval == 0 or last:
-                checkpoint()
-            dt = time.perf_counter() - t_iter
+                with clock("checkpoints"):
+                    checkpoint()
             bar.set_postfix(
-                frames=state["frames"],
-                fps=f"{batch.numel() / dt:.0f}",
-                ups=f"{cfg.train.updates_per_iteration / dt:.0f}",
-                eval_return=f"{latest_eval.get('return', float('nan')):.1f}",
+                fps=f"{batch.numel() / max(collect_s, 1e-9):.0f}",
+                ups=f"{cfg.train.updates_per_iteration / max(update_s, 1e-9):.0f}",
+                eval=f"{latest_eval.get('return', float('nan')):.1f}",
+                best=f"{state['best_return']:.1f}",
                 los=f"{state['los_return']:.1f}",
-                rms_y_e=f"{latest_eval.get('rms_y_e', float('nan')):.1f}",
             )
             bar.update(1)
     except KeyboardInterrupt:
@@ -222,13 +261,48 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         print(f"\ninterrupted at iteration {state['iteration']}: checkpoint saved to {path}")
         raise
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
         metrics.close()
-        collector.shutdown()
     export_actor(actor, env.action_spec_unbatched, run_dir / "actor", extra=actor_extra)
-    final = {"run_dir": str(run_dir), **{k: state[k] for k in COUNTERS}, **latest_eval}
+    state["wall_time_s"] = time.perf_counter() - t_start
+    final = {
+        "run_dir": str(run_dir),
+        **{k: state[k] for k in COUNTERS},
+        "time_split_s": clock.seconds | {"other": state["wall_time_s"] - sum(clock.seconds.values())},
+        "frames_per_s_collection": state["frames"] / max(clock.seconds["collection"], 1e-9),
+        "updates_per_s": state["updates"] / max(clock.seconds["updates"], 1e-9),
+        **latest_eval,
+    }
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
     return final
+
+
+def _status_printer(enabled: bool):
+    def say(message: str) -> None:
+        if enabled:
+            print(message, flush=True)
+
+    return say
+
+
+def _warm_up_env(env) -> None:
+    """One reset and step of `env` (compiles its step), leaving its random generator as it was."""
+    base = env.base_env
+    rng = base.rng.get_state()
+    with torch.no_grad():
+        td = base.reset()
+        base.step(td.set("action", torch.zeros_like(base.action_spec.zero())))
+    base.rng.set_state(rng)
+
+
+def _warm_up_update(agent, buffer, buffer_rng: torch.Generator) -> None:
+    """The compiled loss forward and backward once (compiles both), without changing the run's state."""
+    rng = buffer_rng.get_state()
+    ddpg_objective(agent.loss_fn(buffer.sample())).backward()
+    for opt in (agent.opt_actor, agent.opt_critic):
+        opt.zero_grad(set_to_none=True)
+    buffer_rng.set_state(rng)
 
 
 def _progress(state: dict) -> dict:
