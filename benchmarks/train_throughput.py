@@ -66,7 +66,7 @@ def filled_buffer(cfg, env, actor, exploration, frames_per_iteration: int):
     collect_s = time.perf_counter() - t0
     collector.shutdown()
     keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
-    buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer = make_replay_buffer(100_000, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(batch.select(*keys).reshape(-1))
     return buffer, batch.numel() / collect_s
 
@@ -147,7 +147,7 @@ def project_update(cfg, buffer_data, compiled: bool):
     env = make_env(cfg)
     torch.manual_seed(0)  # the same initial networks for every candidate
     agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())  # as train() builds it
-    buffer = make_replay_buffer(100_000, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer = make_replay_buffer(100_000, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(buffer_data)
     state = {"updates": 0, "iteration": 0}
 

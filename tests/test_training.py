@@ -236,7 +236,7 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
 def test_update_draws_a_fresh_replay_batch_for_every_update():
     """Batches are drawn SAMPLE_CHUNK updates at a time; each update still gets its own batch."""
     cfg, agent, transitions = _agent_on_rollout(["agent.batch_size=8"], steps=6)
-    buffer = make_replay_buffer(100, cfg.agent.batch_size, "cpu", torch.Generator().manual_seed(0))
+    buffer = make_replay_buffer(100, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(transitions.select(*REPLAY_KEYS))
     seen = []
 

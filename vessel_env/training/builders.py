@@ -338,10 +338,10 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
 
-def make_replay_buffer(
-    size: int, batch_size: int, device: str | torch.device, generator: torch.Generator
-) -> TensorDictReplayBuffer:
-    """Uniform replay; sampling draws from `generator` (kept by the caller for checkpoints)."""
-    return TensorDictReplayBuffer(
-        storage=LazyTensorStorage(size, device=device), batch_size=batch_size, generator=generator
-    )
+def make_replay_buffer(size: int, device: str | torch.device, generator: torch.Generator) -> TensorDictReplayBuffer:
+    """Uniform replay; sampling draws from `generator` (kept by the caller for checkpoints).
+
+    No default batch size: the trainer always says how many transitions it draws (the batches of
+    many updates at once), and a default differing from it makes TorchRL warn on every draw.
+    """
+    return TensorDictReplayBuffer(storage=LazyTensorStorage(size, device=device), generator=generator)

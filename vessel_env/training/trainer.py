@@ -12,8 +12,10 @@ from __future__ import annotations
 
 import csv
 import json
+import logging
 import math
 import time
+import warnings
 from pathlib import Path
 
 import torch
@@ -124,6 +126,10 @@ def _run_dir(cfg: Config, output_dir: str | Path | None) -> Path:
 
 def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> dict:
     """Train, evaluate and export; returns the final evaluation metrics."""
+    # nothing but the bar and the status lines on the terminal: TorchRL's INFO line at the first
+    # replay write, and tensordict's deprecation notice when dynamo traces a module
+    logging.getLogger("torchrl").setLevel(logging.WARNING)
+    warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated.*", category=FutureWarning)
     cfg = to_config(cfg_in)  # validates every value before anything runs
     resume = load_checkpoint(cfg.train.resume) if cfg.train.resume else None
     run_dir = _run_dir(cfg, output_dir)
@@ -142,7 +148,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     actor = agent.actor
     exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
-    buffer = make_replay_buffer(cfg.train.buffer_size, cfg.agent.batch_size, device, buffer_rng)
+    buffer = make_replay_buffer(cfg.train.buffer_size, device, buffer_rng)
     collector = make_collector(env, actor, ou_noise, cfg)
     postproc = make_multistep(cfg.agent)
 
@@ -205,21 +211,20 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 checkpoint()
         bar = tqdm(total=cfg.train.iterations, initial=start_iteration, disable=not cfg.train.progress, unit="it")
         for _ in range(start_iteration, cfg.train.iterations):
+            collect_s, update_s = clock.seconds["collection"], clock.seconds["updates"]
             with clock("collection"):
                 batch = collector.collect()
                 if postproc is not None:
                     batch = postproc(batch)
                 buffer.extend(batch.select(*replay_keys).reshape(-1))
-            collect_s = clock.seconds["collection"]
             state["iteration"] += 1
             state["frames"] += batch.numel()
             ou_noise.step(batch.numel())  # anneal the OU noise
             if cfg.train.compile_update and state["updates"] == 0 and cfg.train.updates_per_iteration:
                 bar.write("compiling the DDPG update (loss forward and backward), once per process ...")
                 with clock("compile"):
-                    _warm_up_update(agent, buffer, buffer_rng)
+                    _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size)
                 bar.write(f"  done in {clock.seconds['compile']:.0f} s of compiling in all")
-            update_s = clock.seconds["updates"]
             with clock("updates"):
                 losses = _update(
                     agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state
@@ -296,10 +301,10 @@ def _warm_up_env(env) -> None:
     base.rng.set_state(rng)
 
 
-def _warm_up_update(agent, buffer, buffer_rng: torch.Generator) -> None:
+def _warm_up_update(agent, buffer, buffer_rng: torch.Generator, batch_size: int) -> None:
     """The compiled loss forward and backward once (compiles both), without changing the run's state."""
     rng = buffer_rng.get_state()
-    ddpg_objective(agent.loss_fn(buffer.sample())).backward()
+    ddpg_objective(agent.loss_fn(buffer.sample(batch_size))).backward()
     for opt in (agent.opt_actor, agent.opt_critic):
         opt.zero_grad(set_to_none=True)
     buffer_rng.set_state(rng)
