@@ -1,11 +1,14 @@
 """Env throughput: simulated ship-seconds per wall-second and env steps per second.
 
 For batch sizes 1 to 131072, eager and compiled (`env.compile`), through the TorchRL env's
-`step` (RK4 at 0.1 s inside a 1 s control interval, random current, SSE off), next to a plain-Python
-one-ship RK4 loop of the same model measured in the same run. The ratio compares per-ship-step
-throughput with that loop. Target: >= 300x at 16384 ships.
+`step` (RK4 at 0.1 s inside a 1 s control interval, random current, SSE off), next to
+- a plain-Python one-ship RK4 loop of the same model (the "x plain" column: per-ship-step
+  throughput against that loop), and
+- the bare kernel: one RK4 sub-step of `dynamics.ship_derivatives`, compiled alone and called
+  once per sub-step (ten calls per control step), nothing else: no path, rewards, TensorDict or
+  TorchRL. "of bare" is the compiled env step's rate as a fraction of it (target >= 80 % at 16384).
 
-    python benchmarks/env_throughput.py [--sizes 1 1024 16384] [--steps 20]
+    python benchmarks/env_throughput.py [--sizes 1 16 1024 16384 131072] [--steps 20] [--threads 1]
 """
 
 from __future__ import annotations
@@ -18,9 +21,11 @@ import time
 import torch
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
+from vessel_env.dynamics import ShipState, ship_derivatives
+from vessel_env.integrators import rk4_step
 from vessel_env.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
 
-SIZES = (1, 16, 256, 1024, 4096, 16384, 65536, 131072)
+SIZES = (1, 16, 1024, 16384, 131072)
 
 
 def plain_python_control_steps_per_s(seconds: float = 2.0, h: float = 0.1, substeps: int = 10) -> float:
@@ -48,6 +53,30 @@ def plain_python_control_steps_per_s(seconds: float = 2.0, h: float = 0.1, subst
     return n / (time.perf_counter() - t0)
 
 
+def bare_kernel_steps_per_s(num_envs: int, steps: int, substeps: int = 10, h: float = 0.1) -> float:
+    """Control steps/s of `substeps` calls of one compiled RK4 sub-step of ship_derivatives."""
+
+    def substep(ship: tuple, ui, current_north, current_east) -> tuple:
+        def f(x: tuple) -> tuple:
+            return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, U0_NOMINAL))
+
+        return rk4_step(f, ship, h)
+
+    kernel = torch.compile(substep, dynamic=False, fullgraph=True)
+    ship = tuple(torch.full((num_envs,), 0.01 * k) for k in range(7))  # distinct tensors (no aliasing)
+    ui, north, east = (torch.full((num_envs,), value) for value in (0.05, 0.5, 0.3))
+    state = ship
+    for _ in range(2 * substeps):
+        state = kernel(state, ui, north, east)
+    n = max(3, steps if num_envs <= 16384 else steps // 4)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        state = ship
+        for _ in range(substeps):
+            state = kernel(state, ui, north, east)
+    return n / (time.perf_counter() - t0)
+
+
 def env_steps_per_s(num_envs: int, compile_step: bool, steps: int) -> tuple[float, float]:
     """(env steps per second, seconds spent compiling and warming up)."""
     env = MarinerPathEnv(
@@ -71,13 +100,19 @@ def main() -> None:
     parser.add_argument("--sizes", type=int, nargs="+", default=list(SIZES))
     parser.add_argument("--steps", type=int, default=20, help="timed env steps per configuration")
     parser.add_argument("--no-compile", action="store_true")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (0: torch's default)")
     args = parser.parse_args()
-    # every batch size is its own graph of the same sub-step function: allow one per size
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    # every batch size is its own graph of the same functions: allow one per size
     torch._dynamo.config.recompile_limit = 4 * len(args.sizes)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {platform.processor() or platform.machine()}")
     plain = plain_python_control_steps_per_s()
     print(f"plain-Python one-ship RK4 loop: {plain:,.0f} control steps/s = {plain:,.0f} ship-s per wall-s\n")
-    header = f"{'ships':>7} {'mode':>8} {'env steps/s':>12} {'ship-s/wall-s':>14} {'x plain':>8} {'warm-up s':>9}"
+    header = (
+        f"{'ships':>7} {'mode':>8} {'env steps/s':>12} {'ship-s/wall-s':>14} {'x plain':>8} "
+        f"{'bare steps/s':>12} {'of bare':>8} {'warm-up s':>9}"
+    )
     print(header)
     print("-" * len(header))
     for compiled in (False, True) if not args.no_compile else (False,):
@@ -85,7 +120,12 @@ def main() -> None:
             sps, warm = env_steps_per_s(n, compiled, args.steps)
             ship_seconds = sps * n * 1.0  # control interval 1 s
             mode = "compiled" if compiled else "eager"
-            print(f"{n:>7} {mode:>8} {sps:>12,.1f} {ship_seconds:>14,.0f} {ship_seconds / plain:>8,.1f} {warm:>9.1f}")
+            bare = f"{'':>12} {'':>8}"
+            if compiled:
+                kernel = bare_kernel_steps_per_s(n, args.steps)
+                bare = f"{kernel:>12,.1f} {sps / kernel:>8.0%}"
+            rates = f"{sps:>12,.1f} {ship_seconds:>14,.0f} {ship_seconds / plain:>8,.1f}"
+            print(f"{n:>7} {mode:>8} {rates} {bare} {warm:>9.1f}")
 
 
 if __name__ == "__main__":

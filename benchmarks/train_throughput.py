@@ -11,8 +11,9 @@
    SAMPLE_CHUNK = 100 batches and the once-per-call loss check are paid as in training, where one
    call makes 1000 updates). The ratio plain-rate / project-rate is the time
    overhead of the TorchRL path.
-2. Collection frames/s: TorchRL's Collector over the default (compiled) env with the actor and OU
-   noise in the loop, one iteration of the default training (16 ships x 1000 steps).
+2. Collection frames/s, one iteration of the default training (16 ships x 1000 steps) with the
+   actor and OU noise in the loop: the trainer's FusedCollector (one compiled call per step), and
+   TorchRL's Collector over the same compiled env with `compile_policy=True` for comparison.
 3. End-to-end: the default training for a few iterations (frames/s and updates/s from its metrics).
 """
 
@@ -27,12 +28,14 @@ from tempfile import TemporaryDirectory
 
 import torch
 from hydra import compose, initialize_config_dir
+from torchrl.collectors import Collector
 
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
     make_actor,
     make_agent,
+    make_collector,
     make_env,
     make_exploration,
     make_multistep,
@@ -49,26 +52,37 @@ def config(overrides: list[str]):
         return to_config(compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides]))
 
 
-def filled_buffer(cfg, env, actor, exploration, frames_per_iteration: int):
+def filled_buffer(cfg, env, actor, ou):
     """A replay buffer holding one collected iteration (n-step postprocessed, as in training)."""
-    from torchrl.collectors import Collector
-
-    collector = Collector(
-        env,
-        exploration,
-        frames_per_batch=frames_per_iteration,
-        total_frames=frames_per_iteration,
-        reset_at_each_iter=True,
-        postproc=make_multistep(cfg.agent),
-    )
-    t0 = time.perf_counter()
-    batch = next(iter(collector))
-    collect_s = time.perf_counter() - t0
-    collector.shutdown()
+    batch = make_collector(env, actor, ou, cfg).collect()
+    postproc = make_multistep(cfg.agent)
+    if postproc is not None:
+        batch = postproc(batch)
     keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
     buffer = make_replay_buffer(100_000, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(batch.select(*keys).reshape(-1))
-    return buffer, batch.numel() / collect_s
+    return buffer
+
+
+def collection_rates(cfg, env, actor, exploration, ou, iterations: int = 2) -> dict:
+    """Frames/s of the FusedCollector and of TorchRL's Collector (compiled policy), after a warm-up."""
+    fused = make_collector(env, actor, ou, cfg)
+    frames = fused.frames_per_batch
+    torchrl = Collector(
+        env, exploration, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True, compile_policy=True
+    )
+    batches = iter(torchrl)
+    candidates = {"FusedCollector": fused.collect, "TorchRL Collector, compiled policy": lambda: next(batches)}
+    for collect in candidates.values():
+        collect()  # compiles
+    elapsed = dict.fromkeys(candidates, 0.0)
+    for _ in range(iterations):
+        for name, collect in candidates.items():
+            t0 = time.perf_counter()
+            collect()
+            elapsed[name] += time.perf_counter() - t0
+    torchrl.shutdown()
+    return {name: iterations * frames / seconds for name, seconds in elapsed.items()}
 
 
 class PlainDDPG:
@@ -192,10 +206,8 @@ def main() -> None:
     cfg = config([])
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    exploration, _ = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
-    frames = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
-    buffer, _ = filled_buffer(cfg, env, actor, exploration, frames)  # compiles the env
-    _, collect_fps = filled_buffer(cfg, env, actor, exploration, frames)  # warm
+    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    buffer = filled_buffer(cfg, env, actor, ou)
     data = buffer[: len(buffer)]
 
     print("\n1. DDPG update steps/s (paper networks, 10-step targets, pre-tanh penalty)")
@@ -207,10 +219,9 @@ def main() -> None:
         ups, plain, comp = rates["project"], rates["plain"], rates.get("compiled", float("nan"))
         print(f"{batch:>6} {ups:>11.0f} {plain:>9.0f} {plain / ups:>10.2f}x {comp:>12.0f} {plain / comp:>5.2f}x")
 
-    print(
-        f"\n2. collection with the actor + OU noise in the loop: {collect_fps:,.0f} frames/s "
-        f"({cfg.env.num_envs} ships, compiled env, one {frames}-frame iteration)"
-    )
+    print(f"\n2. collection with the actor + OU noise in the loop ({cfg.env.num_envs} ships, compiled env)")
+    for name, fps in collection_rates(cfg, env, actor, exploration, ou).items():
+        print(f"   {name:<36} {fps:>9,.0f} frames/s")
 
     with TemporaryDirectory() as tmp:
         final = train(

@@ -301,15 +301,6 @@ class TestBadInput:
             env.scenario(speed=1.0)
 
 
-@pytest.mark.slow
-def test_compiled_step_matches_eager():
-    rolls = []
-    for compile_step in (False, True):
-        env = make_env(num_envs=16, path=PathConfig(), current=CurrentConfig(), seed=5, compile=compile_step)
-        rolls.append(env.rollout(30, constant_policy(0.1)))
-    torch.testing.assert_close(rolls[0]["next", "observation"], rolls[1]["next", "observation"], rtol=1e-5, atol=1e-4)
-
-
 @pytest.mark.gpu
 def test_env_runs_on_cuda():
     env = MarinerPathEnv(EnvConfig(num_envs=32), device="cuda")

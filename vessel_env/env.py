@@ -31,6 +31,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
 from vessel_env.config import CurrentConfig, CurrentKind, EnvConfig, PathKind, RewardConfig, SSEConfig
 from vessel_env.control_step import REWARD_TERMS, StepParams, control_step, observe
 from vessel_env.dynamics import ShipState, current_ned
@@ -90,8 +91,8 @@ class MarinerPathEnv(EnvBase):
         self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
         self._control_step = partial(control_step, self._step_params())
         if self.env_cfg.compile:
-            self._control_step = torch.compile(
-                self._control_step, dynamic=False, options={"cpp.enable_tiling_heuristics": False}
+            self._control_step = compile_or_eager(
+                self._control_step, "the env's control step", dynamic=False, options=INDUCTOR_OPTIONS
             )
         self._make_spec()
         self.set_seed(seed)

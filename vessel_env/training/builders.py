@@ -16,6 +16,7 @@ make_agent          all of the above that learns: actor, critic, loss (compiled 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import NamedTuple
 
 import torch
@@ -29,6 +30,7 @@ from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, Ta
 from torchrl.modules.models.models import ddpg_init_last_layer
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
+from vessel_env.compiling import compile_or_eager
 from vessel_env.env import MarinerPathEnv
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
@@ -314,7 +316,7 @@ class Agent(NamedTuple):
     actor: TensorDictSequential
     critic: ValueOperator
     loss: PenalisedDDPGLoss
-    loss_fn: PenalisedDDPGLoss  # the loss, or its torch.compile (`train.compile_update=true`)
+    loss_fn: Callable  # the loss, or its torch.compile (`train.compile_update=true`)
     target_updater: SoftUpdate
     opt_actor: torch.optim.Adam
     opt_critic: torch.optim.Adam
@@ -334,7 +336,7 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     with torch.no_grad():
         critic(actor(fake_tensordict))
     loss, target_updater = make_loss(actor, critic, cfg.agent)
-    loss_fn = torch.compile(loss) if cfg.train.compile_update else loss
+    loss_fn = compile_or_eager(loss, "the DDPG loss") if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
 

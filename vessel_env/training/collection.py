@@ -31,6 +31,7 @@ from torch import Tensor, nn
 from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
+from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
 from vessel_env.control_step import StepParams, control_step
 from vessel_env.dynamics import ShipState
 from vessel_env.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
@@ -127,7 +128,7 @@ class FusedCollector:
             float(process.dt),
         )
         self._step = (
-            torch.compile(fn, dynamic=False, options={"cpp.enable_tiling_heuristics": False}) if compile else fn
+            compile_or_eager(fn, "the collection step", dynamic=False, options=INDUCTOR_OPTIONS) if compile else fn
         )
 
     @property

@@ -221,10 +221,10 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["frames"] += batch.numel()
             ou_noise.step(batch.numel())  # anneal the OU noise
             if cfg.train.compile_update and state["updates"] == 0 and cfg.train.updates_per_iteration:
-                bar.write("compiling the DDPG update (loss forward and backward), once per process ...")
+                say("compiling the DDPG update (loss forward and backward), once per process ...", bar)
                 with clock("compile"):
                     _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size)
-                bar.write(f"  done in {clock.seconds['compile']:.0f} s of compiling in all")
+                say(f"  done: {clock.seconds['compile']:.0f} s of compiling in all", bar)
             with clock("updates"):
                 losses = _update(
                     agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state
@@ -284,9 +284,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
 
 
 def _status_printer(enabled: bool):
-    def say(message: str) -> None:
+    """Status lines, printed above the progress bar when one runs; silent with train.progress=false."""
+
+    def say(message: str, bar: tqdm | None = None) -> None:
         if enabled:
-            print(message, flush=True)
+            (bar.write if bar is not None else print)(message)
 
     return say
 

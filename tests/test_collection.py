@@ -1,0 +1,159 @@
+"""The fused collection step, the compiled control step and the compile fallback."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from test_training import CONF, TINY
+from torchrl.collectors import Collector
+from torchrl.modules import OrnsteinUhlenbeckProcessModule
+
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig
+from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
+from vessel_env.path import active_segment
+from vessel_env.training.builders import AnnealedOU, actor_backbone, make_actor, make_env, make_exploration
+from vessel_env.training.collection import COLLECTED_KEYS, FusedCollector
+from vessel_env.training.config import register_configs, to_config
+
+# short episodes, a narrow corridor (terminations, so partial resets), random current and paths
+SHORT = ["env.num_envs=4", "env.episode_length=40", "env.corridor=30", "current=random"]
+
+
+def _cfg(overrides):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return to_config(compose(config_name="config", overrides=[*TINY, *overrides]))
+
+
+def _two_iterations(collect, env, ou, frames):
+    torch.manual_seed(1)
+    env.base_env.set_seed(3)
+    first = collect()
+    ou.step(frames)
+    return first, collect()
+
+
+def _fused_and_torchrl(compile_fused: bool):
+    cfg = _cfg(SHORT)
+    torch.manual_seed(0)
+    env = make_env(cfg)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    frames = 4 * 40
+    collector = Collector(env, exploration, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True)
+    batches = iter(collector)
+    reference = _two_iterations(lambda: next(batches), env, ou, frames)
+    collector.shutdown()
+    ou.eps.fill_(1.0)
+    env2 = make_env(cfg)
+    fused = FusedCollector(env2, actor_backbone(actor), env2.action_spec_unbatched, ou, compile=compile_fused)
+    return reference, _two_iterations(fused.collect, env2, ou, frames)
+
+
+def test_fused_collection_equals_torchrl_collector():
+    """Eagerly, the same transitions as Collector(env, actor + OU, reset_at_each_iter=True)."""
+    reference, fused = _fused_and_torchrl(compile_fused=False)
+    assert reference[0]["next", "terminated"].sum() > 4  # partial resets happened
+    for ref, ours in zip(reference, fused, strict=True):
+        assert ours.shape == ref.shape == (4, 40)
+        for key in COLLECTED_KEYS:
+            assert torch.equal(ours[key], ref[key]), key
+
+
+@pytest.mark.slow
+def test_compiled_fused_collection_matches_torchrl_collector():
+    reference, fused = _fused_and_torchrl(compile_fused=True)
+    for ref, ours in zip(reference, fused, strict=True):
+        for key in COLLECTED_KEYS:
+            if ref[key].dtype == torch.bool:
+                assert torch.equal(ours[key], ref[key]), key
+            else:
+                torch.testing.assert_close(ours[key], ref[key], rtol=1e-5, atol=1e-4)
+
+
+def test_annealed_ou_steps_like_torchrls_module():
+    spec = make_env(_cfg([])).action_spec_unbatched
+    kwargs = {"spec": spec, "eps_init": 1.0, "eps_end": 0.2, "annealing_num_steps": 1000}
+    ours, theirs = AnnealedOU(**kwargs), OrnsteinUhlenbeckProcessModule(**kwargs)
+    for frames in (1, 250, 400, 600):  # the last step reaches eps_end
+        ours.step(frames)
+        theirs.step(frames)
+        torch.testing.assert_close(ours.eps, theirs.eps, rtol=0, atol=1e-5)
+    assert ours.eps.item() == pytest.approx(0.2)
+
+
+def test_active_segment_selects_like_a_gather():
+    waypoints = torch.randn(5, 4, 2)
+    k = torch.tensor([0, 1, 2, 1, 0])
+    p0, p1 = active_segment(waypoints, k)
+    torch.testing.assert_close(p0, waypoints[torch.arange(5), k], rtol=0, atol=0)
+    torch.testing.assert_close(p1, waypoints[torch.arange(5), k + 1], rtol=0, atol=0)
+
+
+@pytest.mark.slow
+def test_compiled_env_step_matches_eager_through_switches_terminations_and_resets():
+    """env.compile changes nothing but speed: waypoint switches, corridor exits, partial resets."""
+    path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [600.0, 0.0], [600.0, 1500.0]], switch_radius=200.0)
+    rolls = []
+    for compile_step in (False, True):
+        env = MarinerPathEnv(
+            EnvConfig(num_envs=8, path=path, corridor=60.0, episode_length=150.0, compile=compile_step),
+            current=CurrentConfig(kind="random"),
+            seed=5,
+        )
+        torch.manual_seed(0)
+        # alternate hard-over commands: some ships leave the corridor, the rest switch segment
+        policy_steps = torch.tensor([0.3, -0.3, 0.05, -0.05, 0.0, 0.1, -0.2, 0.02]).unsqueeze(-1)
+        td = env.reset()
+        out = []
+        for _ in range(150):
+            td, td_next = env.step_and_maybe_reset(td.set("action", policy_steps.clone()))
+            out.append(td.clone())
+            td = td_next
+        rolls.append(torch.stack(out, 1))
+    eager, compiled = rolls
+    assert eager["next", "terminated"].any() and (eager["next", "wp_index"] == 1).any()
+    for key in ("terminated", "truncated", "done", "wp_index"):
+        assert torch.equal(eager["next", key], compiled["next", key]), key
+    for key in ("observation", "reward", "y_e", "t", ("ship", "delta")):
+        torch.testing.assert_close(eager["next", key], compiled["next", key], rtol=1e-5, atol=1e-3)
+
+
+def test_compile_failure_falls_back_to_eager_with_one_warning():
+    def broken_backend(gm, example_inputs):
+        raise RuntimeError("no C++ compiler on this platform")
+
+    fn = compile_or_eager(lambda x: torch.sin(x) * 2, "a test function", backend=broken_backend)
+    x = torch.linspace(0, 1, 5)
+    with pytest.warns(CompileFallbackWarning, match=r"a test function .*no C\+\+ compiler"):
+        torch.testing.assert_close(fn(x), torch.sin(x) * 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        torch.testing.assert_close(fn(x), torch.sin(x) * 2)  # eager from now on, silently
+
+
+def test_graph_break_is_a_compile_failure_not_a_silent_split():
+    def with_break(x):
+        torch._dynamo.graph_break()
+        return x + 1
+
+    fn = compile_or_eager(with_break, "a function with a graph break")
+    with pytest.warns(CompileFallbackWarning, match="graph break"):
+        assert fn(torch.zeros(2)).tolist() == [1.0, 1.0]
+
+
+def test_training_reports_where_the_time_went(tmp_path):
+    from vessel_env.training.trainer import PHASES, train
+
+    final = train(_cfg([]), output_dir=tmp_path)
+    split = final["time_split_s"]
+    assert set(split) == {*PHASES, "other"}
+    assert split["compile"] == 0.0  # TINY is eager
+    assert min(split[p] for p in ("collection", "updates", "evaluation")) > 0
+    assert sum(split.values()) == pytest.approx(final["wall_time_s"], rel=1e-6)
+    assert final["frames_per_s_collection"] > 0 and final["updates_per_s"] > 0
+    assert math.isfinite(final["return"])

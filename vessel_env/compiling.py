@@ -1,0 +1,66 @@
+"""torch.compile with an eager fallback: a platform or graph that cannot compile warns once and runs.
+
+The project compiles three things (`env.compile`: the env's control step and the collection step;
+`train.compile_update`: the DDPG loss). Each is compiled with `fullgraph=True`, so a graph break is
+an error rather than a silent split into many small graphs, and the first call that fails to
+compile (no C++ compiler, an unsupported platform, a graph break) warns once, naming what was
+being compiled and the cause, and the function runs eagerly from then on: slower (the README gives
+the factors), never wrong and never silently slow.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from typing import Any
+
+import torch
+from torch._dynamo.exc import TorchDynamoException
+
+try:  # Inductor's own error type (newer torch); BackendCompilerFailed wraps it otherwise
+    from torch._inductor.exc import InductorError
+except ImportError:  # pragma: no cover - older torch
+    InductorError = TorchDynamoException
+
+COMPILE_ERRORS = (TorchDynamoException, InductorError)
+# Inductor options of the env and collection graphs: its CPU tiling heuristic turns vectorisation
+# off for a kernel with many strided loads (the (B, N, 2) waypoints), which made the fused path and
+# reward kernel a scalar loop, ~4x slower at 16k ships (README, Performance)
+INDUCTOR_OPTIONS = {"cpp.enable_tiling_heuristics": False}
+
+
+class CompileFallbackWarning(RuntimeWarning):
+    """torch.compile failed for a function that now runs eagerly."""
+
+
+class CompiledOrEager:
+    """`fn` through torch.compile, or `fn` itself once compiling it has failed."""
+
+    def __init__(self, fn: Callable, what: str, **compile_kwargs: Any) -> None:
+        self.eager = fn
+        self.what = what
+        self.compiled: Callable | None = torch.compile(fn, fullgraph=True, **compile_kwargs)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        if self.compiled is None:
+            return self.eager(*args, **kwargs)
+        try:
+            return self.compiled(*args, **kwargs)
+        except COMPILE_ERRORS as err:
+            # BackendCompilerFailed carries the backend's own exception: name that one
+            inner = getattr(err, "inner_exception", None) or err
+            lines = str(inner).strip().splitlines()
+            warnings.warn(
+                f"torch.compile failed for {self.what} ({type(inner).__name__}: {lines[0] if lines else ''}); "
+                "running it eagerly "
+                "(slower, same results). Set the compile option off to skip the attempt.",
+                CompileFallbackWarning,
+                stacklevel=2,
+            )
+            self.compiled = None
+            return self.eager(*args, **kwargs)
+
+
+def compile_or_eager(fn: Callable, what: str, **compile_kwargs: Any) -> CompiledOrEager:
+    """torch.compile(fn, fullgraph=True, **compile_kwargs), falling back to eager with one warning."""
+    return CompiledOrEager(fn, what, **compile_kwargs)
