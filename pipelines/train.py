@@ -8,6 +8,8 @@ python pipelines/train.py train.resume=outputs/train/<run>  # continue a run
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import hydra
 from omegaconf import DictConfig
 
@@ -20,10 +22,18 @@ register_configs()
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     final = train(cfg)
+    beat = final["beats_los_wall_time_s"]
+    recordings = sorted(Path(final["run_dir"]).glob("recordings/*.rrd"))
+    watch = f".venv/bin/rerun {recordings[-1]}  |  " if recordings else ""
+    split = ", ".join(f"{name} {seconds:.0f} s" for name, seconds in final["time_split_s"].items())
     print(
-        f"final evaluation: return {final['return']:.1f} per ship, RMS y_e {final['rms_y_e']:.2f} m, "
-        f"final |y_e| {final['final_abs_y_e']:.2f} m\n"
-        f"outputs in {final['run_dir']}: metrics.csv, checkpoints/, recordings/*.rrd, actor/actor.pt"
+        f"final evaluation: return {final['return']:.1f} per ship (LOS {final['los_return']:.1f}), "
+        f"best {final['best_return']:.1f} at iteration {final['best_iteration']}, "
+        f"RMS y_e {final['rms_y_e']:.2f} m, final |y_e| {final['final_abs_y_e']:.2f} m\n"
+        f"{'beat LOS after ' + format(beat, '.0f') + ' s of training' if beat >= 0 else 'never beat LOS'}; "
+        f"{final['wall_time_s']:.0f} s in all ({split})\n"
+        f"outputs in {final['run_dir']}: metrics.csv, checkpoints/, recordings/*.rrd, actor/actor.pt, actor_best/\n"
+        f"next: {watch}.venv/bin/python pipelines/evaluate.py 'runs=[{final['run_dir']}]'"
     )
     return final["return"]
 
