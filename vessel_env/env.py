@@ -23,7 +23,9 @@ All episode state lives in the TensorDict (state keys below), never on `self`:
 
 from __future__ import annotations
 
+import functools
 import math
+from collections.abc import Callable
 from functools import partial
 
 import torch
@@ -42,6 +44,19 @@ OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
+
+
+@functools.cache
+def compiled_control_step(params: StepParams) -> Callable:
+    """`control_step` for these constants, compiled once per process and shared by every env with them.
+
+    The training env's collector and the evaluation env then run one compiled graph: its
+    `while_loop` makes it uncacheable on disk (Inductor bypasses its FX graph cache for
+    higher-order ops), so every compile of it costs ~10 s in every process.
+    """
+    return compile_or_eager(
+        partial(control_step, params), "the env's control step", dynamic=False, options=INDUCTOR_OPTIONS
+    )
 
 
 class MarinerPathEnv(EnvBase):
@@ -89,11 +104,8 @@ class MarinerPathEnv(EnvBase):
         else:
             self._fixed_waypoints = None
         self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
-        self._control_step = partial(control_step, self._step_params())
-        if self.env_cfg.compile:
-            self._control_step = compile_or_eager(
-                self._control_step, "the env's control step", dynamic=False, options=INDUCTOR_OPTIONS
-            )
+        params = self._step_params()
+        self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
 

@@ -1,4 +1,4 @@
-"""Fused collection: the actor, the Ornstein-Uhlenbeck noise and the env's control step in one graph.
+"""Fused collection: the actor with Ornstein-Uhlenbeck noise, then the env's control step, on plain tensors.
 
 `FusedCollector.collect()` returns what TorchRL's `Collector(env, actor + OU,
 reset_at_each_iter=True)` returns for one episode of every ship, restricted to the keys the
@@ -16,8 +16,11 @@ it agrees to float tolerance.
 Why not TorchRL's Collector: at 16 ships one step of the Collector with the policy compiled
 (`compile_policy=True`) and the env step compiled costs ~1.5 ms, of which the two graphs are
 ~0.4 ms; the rest is per-step TensorDict work (env output assembly, InitTracker, the carrier's
-copies and device casts). Here one compiled call per step reads and returns plain tensors, and the
-(ships, steps) TensorDict is assembled once per iteration (README, Performance).
+copies and device casts). Here two compiled calls per step (the exploration policy; the env's
+control step, the same compiled graph the evaluation env runs) read and return plain tensors, and
+the (ships, steps) TensorDict is assembled once per iteration (README, Performance). Actor, noise
+and env in one graph ran as fast, but made a second uncacheable `while_loop` graph to compile in
+every process (~10 s).
 """
 
 from __future__ import annotations
@@ -31,8 +34,7 @@ from torch import Tensor, nn
 from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
-from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
-from vessel_env.control_step import StepParams, control_step
+from vessel_env.compiling import compile_or_eager
 from vessel_env.dynamics import ShipState
 from vessel_env.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
 
@@ -50,8 +52,7 @@ COLLECTED_KEYS = (
 )
 
 
-def _explore_and_step(
-    p: StepParams,
+def _explore(
     backbone: nn.Module,
     low: float,
     high: float,
@@ -67,9 +68,8 @@ def _explore_and_step(
     noise_steps: Tensor,
     eps: Tensor,
     gaussian: Tensor,
-    *state: Tensor,
-):
-    """Actor + OU noise (TorchRL's formulas) + one control step; returns action, noise, steps, step."""
+) -> tuple[Tensor, Tensor, Tensor]:
+    """Actor + OU noise with TorchRL's formulas; returns the action, the noise and the step counters."""
     # TanhModule: tanh onto [low, high]
     action = low + (high - low) * (backbone(observation).tanh() + 1) / 2
     # OrnsteinUhlenbeckProcessModule.add_sample (x0 = 0), counters cleared at an episode start
@@ -78,9 +78,7 @@ def _explore_and_step(
     sigma = (sigma_slope * noise_steps.unsqueeze(-1) + sigma_start).clamp_min(sigma_min)
     noise = prev_noise + theta * (mu - prev_noise) * dt + sigma * math.sqrt(dt) * gaussian
     action = (action + eps * noise).clamp(low, high)  # the safe module's projection onto the spec
-    ship = ShipState(*state[:7])
-    step = control_step(p, ship, action.squeeze(-1), *state[7:])
-    return action, noise, noise_steps + 1, step
+    return action, noise, noise_steps + 1
 
 
 class FusedCollector:
@@ -91,7 +89,7 @@ class FusedCollector:
         actor: the actor TensorDictSequential (backbone -> TanhModule), see `builders.make_actor`.
         backbone: its plain module from observation to the pre-tanh output.
         ou: TorchRL's OU module; its state (eps) is read at every call, so `ou.step()` anneals here.
-        compile: compile the per-step function (one graph: actor, noise, sub-steps, path, rewards).
+        compile: compile the exploration policy (the env step follows the env's own `env.compile`).
     """
 
     def __init__(
@@ -114,9 +112,8 @@ class FusedCollector:
         if process.x0 != 0:
             raise ValueError(f"FusedCollector supports an OU process starting at x0 = 0, got {process.x0}")
         low, high = (float(b.reshape(-1)[0]) for b in (action_spec.space.low, action_spec.space.high))
-        fn = partial(
-            _explore_and_step,
-            base._step_params(),
+        explore = partial(
+            _explore,
             backbone,
             low,
             high,
@@ -127,9 +124,10 @@ class FusedCollector:
             float(process.sigma_min),
             float(process.dt),
         )
-        self._step = (
-            compile_or_eager(fn, "the collection step", dynamic=False, options=INDUCTOR_OPTIONS) if compile else fn
-        )
+        # two compiled calls per step: the exploration policy, and the env's own control step (compiled
+        # with `env.compile` by `compiled_control_step`, shared with the evaluation env)
+        self._explore = compile_or_eager(explore, "the exploration policy", dynamic=False) if compile else explore
+        self._control_step = base._control_step
 
     @property
     def frames_per_batch(self) -> int:
@@ -144,7 +142,7 @@ class FusedCollector:
         is_init = torch.ones((*self.env.batch_size, 1), dtype=torch.bool, device=self.env.device)
         noise = torch.zeros(is_init.shape, dtype=observation.dtype, device=self.env.device)
         steps = torch.zeros(self.env.batch_size, dtype=torch.int64, device=self.env.device)
-        self._step(observation, is_init, noise, steps, self.ou.eps, torch.randn_like(noise), *state)
+        self._step(observation, is_init, noise, steps, torch.randn_like(noise), state)
         self.env.rng.set_state(env_rng)
         torch.set_rng_state(torch_rng)
 
@@ -160,9 +158,7 @@ class FusedCollector:
         out = {key: [] for key in COLLECTED_KEYS}
         for _ in range(self.steps):
             gaussian = torch.randn_like(noise)  # as the OU module's randn_like, same generator and order
-            action, noise, noise_steps, step = self._step(
-                observation, is_init, noise, noise_steps, self.ou.eps, gaussian, *state
-            )
+            action, noise, noise_steps, step = self._step(observation, is_init, noise, noise_steps, gaussian, state)
             terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
             done = terminated | truncated
             for key, value in zip(
@@ -187,6 +183,11 @@ class FusedCollector:
                 observation, state, is_init = self._partial_reset(observation, state, done)
         batch = {key: torch.stack(values, dim=1) for key, values in out.items()}
         return TensorDict(batch, batch_size=(*B, self.steps), device=env.device)
+
+    def _step(self, observation, is_init, noise, noise_steps, gaussian, state: list[Tensor]):
+        action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
+        step = self._control_step(ShipState(*state[:7]), action.squeeze(-1), *state[7:])
+        return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: list[Tensor], done: Tensor):
         """New starts for the done rows (the env's partial reset); the other rows keep their state."""
