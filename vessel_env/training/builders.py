@@ -336,6 +336,10 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     with torch.no_grad():
         critic(actor(fake_tensordict))
     loss, target_updater = make_loss(actor, critic, cfg.agent)
+    # DDPGLoss resolves its in_keys lazily on first use; resolved before compiling, the first
+    # compiled call does not change a guarded attribute, so the loss compiles once, not twice, and
+    # each update checks one set of guards instead of failing one first (~0.1 ms per update)
+    _ = loss.in_keys
     loss_fn = compile_or_eager(loss, "the DDPG loss") if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
