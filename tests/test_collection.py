@@ -157,3 +157,20 @@ def test_training_reports_where_the_time_went(tmp_path):
     assert sum(split.values()) == pytest.approx(final["wall_time_s"], rel=1e-6)
     assert final["frames_per_s_collection"] > 0 and final["updates_per_s"] > 0
     assert math.isfinite(final["return"])
+
+
+def test_warm_up_changes_no_random_stream():
+    """The compile warm-ups run a step but leave the env's and torch's generators as they were."""
+    cfg = _cfg(SHORT)
+    batches = []
+    for warm in (False, True):
+        torch.manual_seed(0)
+        env = make_env(cfg)
+        actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+        _, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+        collector = FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=False)
+        if warm:
+            collector.warm_up()
+        batches.append(collector.collect())
+    for key in COLLECTED_KEYS:
+        assert torch.equal(batches[0][key], batches[1][key]), key

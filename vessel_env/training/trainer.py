@@ -191,6 +191,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None
+    update_warm = not (cfg.train.compile_update and cfg.train.updates_per_iteration)  # compiled in this process
     try:
         if cfg.env.compile:
             say("compiling the env step and the collection step (actor + OU noise + env), once per process ...")
@@ -220,10 +221,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             state["iteration"] += 1
             state["frames"] += batch.numel()
             ou_noise.step(batch.numel())  # anneal the OU noise
-            if cfg.train.compile_update and state["updates"] == 0 and cfg.train.updates_per_iteration:
+            if not update_warm:  # after the first collection (a resumed run: its first here), the buffer has data
                 say("compiling the DDPG update (loss forward and backward), once per process ...", bar)
                 with clock("compile"):
                     _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size)
+                update_warm = True
                 say(f"  done: {clock.seconds['compile']:.0f} s of compiling in all", bar)
             with clock("updates"):
                 losses = _update(
