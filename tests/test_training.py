@@ -99,6 +99,16 @@ def test_group_options_carry_their_values():
         ("reward.b=0", ValueError, "reward.b must be > 0"),
         ("agent.actor_lr=0", ValueError, "agent.actor_lr must be > 0"),
         ("agent.critic_lr=-0.1", ValueError, "agent.critic_lr must be > 0"),
+        ("reward.sigma=inf", ValueError, "reward.sigma must be finite, got inf"),
+        ("sse.k_i=inf", ValueError, "sse.k_i must be finite"),
+        ("current.direction_deg=nan", ValueError, "current.direction_deg must be finite, got nan"),
+        ("env.U0=inf", ValueError, "env.U0 must be finite"),
+        ("env.episode_length=inf", ValueError, "env.episode_length must be finite"),
+        ("agent.actor_lr=inf", ValueError, "agent.actor_lr must be finite"),
+        ("agent.observation_scale=[50,5,1,0.01,1,inf]", ValueError, "agent.observation_scale must be finite"),
+        ("train.seed=-1", ValueError, r"train.seed must be in \[0, 2\*\*63\), got -1"),
+        ("current=fixed current.speed=50", ValueError, "current.speed must be below the ship's speed env.U0"),
+        ("current=random current.speed_max=8", ValueError, "current.speed_max must be below the ship's speed"),
         ("current=tidal", ConfigCompositionException, "tidal"),
         ("reward.kind=square", ConfigCompositionException, "reward.kind=square"),
         ("reward.b=wide", ConfigCompositionException, "reward.b=wide"),
@@ -112,7 +122,7 @@ def test_bad_override_fails_before_training(override, error, match, tmp_path, mo
 
     monkeypatch.setattr(trainer_module, "make_env", no_env)
     with pytest.raises(error, match=match):
-        train(compose_cfg([*TINY, override]), output_dir=tmp_path)
+        train(compose_cfg([*TINY, *override.split()]), output_dir=tmp_path)
     assert not (tmp_path / "metrics.csv").exists()
 
 

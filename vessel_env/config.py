@@ -10,7 +10,7 @@ naming its key. Degrees appear only here, with a `_deg` suffix; everything insid
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from enum import Enum, StrEnum
 
 from vessel_env.mariner import U0_NOMINAL
@@ -19,6 +19,21 @@ from vessel_env.mariner import U0_NOMINAL
 def _require(ok: bool, key: str, message: str, value: object) -> None:
     if not ok:
         raise ValueError(f"{key} {message}, got {value!r}")
+
+
+def _require_finite(cfg: object, group: str) -> None:
+    """Every number of a config dataclass (and of its lists) is finite: inf and nan name their key.
+
+    The range checks compare with > and >=, which inf passes and nan fails silently only in some
+    directions; this runs first in every `__post_init__`.
+    """
+    for f in fields(cfg):
+        value = getattr(cfg, f.name)
+        items = value if isinstance(value, list) else [value]
+        flat = [x for item in items for x in (item if isinstance(item, list) else [item])]
+        for x in flat:
+            if isinstance(x, float) and not math.isfinite(x):
+                raise ValueError(f"{group}.{f.name} must be finite, got {value!r}")
 
 
 def _enum(key: str, cls: type[Enum], value: object) -> Enum:
@@ -66,6 +81,7 @@ class RewardConfig:
     c_delta_dot: float = 0.0  # weight of the rudder-rate penalty -c * delta_dot^2, per (deg/s)^2
 
     def __post_init__(self) -> None:
+        _require_finite(self, "reward")
         self.kind = _enum("reward.kind", RewardKind, self.kind)
         _require(self.b > 0, "reward.b", "must be > 0 m", self.b)
         _require(self.sigma > 0, "reward.sigma", "must be > 0 m", self.sigma)
@@ -84,6 +100,7 @@ class CurrentConfig:
     speed_max: float = 2.0  # m/s; its direction is uniform on the circle
 
     def __post_init__(self) -> None:
+        _require_finite(self, "current")
         self.kind = _enum("current.kind", CurrentKind, self.kind)
         _require(self.speed >= 0, "current.speed", "must be >= 0 m/s", self.speed)
         _require(self.speed_min >= 0, "current.speed_min", "must be >= 0 m/s", self.speed_min)
@@ -99,6 +116,7 @@ class SSEConfig:
     limit: float = 30.0  # m, anti-windup clamp on the compensation
 
     def __post_init__(self) -> None:
+        _require_finite(self, "sse")
         _require(self.k_i >= 0, "sse.k_i", "must be >= 0 1/s", self.k_i)
         _require(self.limit > 0, "sse.limit", "must be > 0 m", self.limit)
 
@@ -113,6 +131,7 @@ class PathConfig:
     switch_radius: float = 400.0  # m, switch when the distance left on a segment is below this
 
     def __post_init__(self) -> None:
+        _require_finite(self, "env.path")
         self.kind = _enum("path.kind", PathKind, self.kind)
         _require(self.length > 0, "path.length", "must be > 0 m", self.length)
         _require(self.switch_radius >= 0, "path.switch_radius", "must be >= 0 m", self.switch_radius)
@@ -154,6 +173,7 @@ class EnvConfig:
     path: PathConfig = field(default_factory=PathConfig)
 
     def __post_init__(self) -> None:
+        _require_finite(self, "env")
         self.integrator = _enum("env.integrator", Integrator, self.integrator)
         self.dtype = _enum("env.dtype", DType, self.dtype)
         if isinstance(self.path, dict):
@@ -184,3 +204,21 @@ class EnvConfig:
     @property
     def substeps(self) -> int:
         return round(self.control_interval / self.sub_step)
+
+
+def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig) -> None:
+    """The current must be slower than the ship's nominal speed, or no heading holds a straight path."""
+    if current.kind == CurrentKind.none:
+        return
+    key, speed = (
+        ("current.speed", current.speed)
+        if current.kind == CurrentKind.fixed
+        else ("current.speed_max", current.speed_max)
+    )
+    _require(
+        speed < env.U0,
+        key,
+        f"must be below the ship's speed env.U0 = {env.U0} m/s (no heading makes good a straight path in a current "
+        "as fast as the ship)",
+        speed,
+    )

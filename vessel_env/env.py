@@ -34,7 +34,15 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
-from vessel_env.config import CurrentConfig, CurrentKind, EnvConfig, PathKind, RewardConfig, SSEConfig
+from vessel_env.config import (
+    CurrentConfig,
+    CurrentKind,
+    EnvConfig,
+    PathKind,
+    RewardConfig,
+    SSEConfig,
+    check_current_below_ship_speed,
+)
 from vessel_env.control_step import REWARD_TERMS, StepParams, control_step, observe
 from vessel_env.dynamics import ShipState, current_ned
 from vessel_env.mariner import DELTA_MAX
@@ -96,6 +104,7 @@ class MarinerPathEnv(EnvBase):
         ):
             if not isinstance(cfg, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(cfg).__name__}")
+        check_current_below_ship_speed(self.env_cfg, self.current_cfg)
         super().__init__(device=device, batch_size=torch.Size([self.env_cfg.num_envs]))
         self.dtype = getattr(torch, self.env_cfg.dtype.value)
         path = self.env_cfg.path

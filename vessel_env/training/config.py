@@ -23,6 +23,8 @@ from vessel_env.config import (
     RewardKind,
     SSEConfig,
     _require,
+    _require_finite,
+    check_current_below_ship_speed,
 )
 
 
@@ -49,6 +51,7 @@ class AgentConfig:
     observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
 
     def __post_init__(self) -> None:
+        _require_finite(self, "agent")
         for key in ("actor_lr", "critic_lr", "tau"):
             _require(getattr(self, key) > 0, f"agent.{key}", "must be > 0", getattr(self, key))
         _require(self.tau <= 1, "agent.tau", "must be <= 1", self.tau)
@@ -81,6 +84,7 @@ class ExplorationConfig:
     annealing_frames: int = 1_000_000
 
     def __post_init__(self) -> None:
+        _require_finite(self, "exploration")
         _require(self.theta > 0, "exploration.theta", "must be > 0", self.theta)
         _require(self.sigma >= 0, "exploration.sigma", "must be >= 0", self.sigma)
         _require(self.dt > 0, "exploration.dt", "must be > 0", self.dt)
@@ -109,6 +113,7 @@ class TrainConfig:
     resume: str | None = None  # a run directory to continue
 
     def __post_init__(self) -> None:
+        _require_finite(self, "train")
         _require(self.device.split(":")[0] in ("cpu", "cuda"), "train.device", "must be cpu or cuda[:n]", self.device)
         for key in ("iterations", "eval_interval", "checkpoint_interval", "buffer_size"):
             _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
@@ -116,6 +121,7 @@ class TrainConfig:
             self.updates_per_iteration >= 0, "train.updates_per_iteration", "must be >= 0", self.updates_per_iteration
         )
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
+        _require(0 <= self.seed < 2**63, "train.seed", "must be in [0, 2**63)", self.seed)
 
 
 @dataclass
@@ -126,6 +132,7 @@ class EvalConfig:
     seed: int = 2018
 
     def __post_init__(self) -> None:
+        _require_finite(self, "eval")
         _require(self.num_envs >= 1, "eval.num_envs", "must be >= 1", self.num_envs)
 
 
@@ -176,14 +183,17 @@ def register_configs() -> None:
 def to_config(cfg: DictConfig | Config | Any) -> Config:
     """A composed Hydra config as typed objects; every `__post_init__` check runs here."""
     if isinstance(cfg, Config):
-        return cfg
-    obj = OmegaConf.to_object(cfg)
-    if not isinstance(obj, Config):
-        raise TypeError(f"expected a config built on the 'base_config' schema, got {type(obj).__name__}")
-    # `+group.key=value` forces a key into a typed node; to_object would drop it silently
-    unknown = _leaf_keys(OmegaConf.to_container(cfg)) - _leaf_keys(OmegaConf.to_container(OmegaConf.structured(obj)))
-    if unknown:
-        raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
+        obj = cfg
+    else:
+        obj = OmegaConf.to_object(cfg)
+        if not isinstance(obj, Config):
+            raise TypeError(f"expected a config built on the 'base_config' schema, got {type(obj).__name__}")
+        # `+group.key=value` forces a key into a typed node; to_object would drop it silently
+        structured = _leaf_keys(OmegaConf.to_container(OmegaConf.structured(obj)))
+        unknown = _leaf_keys(OmegaConf.to_container(cfg)) - structured
+        if unknown:
+            raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
+    check_current_below_ship_speed(obj.env, obj.current)
     return obj
 
 
