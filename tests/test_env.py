@@ -177,6 +177,20 @@ class TestEpisodes:
         td["ship", "u"][1] = float("nan")
         out = env.step(td.set("action", torch.zeros(2, 1)))["next"]
         assert out["terminated"][:, 0].tolist() == [False, True]
+        assert out["non_finite"][:, 0].tolist() == [False, True]
+        assert torch.isfinite(out["observation"]).all()
+
+    @pytest.mark.parametrize("kind", ["boundary", "gaussian"])
+    def test_nan_waypoint_is_flagged_and_terminates_not_shown_as_on_the_path(self, kind):
+        """A NaN path makes y_e NaN: flagged and terminated, paid nothing, not read as y_e = 0."""
+        env = make_env(num_envs=2, reward=RewardConfig(kind=kind))
+        td = env.reset()
+        td["waypoints"][1, 1, 0] = float("nan")
+        assert td["non_finite"][:, 0].tolist() == [False, False]  # the reset's path was finite
+        out = env.step(td.set("action", torch.zeros(2, 1)))["next"]
+        assert out["non_finite"][:, 0].tolist() == [False, True]
+        assert out["terminated"][:, 0].tolist() == [False, True]
+        assert out["reward"][1, 0] == 0.0 and out["reward_terms", kind][1] == 0.0
         assert torch.isfinite(out["observation"]).all()
 
     def test_partial_reset_touches_only_rows_asked(self):

@@ -71,18 +71,27 @@ class StepResult(NamedTuple):
     # not vectorised by Inductor on CPU (the whole fused step ran ~4x slower at 16k ships)
     terminated: Tensor
     truncated: Tensor
+    non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
 
 
-def observe(ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float) -> tuple[Tensor, Tensor]:
-    """psi_tilde and the observation x = [y_e + y_ss, y_e_dot, psi_tilde, r, u, v] (eqs. 10, 18)."""
+def observe(ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float) -> tuple[Tensor, Tensor, Tensor]:
+    """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, r, u, v] (eqs. 10, 18), and
+    a (B,) bool: every state variable and observation entry is finite.
+
+    Non-finite entries of the observation read as 0, so that no NaN reaches a network or the replay
+    buffer (even a terminal transition's next observation is multiplied by 0 in the TD target, and
+    NaN * 0 is NaN); the flag says where that happened, and the step terminates those episodes.
+    """
     psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
     # cross-track rate from the velocity over ground: d/dt of eq. 2 with gamma_p constant
     y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
     # stacked as (6, B) and viewed as (B, 6): compiled, a kernel storing an interleaved (B, 6) tensor
     # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
     observation = torch.stack([errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v], dim=0).movedim(0, -1)
-    # non-finite entries read as 0 (as nan_to_num; a where on |x| < inf compiles to a vector loop)
-    return psi_tilde, torch.where(observation.abs() < math.inf, observation, 0.0)
+    # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
+    # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
+    finite = sum(s.abs() for s in ship) + errors.y_e.abs() + y_e_dot.abs() + psi_tilde.abs() < math.inf
+    return psi_tilde, torch.where(observation.abs() < math.inf, observation, 0.0), finite
 
 
 def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor) -> ShipState:
@@ -125,7 +134,7 @@ def control_step(
     if p.sse_enabled:
         y_ss = integrate_steady_state_error(y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit)
     t = t + p.control_interval
-    psi_tilde, observation = observe(ship, errors, y_ss, p.U0)
+    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0)
 
     delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
     terms = (
@@ -133,10 +142,10 @@ def control_step(
         gaussian_reward(errors.y_e, psi_tilde, p.a, p.sigma),
         rudder_rate_penalty(delta_dot_deg, p.c_delta_dot),
     )
+    # a non-finite step pays nothing (the Gaussian of a NaN y_e is NaN): no NaN reaches the buffer
+    terms = tuple(torch.where(finite, term, 0.0) for term in terms)
     tracking = terms[0] if p.reward_kind == "boundary" else terms[1]
 
-    # one comparison on the sum of magnitudes: NaN or inf in any state variable makes it non-finite
-    finite = sum(s.abs() for s in ship) < math.inf
     terminated = ~finite | (errors.y_e.abs() > p.corridor)
     truncated = t >= p.episode_length - 1e-6 * p.control_interval
     dtype = observation.dtype
@@ -152,4 +161,5 @@ def control_step(
         tracking + terms[2],
         terminated.to(dtype),
         truncated.to(dtype),
+        (~finite).to(dtype),
     )

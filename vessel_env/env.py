@@ -162,6 +162,8 @@ class MarinerPathEnv(EnvBase):
         for name in ("y_e", "psi_tilde", "gamma_p", "delta_c"):
             observation[name] = scalar()
         observation["reward_terms"] = Composite({name: scalar() for name in REWARD_TERMS}, shape=B)
+        # NaN or inf in the state or the observation (shown as 0 there; the episode terminates)
+        observation["non_finite"] = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=self.device)
         self.observation_spec = observation
         self.state_spec = state
         self.action_spec = Bounded(low=-DELTA_MAX, high=DELTA_MAX, shape=(*B, 1), **real)
@@ -249,7 +251,7 @@ class MarinerPathEnv(EnvBase):
         # state entries are distinct tensors: a compiled step given aliased inputs (one zero tensor as
         # t and y_ss) would be guarded and compiled a second time for the first step of an episode
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
-        psi_tilde, observation = observe(ship, errors, zero, self.env_cfg.U0)
+        psi_tilde, observation, finite = observe(ship, errors, zero, self.env_cfg.U0)
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(
             ship,
@@ -263,6 +265,7 @@ class MarinerPathEnv(EnvBase):
             y_ss=zero.clone(),
             delta_c=zero.clone(),
             reward_terms=dict.fromkeys(REWARD_TERMS, zero),
+            non_finite=~finite.unsqueeze(-1),
             done=done,
             terminated=done.clone(),
             truncated=done.clone(),
@@ -324,6 +327,7 @@ class MarinerPathEnv(EnvBase):
             delta_c=ui,
             reward_terms=dict(zip(REWARD_TERMS, step.reward_terms, strict=True)),
             reward=step.reward.unsqueeze(-1),
+            non_finite=step.non_finite.bool().unsqueeze(-1),
             terminated=terminated,
             truncated=truncated,
             done=terminated | truncated,
