@@ -434,3 +434,19 @@ def test_compiled_update_trains_like_the_eager_one(tmp_path):
     for a, b in zip(rows["eager"], rows["compiled"], strict=True):
         if a["kind"] == "train":  # same seed, same data: the same losses up to kernel rounding
             assert float(b["loss_value"]) == pytest.approx(float(a["loss_value"]), rel=1e-3, abs=1e-6)
+
+
+def test_resume_refuses_a_checkpoint_that_would_run_code(tmp_path):
+    """Checkpoints load with weights_only=True: a pickled callable is refused, naming the file."""
+    (tmp_path / "checkpoints").mkdir()
+    torch.save({"counters": {"iteration": 1}, "payload": print}, tmp_path / "checkpoints" / "last.pt")
+    with pytest.raises(ValueError, match=r"checkpoints/last\.pt is not a loadable checkpoint .*weights_only=True"):
+        train(compose_cfg([*TINY, f"train.resume={tmp_path}"]), output_dir=tmp_path / "run")
+
+
+def test_resume_names_a_truncated_checkpoint(tmp_path):
+    train(compose_cfg(TINY), output_dir=tmp_path)
+    last = tmp_path / "checkpoints" / "last.pt"
+    last.write_bytes(last.read_bytes()[:500])
+    with pytest.raises(ValueError, match=r"last\.pt is not a loadable checkpoint"):
+        train(compose_cfg([*TINY, "train.iterations=3", f"train.resume={tmp_path}"]), output_dir=tmp_path)

@@ -23,10 +23,23 @@ def save_atomic(state: dict, path: Path) -> Path:
 
 
 def load_checkpoint(run_dir: str | Path) -> dict:
+    """The run's last checkpoint, loaded with `weights_only=True`: tensors and plain Python types only.
+
+    A checkpoint holds state dicts, counters, metric rows, RNG states and the config with its
+    enums as strings, so nothing in it needs unpickling code; a file that does (crafted, or not a
+    checkpoint) or is truncated fails with one line naming it.
+    """
     path = Path(run_dir) / "checkpoints" / "last.pt"
     if not path.is_file():
         raise FileNotFoundError(f"train.resume={run_dir!s}: no checkpoint at {path}")
-    return torch.load(path, map_location="cpu", weights_only=False)
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError... by the kind of damage
+        cause = (str(err).strip().splitlines() or [type(err).__name__])[-1][:300]
+        raise ValueError(
+            f"train.resume={run_dir!s}: {path} is not a loadable checkpoint ({type(err).__name__}: {cause}); "
+            "checkpoints load with weights_only=True (tensors and plain Python types only)"
+        ) from None
 
 
 class BoundedPolicy(nn.Module):

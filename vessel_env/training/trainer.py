@@ -180,7 +180,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 "metrics": metrics.rows,
                 "rng": _rng_state(env, buffer_rng),
                 "time_split_s": clock.seconds,
-                "config": OmegaConf.to_container(OmegaConf.structured(cfg)),
+                "config": OmegaConf.to_container(OmegaConf.structured(cfg), enum_to_str=True),
             },
             run_dir / "checkpoints" / f"{tag}.pt",
         )
