@@ -86,8 +86,9 @@ class FusedCollector:
 
     Args:
         env: the training env (a `MarinerPathEnv`, or a TransformedEnv around one).
-        actor: the actor TensorDictSequential (backbone -> TanhModule), see `builders.make_actor`.
-        backbone: its plain module from observation to the pre-tanh output.
+        backbone: the actor's plain module from observation to the pre-tanh output
+            (`builders.actor_backbone`); the TanhModule's map onto `action_spec` is applied here.
+        action_spec: the env's bounded action spec.
         ou: TorchRL's OU module; its state (eps) is read at every call, so `ou.step()` anneals here.
         compile: compile the exploration policy (the env step follows the env's own `env.compile`).
     """
@@ -133,28 +134,29 @@ class FusedCollector:
     def frames_per_batch(self) -> int:
         return self.env.batch_size.numel() * self.steps
 
+    def _start(self) -> tuple[Tensor, list[Tensor], Tensor, Tensor, Tensor]:
+        """A fresh episode of every ship: observation, state, is_init, OU noise and its step counters."""
+        env, B = self.env, self.env.batch_size
+        td = env.reset()
+        observation = td.get("observation")
+        is_init = torch.ones((*B, 1), dtype=torch.bool, device=env.device)
+        noise = torch.zeros((*B, 1), dtype=observation.dtype, device=env.device)
+        noise_steps = torch.zeros(B, dtype=torch.int64, device=env.device)
+        return observation, [td.get(k) for k in STATE_KEYS], is_init, noise, noise_steps
+
     @torch.no_grad()
     def warm_up(self) -> None:
         """One step from a reset (compiles the step), leaving every random generator as it was."""
         env_rng, torch_rng = self.env.rng.get_state(), torch.get_rng_state()
-        td = self.env.reset()
-        observation, state = td.get("observation"), [td.get(k) for k in STATE_KEYS]
-        is_init = torch.ones((*self.env.batch_size, 1), dtype=torch.bool, device=self.env.device)
-        noise = torch.zeros(is_init.shape, dtype=observation.dtype, device=self.env.device)
-        steps = torch.zeros(self.env.batch_size, dtype=torch.int64, device=self.env.device)
-        self._step(observation, is_init, noise, steps, torch.randn_like(noise), state)
+        observation, state, is_init, noise, noise_steps = self._start()
+        self._step(observation, is_init, noise, noise_steps, torch.randn_like(noise), state)
         self.env.rng.set_state(env_rng)
         torch.set_rng_state(torch_rng)
 
     @torch.no_grad()
     def collect(self) -> TensorDict:
         env, B = self.env, self.env.batch_size
-        td = env.reset()
-        state = [td.get(k) for k in STATE_KEYS]
-        observation = td.get("observation")
-        is_init = torch.ones((*B, 1), dtype=torch.bool, device=env.device)
-        noise = torch.zeros((*B, 1), dtype=observation.dtype, device=env.device)
-        noise_steps = torch.zeros(B, dtype=torch.int64, device=env.device)
+        observation, state, is_init, noise, noise_steps = self._start()
         out = {key: [] for key in COLLECTED_KEYS}
         for _ in range(self.steps):
             gaussian = torch.randn_like(noise)  # as the OU module's randn_like, same generator and order
