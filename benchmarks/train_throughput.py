@@ -41,7 +41,7 @@ from vessel_env.training.builders import (
     make_multistep,
     make_replay_buffer,
 )
-from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.config import annealing_frames, register_configs, to_config
 from vessel_env.training.trainer import SAMPLE_CHUNK, _update, train
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -166,8 +166,7 @@ def project_update(cfg, buffer_data, compiled: bool):
     state = {"updates": 0, "iteration": 0}
 
     def run(k: int) -> None:
-        cfg.train.updates_per_iteration = k
-        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state)
+        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, k, cfg, state)
 
     if compiled:
         t0 = time.perf_counter()
@@ -206,7 +205,7 @@ def main() -> None:
     cfg = config([])
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
     buffer = filled_buffer(cfg, env, actor, ou)
     data = buffer[: len(buffer)]
 

@@ -17,7 +17,7 @@ from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
 from vessel_env.path import active_segment
 from vessel_env.training.builders import AnnealedOU, actor_backbone, make_actor, make_env, make_exploration
 from vessel_env.training.collection import COLLECTED_KEYS, FusedCollector
-from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.config import annealing_frames, register_configs, to_config
 
 # short episodes, a narrow corridor (terminations, so partial resets), random current and paths
 SHORT = ["env.num_envs=4", "env.episode_length=40", "env.corridor=30", "current=random"]
@@ -42,7 +42,7 @@ def _fused_and_torchrl(compile_fused: bool):
     torch.manual_seed(0)
     env = make_env(cfg)
     actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
     frames = 4 * 40
     collector = Collector(env, exploration, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True)
     batches = iter(collector)
@@ -167,7 +167,7 @@ def test_warm_up_changes_no_random_stream():
         torch.manual_seed(0)
         env = make_env(cfg)
         actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
-        _, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+        _, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
         collector = FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=False)
         if warm:
             collector.warm_up()

@@ -321,3 +321,19 @@ def test_env_runs_on_cuda():
     check_env_specs(env)
     roll = env.rollout(10, constant_policy(0.1))
     assert roll.device.type == "cuda" and torch.isfinite(roll["next", "observation"]).all()
+
+
+def test_observed_rudder_is_the_actual_rudder_in_the_command_sign():
+    envs = {
+        flag: MarinerPathEnv(EnvConfig(num_envs=3, observe_rudder=flag), current=CurrentConfig(kind="none"), seed=4)
+        for flag in (False, True)
+    }
+    tds = {flag: env.reset() for flag, env in envs.items()}
+    assert tds[True]["observation"].shape == (3, 7) and envs[True].observation_spec["observation"].shape == (3, 7)
+    for _ in range(3):  # a 30 deg command: the rudder moves at its 5 deg/s rate limit
+        for flag, env in envs.items():
+            tds[flag] = env.step(tds[flag].set("action", torch.full((3, 1), math.radians(30.0))))["next"]
+    with_rudder = tds[True]["observation"]
+    assert torch.equal(with_rudder[:, :6], tds[False]["observation"])
+    assert torch.allclose(with_rudder[:, 6], -tds[True]["ship", "delta"])
+    assert torch.allclose(with_rudder[:, 6], torch.full((3,), math.radians(15.0)), atol=1e-6)

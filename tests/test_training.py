@@ -43,7 +43,7 @@ TINY = [
     "env.compile=false",
     "train.compile_update=false",
     "train.iterations=2",
-    "train.updates_per_iteration=4",
+    "agent.updates_per_frame=0.34",  # 4 updates per 12-frame iteration
     "train.eval_interval=1",
     "train.progress=false",
     "train.buffer_size=1000",
@@ -55,7 +55,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random"],
     "sse": ["off", "integral"],
-    "agent": ["ddpg"],
+    "agent": ["ddpg", "paper"],
     "exploration": ["ou"],
     "train": ["default"],
     "eval": ["default"],
@@ -87,6 +87,8 @@ def test_group_options_carry_their_values():
     assert to_config(compose_cfg(["reward=boundary"])).reward.b == 10.0
     gaussian = to_config(compose_cfg(["reward=gaussian"])).reward
     assert (gaussian.kind.value, gaussian.a, gaussian.sigma, gaussian.c_delta_dot) == ("gaussian", 1.0, 10.0, 0.0)
+    paper = to_config(compose_cfg(["agent=paper"])).agent
+    assert (paper.n_steps, paper.preactivation_penalty, paper.updates_per_frame) == (1, 0.0, 1.0)
     fixed = to_config(compose_cfg(["current=fixed"])).current
     assert (fixed.speed, fixed.direction_deg) == (0.9, 45.0)
     assert to_config(compose_cfg(["sse=integral"])).sse.enabled
@@ -106,6 +108,8 @@ def test_group_options_carry_their_values():
         ("env.episode_length=inf", ValueError, "env.episode_length must be finite"),
         ("agent.actor_lr=inf", ValueError, "agent.actor_lr must be finite"),
         ("agent.observation_scale=[50,5,1,0.01,1,inf]", ValueError, "agent.observation_scale must be finite"),
+        ("agent.updates_per_frame=-1", ValueError, "agent.updates_per_frame must be >= 0"),
+        ("exploration.annealing_frames=0", ValueError, "exploration.annealing_frames must be >= 1"),
         ("train.seed=-1", ValueError, r"train.seed must be in \[0, 2\*\*63\), got -1"),
         ("current=fixed current.speed=50", ValueError, "current.speed must be below the ship's speed env.U0"),
         ("current=random current.speed_max=8", ValueError, "current.speed_max must be below the ship's speed"),
@@ -231,7 +235,16 @@ def test_exported_actor_loads_standalone_and_matches(tmp_path):
 
 
 def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
-    overrides = [*TINY, "train.iterations=4", "train.checkpoint_interval=1", "train.eval_interval=2", "current=random"]
+    # a fixed annealing length: by default the noise anneals over the run's own frames, so a run
+    # stopped at 2 iterations would have annealed twice as fast as the 4-iteration one
+    overrides = [
+        *TINY,
+        "train.iterations=4",
+        "train.checkpoint_interval=1",
+        "train.eval_interval=2",
+        "current=random",
+        "exploration.annealing_frames=100",
+    ]
     train(compose_cfg(overrides), output_dir=tmp_path / "full")
     first = [o if not o.startswith("train.iterations") else "train.iterations=2" for o in overrides]
     train(compose_cfg(first), output_dir=tmp_path / "half")
@@ -255,10 +268,9 @@ def test_update_draws_a_fresh_replay_batch_for_every_update():
         return agent.loss(batch)
 
     n = 2 * trainer_module.SAMPLE_CHUNK + 3
-    cfg.train.updates_per_iteration = n
     state = {"updates": 0, "iteration": 1}
     updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
-    out = trainer_module._update(recording_loss, *updaters, buffer, cfg, state)
+    out = trainer_module._update(recording_loss, *updaters, buffer, n, cfg, state)
     assert state["updates"] == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
     assert all(b.shape == (8, 6) for b in seen)
     stacked = torch.stack(seen)
@@ -450,3 +462,28 @@ def test_resume_names_a_truncated_checkpoint(tmp_path):
     last.write_bytes(last.read_bytes()[:500])
     with pytest.raises(ValueError, match=r"last\.pt is not a loadable checkpoint"):
         train(compose_cfg([*TINY, "train.iterations=3", f"train.resume={tmp_path}"]), output_dir=tmp_path)
+
+
+def test_updates_follow_updates_per_frame_and_noise_anneals_over_the_run(tmp_path):
+    # 2 ships x 6 steps x 3 iterations = 36 frames; 0.5 updates per frame = 6 per iteration
+    final = train(
+        compose_cfg([*TINY, "train.iterations=3", "agent.updates_per_frame=0.5"]), output_dir=tmp_path / "half"
+    )
+    assert (final["frames"], final["updates"]) == (36, 18)
+    eps = torch.load(tmp_path / "half" / "checkpoints" / "last.pt", weights_only=True)["exploration"]
+    eps = next(v for k, v in eps.items() if k.endswith("eps"))
+    assert float(eps) == pytest.approx(0.2)  # exploration.eps_end, reached at the run's last frame
+    # the paper's ratio: one update per frame (TINY's own updates_per_frame left out: it would win)
+    tiny = [o for o in TINY if not o.startswith("agent.updates_per_frame")]
+    assert train(compose_cfg([*tiny, "agent=paper"]), output_dir=tmp_path / "paper")["updates"] == 24
+
+
+def test_observed_rudder_trains_and_exports_seven_inputs(tmp_path):
+    cfg = compose_cfg([*TINY, "env.observe_rudder=true"])
+    train(cfg, output_dir=tmp_path)
+    meta = json.loads((tmp_path / "actor" / "actor.json").read_text())
+    assert meta["input"]["shape"] == [-1, 7] and meta["input"]["fields"][-1] == "rudder"
+    policy = torch.jit.load(str(tmp_path / "actor" / "actor.pt"))
+    assert policy(torch.zeros(3, 7)).shape == (3, 1)
+    with pytest.raises(RuntimeError):
+        policy(torch.zeros(3, 6))

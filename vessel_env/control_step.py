@@ -12,7 +12,8 @@ graph of ~7,000 ops that took ~3 min to compile and ran slower at 16k ships than
 (README, Performance). Eagerly they are the plain Python loop, so eager results are those of the
 sub-step called `substeps` times.
 
-Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6). SI units.
+Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6) (or (B, 7)
+with the rudder angle observed). SI units.
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ class StepParams:
     sse_limit: float  # m
     corridor: float  # m
     episode_length: float  # s
+    observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
 
 
 class StepResult(NamedTuple):
@@ -74,9 +76,13 @@ class StepResult(NamedTuple):
     non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
 
 
-def observe(ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float) -> tuple[Tensor, Tensor, Tensor]:
+def observe(
+    ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float, observe_rudder: bool = False
+) -> tuple[Tensor, Tensor, Tensor]:
     """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, r, u, v] (eqs. 10, 18), and
-    a (B,) bool: every state variable and observation entry is finite.
+    a (B,) bool: every state variable and observation entry is finite. With `observe_rudder` the
+    observation has a 7th entry, the actual rudder angle in the command's sign (-delta: mariner.m's
+    delta is the hydrodynamic rudder angle, opposite to the command).
 
     Non-finite entries of the observation read as 0, so that no NaN reaches a network or the replay
     buffer (even a terminal transition's next observation is multiplied by 0 in the TD target, and
@@ -87,7 +93,9 @@ def observe(ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float) -> tup
     y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
     # stacked as (6, B) and viewed as (B, 6): compiled, a kernel storing an interleaved (B, 6) tensor
     # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
-    observation = torch.stack([errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v], dim=0).movedim(0, -1)
+    entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v]
+    entries += [-ship.delta] if observe_rudder else []
+    observation = torch.stack(entries, dim=0).movedim(0, -1)
     # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
     # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
     finite = sum(s.abs() for s in ship) + errors.y_e.abs() + y_e_dot.abs() + psi_tilde.abs() < math.inf
@@ -134,7 +142,7 @@ def control_step(
     if p.sse_enabled:
         y_ss = integrate_steady_state_error(y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit)
     t = t + p.control_interval
-    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0)
+    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder)
 
     delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
     terms = (

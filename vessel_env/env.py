@@ -8,7 +8,8 @@ One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
     physics        `dynamics.ship_derivatives` (mariner.m in a NED current), integrated with RK4
                    (or Euler) at `env.sub_step`, command held over `env.control_interval`.
     path           switch the active segment if due (MSS rule), then y_e, gamma_p, psi_tilde.
-    observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot = r, u, v] (eqs. 10, 18).
+    observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot = r, u, v] (eqs. 10, 18),
+                   and with `env.observe_rudder` the actual rudder angle (command sign) appended.
     reward         per control step: the configured tracking term (boundary or Gaussian) plus the
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
@@ -49,6 +50,15 @@ from vessel_env.mariner import DELTA_MAX
 from vessel_env.path import PathErrors, path_errors, segment_lengths
 
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
+# the 7th observation entry with env.observe_rudder: the actual rudder angle, positive as the command
+RUDDER_OBSERVATION = "rudder"
+
+
+def observation_names(observe_rudder: bool) -> tuple[str, ...]:
+    """The observation's entries, in order."""
+    return OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if observe_rudder else ())
+
+
 SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
@@ -138,6 +148,7 @@ class MarinerPathEnv(EnvBase):
             sse_limit=sse.limit,
             corridor=cfg.corridor,
             episode_length=cfg.episode_length,
+            observe_rudder=cfg.observe_rudder,
         )
 
     # --- specs -------------------------------------------------------------------------------
@@ -158,7 +169,8 @@ class MarinerPathEnv(EnvBase):
             shape=B,
         )
         observation = state.clone()
-        observation["observation"] = Unbounded(shape=(*B, len(OBSERVATION_NAMES)), **real)
+        n_obs = len(observation_names(self.env_cfg.observe_rudder))
+        observation["observation"] = Unbounded(shape=(*B, n_obs), **real)
         for name in ("y_e", "psi_tilde", "gamma_p", "delta_c"):
             observation[name] = scalar()
         observation["reward_terms"] = Composite({name: scalar() for name in REWARD_TERMS}, shape=B)
@@ -251,7 +263,7 @@ class MarinerPathEnv(EnvBase):
         # state entries are distinct tensors: a compiled step given aliased inputs (one zero tensor as
         # t and y_ss) would be guarded and compiled a second time for the first step of an episode
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
-        psi_tilde, observation, finite = observe(ship, errors, zero, self.env_cfg.U0)
+        psi_tilde, observation, finite = observe(ship, errors, zero, self.env_cfg.U0, self.env_cfg.observe_rudder)
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(
             ship,

@@ -24,7 +24,7 @@ import torch
 from gymnasium import spaces
 
 from vessel_env.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig
-from vessel_env.env import OBSERVATION_NAMES, REWARD_TERMS, MarinerPathEnv
+from vessel_env.env import REWARD_TERMS, MarinerPathEnv, observation_names
 from vessel_env.mariner import DELTA_MAX
 
 ENV_ID = "MarinerPath-v0"
@@ -70,7 +70,8 @@ class MarinerGymEnv(gym.Env):
             _typed(SSEConfig, sse),
             device=device,
         )
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(len(OBSERVATION_NAMES),), dtype=np.float32)
+        n_obs = len(observation_names(env_cfg.observe_rudder))
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self.action_space = spaces.Box(-DELTA_MAX, DELTA_MAX, shape=(1,), dtype=np.float32)
         self._td = None
 

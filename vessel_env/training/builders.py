@@ -32,6 +32,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.env import MarinerPathEnv
+from vessel_env.mariner import DELTA_MAX
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
 
@@ -102,12 +103,17 @@ def activation_class(compile_update: bool) -> type[nn.ReLU]:
     return CompiledReLU if compile_update else nn.ReLU
 
 
+def observation_scale(agent: AgentConfig, observe_rudder: bool = False) -> list[float]:
+    """The networks' input scales: agent.observation_scale, and the rudder limit for an observed rudder."""
+    return list(agent.observation_scale) + ([DELTA_MAX] if observe_rudder else [])
+
+
 class ScaledQNet(nn.Module):
     """DDPG critic Q(s, a) of Lillicrap et al. (2016): the action joins at the second layer."""
 
-    def __init__(self, agent: AgentConfig, activation: type[nn.Module] = nn.ReLU) -> None:
+    def __init__(self, agent: AgentConfig, activation: type[nn.Module] = nn.ReLU, observe_rudder: bool = False) -> None:
         super().__init__()
-        self.scale = ObservationScale(agent.observation_scale)
+        self.scale = ObservationScale(observation_scale(agent, observe_rudder))
         self.q = DdpgMlpQNet(
             mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": activation},
             mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": activation},
@@ -134,12 +140,17 @@ def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = Non
 
 
 def make_actor(
-    agent: AgentConfig, action_spec, device: str | torch.device, activation: type[nn.Module] = nn.ReLU
+    agent: AgentConfig,
+    action_spec,
+    device: str | torch.device,
+    activation: type[nn.Module] = nn.ReLU,
+    observe_rudder: bool = False,
 ) -> TensorDictSequential:
-    mlp = MLP(in_features=6, out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
+    scale = observation_scale(agent, observe_rudder)
+    mlp = MLP(in_features=len(scale), out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
     ddpg_init_last_layer(mlp, 3e-3)
     backbone = TensorDictModule(
-        nn.Sequential(ObservationScale(agent.observation_scale), mlp),
+        nn.Sequential(ObservationScale(scale), mlp),
         in_keys=["observation"],
         out_keys=["action_param"],
     )
@@ -152,8 +163,13 @@ def actor_backbone(actor: TensorDictSequential) -> nn.Module:
     return actor[0].module
 
 
-def make_critic(agent: AgentConfig, device: str | torch.device, activation: type[nn.Module] = nn.ReLU) -> ValueOperator:
-    return ValueOperator(ScaledQNet(agent, activation), in_keys=["observation", "action"]).to(device)
+def make_critic(
+    agent: AgentConfig,
+    device: str | torch.device,
+    activation: type[nn.Module] = nn.ReLU,
+    observe_rudder: bool = False,
+) -> ValueOperator:
+    return ValueOperator(ScaledQNet(agent, activation, observe_rudder), in_keys=["observation", "action"]).to(device)
 
 
 class AnnealedOU(OrnsteinUhlenbeckProcessModule):
@@ -169,9 +185,16 @@ class AnnealedOU(OrnsteinUhlenbeckProcessModule):
 
 
 def make_exploration(
-    actor: TensorDictSequential, exploration: ExplorationConfig, action_spec
+    actor: TensorDictSequential, exploration: ExplorationConfig, action_spec, annealing_frames: int | None = None
 ) -> tuple[TensorDictSequential, OrnsteinUhlenbeckProcessModule]:
-    """The collection policy (actor + OU noise) and the OU module, whose `step` anneals the noise."""
+    """The collection policy (actor + OU noise) and the OU module, whose `step` anneals the noise.
+
+    `annealing_frames` (the trainer passes `config.annealing_frames(cfg)`, the run's own frames by
+    default) overrides `exploration.annealing_frames`; one of them must be given.
+    """
+    frames = annealing_frames if annealing_frames is not None else exploration.annealing_frames
+    if frames is None:
+        raise ValueError("make_exploration needs annealing_frames (exploration.annealing_frames is None)")
     ou = AnnealedOU(
         spec=action_spec,
         theta=exploration.theta,
@@ -179,7 +202,7 @@ def make_exploration(
         dt=exploration.dt,
         eps_init=1.0,
         eps_end=exploration.eps_end,
-        annealing_num_steps=exploration.annealing_frames,
+        annealing_num_steps=frames,
         device=action_spec.device,
     )
     return TensorDictSequential(actor, ou), ou
@@ -331,8 +354,9 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     (benchmarks/train_throughput.py).
     """
     device, activation = cfg.train.device, activation_class(cfg.train.compile_update)
-    actor = make_actor(cfg.agent, action_spec, device, activation)
-    critic = make_critic(cfg.agent, device, activation)
+    observe_rudder = cfg.env.observe_rudder
+    actor = make_actor(cfg.agent, action_spec, device, activation, observe_rudder)
+    critic = make_critic(cfg.agent, device, activation, observe_rudder)
     with torch.no_grad():
         critic(actor(fake_tensordict))
     loss, target_updater = make_loss(actor, critic, cfg.agent)

@@ -9,7 +9,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from vessel_env.env import OBSERVATION_NAMES
+from vessel_env.env import OBSERVATION_NAMES, RUDDER_OBSERVATION
 from vessel_env.training.builders import actor_backbone
 
 
@@ -42,8 +42,11 @@ def load_checkpoint(run_dir: str | Path) -> dict:
         ) from None
 
 
+INPUT_UNITS = ("m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge perturbation about U0)", "m/s")
+
+
 class BoundedPolicy(nn.Module):
-    """The actor as a plain module: raw observation (..., 6) -> rudder command (..., 1) in rad."""
+    """The actor as a plain module: raw observation (..., 6 or 7) -> rudder command (..., 1) in rad."""
 
     def __init__(self, backbone: nn.Module, low: torch.Tensor, high: torch.Tensor) -> None:
         super().__init__()
@@ -64,13 +67,18 @@ def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     backbone = actor_backbone(actor)
+    n_obs = backbone[0].scale.numel()  # the ObservationScale in front of the MLP: 6, or 7 with the rudder
+    names, units = list(OBSERVATION_NAMES), list(INPUT_UNITS)
+    if n_obs == len(names) + 1:
+        names.append(RUDDER_OBSERVATION)
+        units.append("rad, actual rudder angle, positive as the command (env.observe_rudder)")
     policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
     # traced (torchrl's MLP takes *inputs, which scripting rejects); the graph has no branches
-    scripted = torch.jit.trace(policy, torch.zeros(1, len(OBSERVATION_NAMES)))
+    scripted = torch.jit.trace(policy, torch.zeros(1, n_obs))
     scripted.save(str(out_dir / "actor.pt"))
     conventions = {
-        "input": {"name": "observation", "shape": [-1, 6], "dtype": "float32", "fields": list(OBSERVATION_NAMES)},
-        "input_units": ["m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge perturbation about U0)", "m/s"],
+        "input": {"name": "observation", "shape": [-1, n_obs], "dtype": "float32", "fields": names},
+        "input_units": units,
         "output": {"name": "delta_c", "shape": [-1, 1], "unit": "rad"},
         "output_convention": "commanded rudder angle ui of MSS mariner.m: positive turns the ship to starboard",
         "output_bounds_rad": [float(policy.low), float(policy.high)],

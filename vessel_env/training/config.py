@@ -9,6 +9,7 @@ batch 64, Ornstein-Uhlenbeck exploration.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -47,8 +48,14 @@ class AgentConfig:
     # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
     # updates whenever dQ/da keeps one sign early in training; 0.01 keeps it out of saturation
     preactivation_penalty: float = 0.01
-    # fixed input scaling of the observation [y_e m, y_e_dot m/s, psi_tilde rad, r rad/s, u m/s, v m/s]
+    # fixed input scaling of the observation [y_e m, y_e_dot m/s, psi_tilde rad, r rad/s, u m/s, v m/s];
+    # with env.observe_rudder the rudder angle (7th entry) is scaled by the rudder limit, 40 deg
     observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
+    # DDPG updates per collected frame. The paper updates once per environment step (1.0); the
+    # default run does 1000 updates after each 16-ship episode (16,000 frames), 1/16: at 1.0 the
+    # default run's frames would cost 16x the updates (~21 min instead of ~2.5), and per update the
+    # two learn about as fast (README, Training status; agent=paper is the paper's setting)
+    updates_per_frame: float = 0.0625
 
     def __post_init__(self) -> None:
         _require_finite(self, "agent")
@@ -61,6 +68,7 @@ class AgentConfig:
         _require(0 < self.gamma < 1, "agent.gamma", "must be in (0, 1)", self.gamma)
         _require(self.batch_size >= 1, "agent.batch_size", "must be >= 1", self.batch_size)
         _require(self.n_steps >= 1, "agent.n_steps", "must be >= 1", self.n_steps)
+        _require(self.updates_per_frame >= 0, "agent.updates_per_frame", "must be >= 0", self.updates_per_frame)
         for key in ("actor_hidden", "critic_hidden"):
             sizes = getattr(self, key)
             _require(len(sizes) >= 1 and min(sizes) >= 1, f"agent.{key}", "must list positive layer sizes", sizes)
@@ -81,7 +89,10 @@ class ExplorationConfig:
     sigma: float = 0.2  # rad/sqrt(s); stationary std sigma / sqrt(2 theta) ~ 21 deg of rudder
     dt: float = 1.0  # s, the control interval
     eps_end: float = 0.2  # the noise is scaled from 1 down to this over annealing_frames
-    annealing_frames: int = 1_000_000
+    # frames over which eps falls from 1 to eps_end; None: the run's own frames (iterations x ships x
+    # steps per episode), so every run ends at eps_end whatever its length. A fixed 1e6 left the
+    # default run (320k frames) at eps = 0.74, its rudder held at the rate limit on ~40 % of steps
+    annealing_frames: int | None = None
 
     def __post_init__(self) -> None:
         _require_finite(self, "exploration")
@@ -89,7 +100,8 @@ class ExplorationConfig:
         _require(self.sigma >= 0, "exploration.sigma", "must be >= 0", self.sigma)
         _require(self.dt > 0, "exploration.dt", "must be > 0", self.dt)
         _require(0 <= self.eps_end <= 1, "exploration.eps_end", "must be in [0, 1]", self.eps_end)
-        _require(self.annealing_frames >= 1, "exploration.annealing_frames", "must be >= 1", self.annealing_frames)
+        if self.annealing_frames is not None:
+            _require(self.annealing_frames >= 1, "exploration.annealing_frames", "must be >= 1", self.annealing_frames)
 
 
 @dataclass
@@ -99,7 +111,6 @@ class TrainConfig:
     device: str = "cpu"
     seed: int = 0
     iterations: int = 20
-    updates_per_iteration: int = 1000
     buffer_size: int = 1_000_000
     eval_interval: int = 5  # iterations between evaluations (and one at the end)
     checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
@@ -117,9 +128,6 @@ class TrainConfig:
         _require(self.device.split(":")[0] in ("cpu", "cuda"), "train.device", "must be cpu or cuda[:n]", self.device)
         for key in ("iterations", "eval_interval", "checkpoint_interval", "buffer_size"):
             _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
-        _require(
-            self.updates_per_iteration >= 0, "train.updates_per_iteration", "must be >= 0", self.updates_per_iteration
-        )
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
         _require(0 <= self.seed < 2**63, "train.seed", "must be in [0, 2**63)", self.seed)
 
@@ -145,6 +153,12 @@ class LoggerConfig:
     def __post_init__(self) -> None:
         _require(self.rerun_ships >= 1, "logger.rerun_ships", "must be >= 1", self.rerun_ships)
         _require(self.hull_every >= 1, "logger.hull_every", "must be >= 1", self.hull_every)
+
+
+def paper_agent() -> AgentConfig:
+    """`agent=paper`: the DDPG of the paper as printed: 1-step TD targets, no pre-tanh penalty, one
+    update per environment step (networks, learning rates, tau, gamma and batch as the default)."""
+    return AgentConfig(n_steps=1, preactivation_penalty=0.0, updates_per_frame=1.0)
 
 
 @dataclass
@@ -173,6 +187,7 @@ def register_configs() -> None:
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     cs.store(group="agent", name="ddpg", node=AgentConfig)
+    cs.store(group="agent", name="paper", node=paper_agent())
     cs.store(group="exploration", name="ou", node=ExplorationConfig)
     cs.store(group="train", name="default", node=TrainConfig)
     cs.store(group="eval", name="default", node=EvalConfig)
@@ -195,6 +210,23 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
             raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
     check_current_below_ship_speed(obj.env, obj.current)
     return obj
+
+
+def frames_per_iteration(cfg: Config) -> int:
+    """One episode of every ship: num_envs x control steps per episode."""
+    steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-6)
+    return cfg.env.num_envs * steps
+
+
+def updates_per_iteration(cfg: Config) -> int:
+    """DDPG updates after each iteration's collection: agent.updates_per_frame x its frames."""
+    return round(cfg.agent.updates_per_frame * frames_per_iteration(cfg))
+
+
+def annealing_frames(cfg: Config) -> int:
+    """Frames over which the exploration noise anneals (by default the run's own frames)."""
+    given = cfg.exploration.annealing_frames
+    return given if given is not None else cfg.train.iterations * frames_per_iteration(cfg)
 
 
 def _leaf_keys(node: Any, prefix: str = "") -> set[str]:

@@ -37,7 +37,7 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.checkpoint import export_actor, load_checkpoint, save_atomic
-from vessel_env.training.config import Config, to_config
+from vessel_env.training.config import Config, annealing_frames, to_config, updates_per_iteration
 
 METRIC_FIELDS = (
     "kind",
@@ -146,7 +146,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
     actor = agent.actor
-    exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched)
+    exploration, ou_noise = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
+    n_updates = updates_per_iteration(cfg)
     buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
     buffer = make_replay_buffer(cfg.train.buffer_size, device, buffer_rng)
     collector = make_collector(env, actor, ou_noise, cfg)
@@ -191,7 +192,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None
-    update_warm = not (cfg.train.compile_update and cfg.train.updates_per_iteration)  # compiled in this process
+    update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
     try:
         if cfg.env.compile:
             say("compiling the env step and the collection step (actor + OU noise + env), once per process ...")
@@ -228,9 +229,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 update_warm = True
                 say(f"  done: {clock.seconds['compile']:.0f} s of compiling in all", bar)
             with clock("updates"):
-                losses = _update(
-                    agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, cfg, state
-                )
+                updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
+                losses = _update(agent.loss_fn, *updaters, buffer, n_updates, cfg, state)
             collect_s, update_s = clock.seconds["collection"] - collect_s, clock.seconds["updates"] - update_s
             state["wall_time_s"] = time.perf_counter() - t_start
             row = {
@@ -257,7 +257,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                     checkpoint()
             bar.set_postfix(
                 fps=f"{batch.numel() / max(collect_s, 1e-9):.0f}",
-                ups=f"{cfg.train.updates_per_iteration / max(update_s, 1e-9):.0f}",
+                ups=f"{n_updates / max(update_s, 1e-9):.0f}",
                 eval=f"{latest_eval.get('return', float('nan')):.1f}",
                 best=f"{state['best_return']:.1f}",
                 los=f"{state['los_return']:.1f}",
@@ -328,13 +328,13 @@ def _step_rewards(batch) -> torch.Tensor:
 SAMPLE_CHUNK = 100  # updates whose replay batches are drawn at once
 
 
-def _update(loss, target_updater, opt_actor, opt_critic, buffer, cfg: Config, state: dict) -> dict:
-    """`updates_per_iteration` DDPG updates; raises on a non-finite loss (no checkpoint is written).
+def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Config, state: dict) -> dict:
+    """`n` DDPG updates; raises on a non-finite loss (no checkpoint is written).
 
     Nothing is read back to the host inside the loop: the losses of every update are kept on the
     device and checked once at the end, which names the first update that went non-finite.
     """
-    n, batch_size = cfg.train.updates_per_iteration, cfg.agent.batch_size
+    batch_size = cfg.agent.batch_size
     stats = torch.empty(n, 4, device=cfg.train.device)  # objective, loss_actor, loss_value, mean Q
     for i in range(n):
         if i % SAMPLE_CHUNK == 0:
