@@ -1,21 +1,25 @@
-"""The whole reproduction in one command: train the five policies, evaluate, write the report.
+"""The reproduction in one command: train every variant over several seeds, evaluate, write the report.
 
-python pipelines/reproduce.py                       # ~1 h on a 2-core CPU
-python pipelines/reproduce.py parallel=1 'train_overrides=[train.iterations=10]'
+python pipelines/reproduce.py                    # study=main: Table 1, claims 1, 3, 4, figures (~1 h, 2 cores)
+python pipelines/reproduce.py study=rudder       # claim 2: the rudder-penalty sweep (~1 h)
+python pipelines/reproduce.py 'seeds=[0,1]' 'train_overrides=[train.iterations=10]' train_root=outputs/quick
 
-Every training is `pipelines/train.py` with the variant's overrides (see conf/reproduce.yaml and
-vessel_env/reproduction.py: ReproduceConfig), run as a subprocess into <out>/train/<variant>;
-`parallel` of them at once, each with cpu_count // parallel threads. All overrides are composed
-and checked before the first training starts. The report is <out>/report.md.
+Every training is `pipelines/train.py` with the variant's overrides and `train.seed=<seed>` (see
+vessel_env/reproduction.py: main_variants, rudder_variants), run as a subprocess into
+<train_root>/<variant>/seed_<seed>, `parallel` at once with one torch thread each. All overrides
+are composed and checked before the first training starts. The command resumes: a finished
+training (final_metrics.json) is skipped, an interrupted one continues from its last checkpoint, so
+re-running after Ctrl-C (or with train_only=true first) redoes nothing. The report is
+outputs/reproduce/<study>/report.md.
 """
 
 from __future__ import annotations
 
-import os
+import json
 import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 import hydra
@@ -24,79 +28,94 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from vessel_env.reproduction import ReproduceConfig, evaluate_runs, write_report_for
+from vessel_env.reproduction import ReproduceConfig, evaluate_study
 from vessel_env.training.config import register_configs, to_config
 
 ROOT = Path(__file__).resolve().parents[1]
 ConfigStore.instance().store(name="reproduce_schema", node=ReproduceConfig)
 register_configs()
+OVERRIDES_FILE = "reproduce_overrides.json"  # what a training was started with, to refuse mixing
 
 
-def training_overrides(cfg: ReproduceConfig, name: str, threads: int) -> list[str]:
-    return [
-        *cfg.variants[name],
-        *cfg.train_overrides,
-        f"train.num_threads={threads}",
-        "train.progress=false",
-    ]
+def training_overrides(cfg: ReproduceConfig, name: str, seed: int) -> list[str]:
+    """The training's own overrides (what makes it this training); threads and progress are added at launch."""
+    return [*cfg.variants[name], *cfg.train_overrides, f"train.seed={seed}"]
 
 
-def check_overrides(cfg: ReproduceConfig) -> None:
-    """Compose and validate every training's config, so a bad override fails before any training.
-
-    Also checks that the penalised variants train with the rudder penalty they are scored with.
-    """
-    for name in cfg.variants:
+def check_overrides(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> None:
+    """Compose and validate every training's config, so a bad override fails before any training;
+    refuse a training directory that holds a run started with other overrides."""
+    for (name, seed), run_dir in runs.items():
+        overrides = training_overrides(cfg, name, seed)
         try:  # compose works inside this Hydra app: same conf/ directory
-            train_cfg = to_config(compose(config_name="config", overrides=training_overrides(cfg, name, 1)))
+            to_config(compose(config_name="config", overrides=overrides))
         except Exception as err:
             raise SystemExit(f"variant {name!r}: {err}") from err
-        c = train_cfg.reward.c_delta_dot
-        if c > 0 and c != cfg.evaluate.rudder_penalty:
+        recorded = run_dir / OVERRIDES_FILE
+        if recorded.is_file() and json.loads(recorded.read_text()) != overrides:
             raise SystemExit(
-                f"variant {name!r}: reward.c_delta_dot={c} but evaluate.rudder_penalty={cfg.evaluate.rudder_penalty}; "
-                "Table 1 scores each variant with the penalty it was trained with"
+                f"{run_dir} holds a training started with {json.loads(recorded.read_text())}, not {overrides}; "
+                "pass another train_root (or delete that directory) to train these settings"
             )
 
 
-def run_training(name: str, overrides: list[str], run_dir: Path) -> float:
+def run_training(overrides: list[str], run_dir: Path) -> str:
+    """One training as a subprocess (skipped when finished, resumed when started); returns what it did."""
+    if (run_dir / "final_metrics.json").is_file():
+        return "done before"
+    resume = (run_dir / "checkpoints" / "last.pt").is_file()
     run_dir.mkdir(parents=True, exist_ok=True)
-    cmd = [sys.executable, str(ROOT / "pipelines" / "train.py"), *overrides, f"hydra.run.dir={run_dir}"]
+    (run_dir / OVERRIDES_FILE).write_text(json.dumps(overrides))
+    cmd = [
+        sys.executable,
+        str(ROOT / "pipelines" / "train.py"),
+        *overrides,
+        "train.num_threads=1",
+        "train.progress=false",
+        *([f"train.resume={run_dir}"] if resume else []),
+        f"hydra.run.dir={run_dir}",
+    ]
     t0 = time.perf_counter()
-    with (run_dir / "train.log").open("w") as log:
+    with (run_dir / "train.log").open("a") as log:
         log.write(" ".join(cmd) + "\n")
         log.flush()
         done = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT, cwd=ROOT, check=False)
     if done.returncode != 0:
-        raise RuntimeError(f"training {name!r} failed (exit {done.returncode}); see {run_dir / 'train.log'}")
+        raise RuntimeError(f"training {run_dir} failed (exit {done.returncode}); see {run_dir / 'train.log'}")
+    final = json.loads((run_dir / "final_metrics.json").read_text())
+    return f"{'resumed, ' if resume else ''}{(time.perf_counter() - t0) / 60:.1f} min, final return {final['return']:.1f}"
+
+
+def train_all(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> float:
+    """Every training, `parallel` at a time; prints one line as each ends. Returns the wall time (s)."""
+    t0 = time.perf_counter()
+    todo = sum(not (d / "final_metrics.json").is_file() for d in runs.values())
+    print(f"{len(runs)} trainings ({len(runs) - todo} finished before), {cfg.parallel} at a time", flush=True)
+    with ThreadPoolExecutor(cfg.parallel) as pool:
+        futures = {
+            pool.submit(run_training, training_overrides(cfg, name, seed), run_dir): (name, seed)
+            for (name, seed), run_dir in runs.items()
+        }
+        for i, future in enumerate(as_completed(futures), 1):
+            name, seed = futures[future]
+            minutes = (time.perf_counter() - t0) / 60
+            print(f"[{i}/{len(runs)}, {minutes:.1f} min] {name} seed {seed}: {future.result()}", flush=True)
     return time.perf_counter() - t0
 
 
 @hydra.main(config_path="../conf", config_name="reproduce", version_base="1.3")
 def main(cfg_in: DictConfig) -> None:
     cfg: ReproduceConfig = OmegaConf.to_object(cfg_in)
-    check_overrides(cfg)
+    root = Path(cfg.train_root)
+    # seed-major: an interrupted study has every variant at its first seeds
+    runs = {(name, seed): root / name / f"seed_{seed}" for seed in cfg.seeds for name in cfg.variants}
+    check_overrides(cfg, runs)
     out = Path(HydraConfig.get().runtime.output_dir)
-    t0 = time.perf_counter()
-    threads = max(1, (os.cpu_count() or 1) // cfg.parallel)
-    runs = {name: out / "train" / name for name in cfg.variants}
-    with ThreadPoolExecutor(cfg.parallel) as pool:
-        futures = {
-            name: pool.submit(run_training, name, training_overrides(cfg, name, threads), run_dir)
-            for name, run_dir in runs.items()
-        }
-        walls = {name: f.result() for name, f in futures.items()}
-    t_train = time.perf_counter() - t0
-    evaluation = cfg.evaluate
-    evaluation.runs = [str(r) for r in runs.values()]
-    result = evaluate_runs(evaluation, out)
-    timings = [f"training {name}: {wall / 60:.1f} min" for name, wall in walls.items()]
-    timings.append(f"all trainings ({cfg.parallel} at a time, {threads} threads each): {t_train / 60:.1f} min")
-    timings.append(f"total (trainings + evaluation): {(time.perf_counter() - t0) / 60:.1f} min")
-    report = write_report_for(evaluation, result, out, timings)
+    t_train = train_all(cfg, runs)
+    if cfg.train_only:
+        return
+    report = evaluate_study(cfg, runs, out, [f"trainings ({cfg.parallel} at a time): {t_train / 60:.1f} min"])
     print(f"report: {report}")
-    for line in timings:
-        print(line)
 
 
 if __name__ == "__main__":

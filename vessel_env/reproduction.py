@@ -17,6 +17,7 @@ import json
 import math
 import time
 from dataclasses import dataclass, field
+from enum import StrEnum
 from pathlib import Path
 
 import torch
@@ -354,26 +355,69 @@ def write_report_for(cfg: EvaluateConfig, result: dict, out_dir: str | Path, tim
     )
 
 
-def _variants() -> dict[str, list[str]]:
-    penalty = "reward.c_delta_dot=0.01"  # = EvaluateConfig.rudder_penalty
+class Study(StrEnum):
+    main = "main"  # Table 1, claims 1, 3, 4, the paper's DDPG, the figures
+    rudder = "rudder"  # claim 2: rudder penalty x observed rudder x pre-tanh penalty
+
+
+PENALTY = 0.01  # c of the penalised variants (deg/s squared per step) = EvaluateConfig.rudder_penalty
+
+
+def main_variants() -> dict[str, list[str]]:
+    """The trainings of `study=main`: Table 1's four reward variants, the current-trained policy,
+    and the paper's DDPG as printed (agent=paper: 1-step targets, no pre-tanh penalty, one update per
+    environment step, on one ship; 80 episodes = 80k frames and updates, ~6 min of a core)."""
+    penalty = f"reward.c_delta_dot={PENALTY}"
     return {
         "boundary": ["reward=boundary"],
         "boundary_rudder": ["reward=boundary", penalty],
         "gaussian": ["reward=gaussian"],
         "gaussian_rudder": ["reward=gaussian", penalty],
         "gaussian_current": ["reward=gaussian", "current=random"],
+        "paper_ddpg": ["reward=boundary", "agent=paper", "env.num_envs=1", "train.iterations=80"],
     }
+
+
+RUDDER_PENALTIES = (0.0, 0.003, 0.01, 0.03)  # c of the claim-2 sweep, per (deg/s)^2
+
+
+def rudder_variants() -> dict[str, list[str]]:
+    """The trainings of `study=rudder` (boundary reward, as the paper's Figs. 7-8): c in
+    RUDDER_PENALTIES x observed rudder {no, yes}, and at c = 0 the same without the pre-tanh
+    penalty. Names shared with `main_variants` (boundary, boundary_rudder) are the same trainings."""
+    variants = {}
+    for observed in (False, True):
+        suffix, extra = ("_observed", ["env.observe_rudder=true"]) if observed else ("", [])
+        for c in RUDDER_PENALTIES:
+            name = "boundary" if c == 0 else "boundary_rudder" if c == PENALTY else f"boundary_c{c:g}"
+            variants[name + suffix] = ["reward=boundary", *([f"reward.c_delta_dot={c:g}"] if c else []), *extra]
+        variants["boundary_nopretanh" + suffix] = ["reward=boundary", "agent.preactivation_penalty=0", *extra]
+    return variants
 
 
 @dataclass
 class ReproduceConfig:
     """pipelines/reproduce.py: the trainings (pipelines/train.py overrides) and the evaluation."""
 
-    variants: dict[str, list[str]] = field(default_factory=_variants)
+    study: Study = Study.main
+    variants: dict[str, list[str]] = field(default_factory=dict)  # empty: the study's own
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])  # train.seed of each training
     train_overrides: list[str] = field(default_factory=list)  # appended to every training
-    parallel: int = 2  # trainings at once
+    # where trainings live, <train_root>/<variant>/seed_<k>; shared by the studies, so a training both
+    # need runs once. A finished training (final_metrics.json) is skipped, a started one resumed
+    train_root: str = "outputs/reproduce/train"
+    parallel: int = 2  # trainings at once, one torch thread each
+    train_only: bool = False  # stop after the trainings
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
 
     def __post_init__(self) -> None:
+        self.study = Study(self.study)
         _require(self.parallel >= 1, "parallel", "must be >= 1", self.parallel)
-        _require(len(self.variants) >= 1, "variants", "needs at least one training", self.variants)
+        _require(len(self.seeds) >= 1, "seeds", "needs at least one seed", self.seeds)
+        _require(len(set(self.seeds)) == len(self.seeds), "seeds", "must not repeat", self.seeds)
+        if not self.variants:
+            self.variants = main_variants() if self.study == Study.main else rudder_variants()
+
+
+def evaluate_study(cfg: ReproduceConfig, runs: dict, out: Path, timings: list[str]) -> Path:
+    raise NotImplementedError("in progress")
