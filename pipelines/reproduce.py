@@ -83,7 +83,9 @@ def run_training(overrides: list[str], run_dir: Path) -> str:
     if done.returncode != 0:
         raise RuntimeError(f"training {run_dir} failed (exit {done.returncode}); see {run_dir / 'train.log'}")
     final = json.loads((run_dir / "final_metrics.json").read_text())
-    return f"{'resumed, ' if resume else ''}{(time.perf_counter() - t0) / 60:.1f} min, final return {final['return']:.1f}"
+    return (
+        f"{'resumed, ' if resume else ''}{(time.perf_counter() - t0) / 60:.1f} min, final return {final['return']:.1f}"
+    )
 
 
 def train_all(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> float:

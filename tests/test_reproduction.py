@@ -4,33 +4,36 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 import torch
-from conftest import constant_policy
 from hydra import compose, initialize_config_dir
 from tensordict.nn import TensorDictModule
 from torchrl.envs import InitTracker, TransformedEnv
 
-from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, SSEConfig
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, SSEConfig
 from vessel_env.evaluation import run_episode
 from vessel_env.guidance import los_policy
 from vessel_env.reproduction import (
     EvaluateConfig,
     ScenarioConfig,
+    SeedActors,
     controller_metrics,
     evaluate_runs,
-    leg_steady_abs_y_e,
     load_policy,
     reward_config,
     run_scenario,
     scenario_env,
+    settled_mask,
+    ship_metrics,
     write_report_for,
 )
 from vessel_env.sse import SSECompensatedPolicy, integrate_steady_state_error
+from vessel_env.stats import combine, compare, mean_ci
 from vessel_env.training.config import register_configs
 from vessel_env.training.trainer import train
 
@@ -64,9 +67,11 @@ def test_anti_windup_clamps_the_integral():
 def test_sse_wrapper_matches_the_envs_own_integrator():
     """The eval-time wrapper around a policy equals training-env SSE: same observations, actions, track."""
     current = CurrentConfig(kind="fixed", speed=0.9, direction_deg=45.0)
-    sse = SSEConfig(enabled=True, k_i=0.02, limit=5.0)
+    sse = SSEConfig(enabled=True, k_i=0.02, limit=5.0, band=200.0)  # a wide band: the clamp is reached
     in_env = run_episode(env_with(sse, current), linear_policy(), seed=11)
-    wrapped = SSECompensatedPolicy(linear_policy(), sse.k_i, sse.limit, control_interval=1.0)
+    wrapped = SSECompensatedPolicy(
+        linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=sse.reset_on_switch
+    )
     outside = run_episode(env_with(SSEConfig(), current), wrapped, seed=11)
     torch.testing.assert_close(outside["action"], in_env["action"])
     torch.testing.assert_close(outside["next", "ship", "x"], in_env["next", "ship", "x"])
@@ -113,12 +118,87 @@ def test_every_controller_runs_through_the_same_scenario_rollout():
     assert m["return_rudder_rate"] < 0 < m["reward[gaussian]"]
 
 
-def test_leg_steady_error_takes_the_end_of_each_long_leg():
-    scenario = ScenarioConfig(waypoints=[[0.0, 0.0], [20000.0, 0.0]], start=[0.0, 30.0, 0.0], duration=500)
-    roll = run_scenario(scenario_env(scenario, reward_config(0.0), sub_step=0.5), scenario, constant_policy(0.0))
-    # one leg of 500 s: the steady error is the mean |y_e| over its last 200 s
-    y_e, t = roll["next", "y_e"][0], roll["next", "t"][0]
-    assert leg_steady_abs_y_e(roll) == pytest.approx(float(y_e[t > 300.0 + 1e-9].abs().mean()))
+def test_settled_windows_leave_out_the_start_and_each_switch():
+    scenario = ScenarioConfig(waypoints=[[0.0, 0.0], [3000.0, 0.0], [5000.0, 1500.0]], start=[0.0, 60.0, 0.0])
+    scenario.duration = 600.0
+    roll = run_scenario(scenario_env(scenario, reward_config(0.0), sub_step=0.5), scenario, los_policy())
+    t, wp = roll["next", "t"][0], roll["next", "wp_index"][0]
+    t_switch = float(t[(wp == 1).nonzero()[0, 0]]) - 1.0  # the step that switched began at t_switch
+    settled = settled_mask(roll, settle_time=100.0)[0]
+    expected = ((t > 100.0) & (wp == 0)) | ((t - t_switch > 100.0) & (wp == 1))
+    assert torch.equal(settled, expected) and settled.any() and not settled.all()
+    m = ship_metrics(roll, settle_time=100.0)
+    y_e = roll["next", "y_e"][0].double()
+    legs = [float(y_e[expected & (wp == k)].abs().mean()) for k in (0, 1)]
+    assert m["steady_abs_y_e_legs"][0] == pytest.approx(legs)
+    assert m["steady_abs_y_e"][0] == pytest.approx(sum(legs) / 2)
+    d_delta = (roll["next", "ship", "delta"][0] - roll["ship", "delta"][0]).abs().double()
+    assert m["rudder_tv_settled"][0] == pytest.approx(math.degrees(float(d_delta[expected].sum())))
+
+
+def test_sse_integrates_only_inside_the_band_and_restarts_at_a_switch():
+    y_ss = torch.tensor([1.0, 1.0, 1.0])
+    out = integrate_steady_state_error(y_ss, torch.tensor([5.0, 25.0, 5.0]), 1.0, 0.1, 10.0, band=20.0)
+    torch.testing.assert_close(out, torch.tensor([1.5, 1.0, 1.5]))  # |y_e| = 25 m is outside: held
+    reset = torch.tensor([False, False, True])
+    out = integrate_steady_state_error(y_ss, torch.tensor([5.0, 25.0, 5.0]), 1.0, 0.1, 10.0, 20.0, reset)
+    torch.testing.assert_close(out, torch.tensor([1.5, 1.0, 0.5]))
+
+
+def test_sse_wrapper_with_band_and_reset_matches_the_envs_integrator_through_a_switch():
+    current = CurrentConfig(kind="fixed", speed=0.9, direction_deg=45.0)
+    sse = SSEConfig(enabled=True, k_i=0.05, limit=8.0, band=30.0, reset_on_switch=True)
+    path = PathConfig(kind="waypoints", waypoints=SMALL_A.waypoints)
+
+    def env(s: SSEConfig) -> TransformedEnv:
+        cfg = EnvConfig(num_envs=3, sub_step=0.5, episode_length=150.0, path=path)
+        return TransformedEnv(MarinerPathEnv(cfg, current=current, sse=s, seed=3), InitTracker())
+
+    in_env = run_episode(env(sse), linear_policy(), seed=5)
+    assert (in_env["next", "wp_index"] == 1).any()  # a switch happened
+    wrapped = SSECompensatedPolicy(linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=True)
+    outside = run_episode(env(SSEConfig()), wrapped, seed=5)
+    torch.testing.assert_close(outside["action"], in_env["action"])
+    torch.testing.assert_close(outside["sse", "y_ss"], in_env["y_ss"])
+
+
+def test_seed_actors_steer_each_ship_with_its_own_actor():
+    class Gain(torch.nn.Module):
+        def __init__(self, k: float, n: int) -> None:
+            super().__init__()
+            self.k, self.n = k, n
+
+        def forward(self, obs: torch.Tensor) -> torch.Tensor:
+            assert obs.shape[-1] == self.n
+            return self.k * obs[..., :1]
+
+    actors = SeedActors([Gain(1.0, 6), Gain(-2.0, 7)], [6, 7])
+    obs = torch.arange(14, dtype=torch.float32).reshape(2, 7)
+    torch.testing.assert_close(actors(obs), torch.tensor([[0.0], [-14.0]]))
+    with pytest.raises(ValueError, match="2 actors but 3 ships"):
+        actors(torch.zeros(3, 7))
+
+
+def test_los_with_simmariners_reference_model_follows_the_path():
+    scenario = ScenarioConfig(waypoints=[[0.0, 0.0], [20000.0, 0.0]], start=[0.0, 100.0, 0.0], duration=600)
+    env = scenario_env(scenario, reward_config(0.0), sub_step=0.5)
+    plain, full = (run_scenario(env, scenario, los_policy(reference_model=r)) for r in (False, True))
+    for roll in (plain, full):
+        assert float(roll["next", "y_e"][0, -50:].abs().max()) < 2.0
+    # the reference model's desired rate stays within its 1 deg/s limit, and its state starts at the ship's
+    assert float(full["los", "r_d"].abs().max()) <= math.radians(1.0) + 1e-6
+    assert not torch.equal(plain["action"], full["action"])
+
+
+def test_bootstrap_intervals_and_the_claim_rule():
+    x = mean_ci([1.0, 2.0, 3.0, 4.0, 5.0])
+    assert x["mean"] == 3.0 and 1.0 < x["lo"] < 3.0 < x["hi"] < 5.0 and x["n"] == 5
+    assert mean_ci([2.0, 2.0])["lo"] == mean_ci([2.0, 2.0])["hi"] == 2.0
+    assert compare(x, mean_ci([0.5]), "above") == "holds"
+    assert compare(x, mean_ci([0.5]), "below") == "does not hold"
+    assert compare(x, mean_ci([3.1]), "above") == "undecided"
+    assert combine(["holds", "holds"]) == "holds" and combine(["holds", "undecided"]) == "undecided"
+    assert combine(["holds", "does not hold", "undecided"]) == "does not hold"
 
 
 TINY = [
@@ -186,16 +266,35 @@ def test_report_from_tiny_trained_policies(tiny_runs, tmp_path):
         "gaussian + rudder penalty",
     ]
     for row in result["table1"]:
-        assert math.isfinite(row["DRL"]) and math.isfinite(row["LOS"])
-        assert f"| {row['reward']} |" in report
-    assert len(result["claims"]) == 4 and "## The paper's claims, checked" in report
+        assert math.isfinite(row["DRL"]["mean"]) and math.isfinite(row["LOS"]["mean"])
+        assert row["DRL"]["values"] and f"| {row['reward']} |" in report
+    assert [c["claim"][:2] for c in result["claims"]] == ["1.", "2.", "3.", "4."]
+    assert all(c["verdict"] in ("holds", "does not hold", "undecided") for c in result["claims"])
+    assert "## The paper's claims, checked" in report and "Rule: a claim" in report
     for fig in result["figures"].values():
-        assert fig.stat().st_size > 10_000 and f"({fig.name})" in report
+        assert fig.stat().st_size > 10_000 and f"({fig.name})" in report and fig.with_suffix(".pdf").is_file()
     for name in ("scenario_A.rrd", "scenario_B.rrd", "metrics.json", "claims.json"):
         assert (tmp_path / name).stat().st_size > 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert {"LOS", "ILOS", "DRL (gaussian) + SSE"} <= metrics["scenario_A"].keys()
+    assert {"LOS", "ILOS", "LOS, SIMmariner loop", "DRL (gaussian) + SSE"} <= metrics["scenario_A"].keys()
     assert "DRL (gaussian, random current) + SSE" in metrics["scenario_B"]
+    assert json.loads((tmp_path / "claims.json").read_text())["rule"].startswith("a claim that")
+
+
+def test_two_runs_of_one_variant_stay_two_controllers(tiny_runs, tmp_path):
+    runs = [str(tiny_runs[0]), str(tiny_runs[0])]
+    cfg = EvaluateConfig(runs=runs, compile=False)
+    with pytest.raises(ValueError, match="listed twice"):
+        evaluate_runs(cfg, tmp_path)
+    copy = tmp_path / "boundary_again"
+    shutil.copytree(tiny_runs[0], copy)
+    labels = [load_policy(r).name for r in (tiny_runs[0], copy)]
+    assert labels == ["boundary", "boundary"]
+    short = ScenarioConfig(waypoints=SMALL_A.waypoints, start=SMALL_A.start, duration=5)
+    cfg = EvaluateConfig(runs=[str(tiny_runs[0]), str(copy)], scenario_a=short, scenario_b=short, compile=False)
+    cfg.rerun = False
+    names = set(evaluate_runs(cfg, tmp_path / "out")["results"]["A"])
+    assert {f"DRL (boundary, {tiny_runs[0].name})", "DRL (boundary, boundary_again)"} <= names
 
 
 def test_evaluate_cli_rejects_a_bad_value_before_running(tmp_path):
@@ -214,3 +313,27 @@ def test_reproduce_cli_rejects_a_bad_training_override(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
     assert done.returncode != 0 and "reward.sigma" in done.stderr
     assert not (tmp_path / "train").exists()  # nothing was trained
+
+
+def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path):
+    tiny = ",".join(f'"{o}"' for o in [*TINY, "logger=none"])
+    base = [
+        sys.executable,
+        str(ROOT / "pipelines" / "reproduce.py"),
+        "seeds=[3]",
+        "only=[boundary]",
+        f"train_root={tmp_path / 'train'}",
+        f"hydra.run.dir={tmp_path / 'out'}",
+        "train_only=true",
+    ]
+    first = subprocess.run([*base, f"train_overrides=[{tiny}]"], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert first.returncode == 0, first.stderr[-2000:]
+    assert "boundary seed 3: " in first.stdout and (tmp_path / "train/boundary/seed_3/final_metrics.json").is_file()
+    again = subprocess.run([*base, f"train_overrides=[{tiny}]"], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert again.returncode == 0 and "boundary seed 3: done before" in again.stdout
+    other = subprocess.run(
+        [*base, f'train_overrides=[{tiny},"agent.gamma=0.5"]'], capture_output=True, text=True, cwd=ROOT, check=False
+    )
+    assert other.returncode != 0 and "pass another train_root" in other.stderr
+    typo = subprocess.run([*base[:-1], "only=[boundry]"], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert typo.returncode != 0 and "only names no variant of study=main" in typo.stderr and "boundry" in typo.stderr

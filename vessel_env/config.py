@@ -109,16 +109,20 @@ class CurrentConfig:
 
 @dataclass
 class SSEConfig:
-    """Steady-state-error compensation (§3.5): y_e + k_i * integral(y_e dt), clamped to +-limit."""
+    """Steady-state-error compensation (§3.5): y_e + k_i * integral(y_e dt), clamped to +-limit,
+    integrated only while |y_e| < band and restarted at waypoint switches (`vessel_env.sse`)."""
 
     enabled: bool = False
     k_i: float = 0.01  # 1/s, integral gain
     limit: float = 30.0  # m, anti-windup clamp on the compensation
+    band: float = 20.0  # m, integrate only while |y_e| is below this (no windup on an approach)
+    reset_on_switch: bool = True  # restart the integral at a waypoint switch
 
     def __post_init__(self) -> None:
         _require_finite(self, "sse")
         _require(self.k_i >= 0, "sse.k_i", "must be >= 0 1/s", self.k_i)
         _require(self.limit > 0, "sse.limit", "must be > 0 m", self.limit)
+        _require(self.band > 0, "sse.band", "must be > 0 m", self.band)
 
 
 @dataclass

@@ -54,6 +54,8 @@ class StepParams:
     sse_enabled: bool
     k_i: float  # 1/s
     sse_limit: float  # m
+    sse_band: float  # m
+    sse_reset_on_switch: bool
     corridor: float  # m
     episode_length: float  # s
     observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
@@ -137,10 +139,14 @@ def control_step(
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,))."""
     ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
+    wp_prev = wp_index
     wp_index = next_wp_index(path_errors(ship.x, ship.y, waypoints, wp_index), wp_index, p.switch_radius, p.n_waypoints)
     errors = path_errors(ship.x, ship.y, waypoints, wp_index)
     if p.sse_enabled:
-        y_ss = integrate_steady_state_error(y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit)
+        switched = wp_index != wp_prev if p.sse_reset_on_switch else None
+        y_ss = integrate_steady_state_error(
+            y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched
+        )
     t = t + p.control_interval
     psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder)
 

@@ -146,6 +146,8 @@ class MarinerPathEnv(EnvBase):
             sse_enabled=sse.enabled,
             k_i=sse.k_i,
             sse_limit=sse.limit,
+            sse_band=sse.band,
+            sse_reset_on_switch=sse.reset_on_switch,
             corridor=cfg.corridor,
             episode_length=cfg.episode_length,
             observe_rudder=cfg.observe_rudder,

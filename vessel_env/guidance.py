@@ -10,6 +10,12 @@ model K = 0.185 1/s, T = 107.3 s with omega_n = 0.05 rad/s:
     Kp = 1.45, Td = 36.27 s, Ti = 200 s; conditional integration (no windup while saturated).
 The desired yaw rate r_d is the rate of psi_d along the path, from the cross-track rate.
 
+With `reference_model=True` the heading loop is SIMmariner's whole one (MODEL.md §3): the LOS
+heading is the set-point of MSS `refModel.m` (3rd order, omega_d = 0.1 rad/s, zeta_d = 1, desired
+rate saturated at 1 deg/s, Euler), whose psi_d, r_d, a_d feed the PID plus the Nomoto
+feed-forward (T/K) a_d + (1/K) r_d. SIMmariner's extra 1 s first-order filter on the command is
+left out: at the 1 s control interval its Euler step is a one-step delay.
+
 The controller state (y_int, e_int) lives in the TensorDict under ("los", ...) and is cleared
 where `is_init` is set (an episode start), so the baselines run through the same env and rollout
 as a trained actor.
@@ -17,6 +23,7 @@ as a trained actor.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -36,6 +43,10 @@ class LOSConfig:
     kappa: float = 0.0  # ILOS integral gain; 0 gives plain LOS
     omega_n: float = 0.05  # rad/s, heading-loop natural frequency for the pole placement
     zeta: float = 1.0
+    reference_model: bool = False  # SIMmariner's reference model and feed-forward (module docstring)
+    omega_ref: float = 0.1  # rad/s, reference model's natural frequency (SIMmariner)
+    zeta_ref: float = 1.0
+    r_max: float = math.radians(1.0)  # rad/s, the reference model's rate limit
 
     def __post_init__(self) -> None:
         if self.lookahead <= 0:
@@ -66,6 +77,8 @@ class LOSAutopilot(TensorDictModuleBase):
         super().__init__()
         self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", "is_init"]
         self.out_keys = ["action", ("los", "y_int"), ("los", "e_int")]
+        if cfg.reference_model:
+            self.out_keys += [("los", "psi_d"), ("los", "r_d"), ("los", "a_d")]
         self.cfg = cfg
         self.h = control_interval
 
@@ -80,13 +93,27 @@ class LOSAutopilot(TensorDictModuleBase):
         y_int = torch.where(fresh, zero, td.get(("los", "y_int"), zero))
         e_int = torch.where(fresh, zero, td.get(("los", "e_int"), zero))
 
-        psi_d, y_int_dot = los_heading(gamma_p, y_e, cfg.lookahead, y_int, cfg.kappa)
-        # heading error from psi_tilde = ssa(psi - gamma_p), so no unwrapped heading is needed
-        e = wrap_to_pi(psi_tilde + gamma_p - psi_d)
-        ey = y_e + cfg.kappa * y_int
-        r_d = -cfg.lookahead * y_e_dot / (cfg.lookahead**2 + ey**2)  # d/dt of -atan(y_e / Delta)
+        psi_los, y_int_dot = los_heading(gamma_p, y_e, cfg.lookahead, y_int, cfg.kappa)
         kp, td_, ti = cfg.gains
-        u = -kp * (e + td_ * (r - r_d) + e_int / ti)
+        if cfg.reference_model:
+            psi = psi_tilde + gamma_p
+            psi_d = torch.where(fresh, psi, td.get(("los", "psi_d"), psi))
+            r_d = torch.where(fresh, r, td.get(("los", "r_d"), r))
+            a_d = torch.where(fresh, zero, td.get(("los", "a_d"), zero))
+            e = wrap_to_pi(psi - psi_d)
+            feed_forward = (NOMOTO_T * a_d + r_d) / NOMOTO_K
+            u = feed_forward - kp * (e + td_ * (r - r_d) + e_int / ti)
+            w, z = cfg.omega_ref, cfg.zeta_ref  # refModel.m, advanced by Euler
+            jerk = w**3 * wrap_to_pi(psi_los - psi_d) - (2 * z + 1) * w**2 * r_d - (2 * z + 1) * w * a_d
+            td.set(("los", "psi_d"), psi_d + h * r_d)
+            td.set(("los", "r_d"), (r_d + h * a_d).clamp(-cfg.r_max, cfg.r_max))
+            td.set(("los", "a_d"), a_d + h * jerk)
+        else:
+            # heading error from psi_tilde = ssa(psi - gamma_p), so no unwrapped heading is needed
+            e = wrap_to_pi(psi_tilde + gamma_p - psi_los)
+            ey = y_e + cfg.kappa * y_int
+            r_d = -cfg.lookahead * y_e_dot / (cfg.lookahead**2 + ey**2)  # d/dt of -atan(y_e / Delta)
+            u = -kp * (e + td_ * (r - r_d) + e_int / ti)
         ui = u.clamp(-DELTA_MAX, DELTA_MAX)
         saturated = (u.abs() > DELTA_MAX) & (torch.sign(e) == -torch.sign(u))
         td.set("action", ui.unsqueeze(-1))
@@ -95,6 +122,9 @@ class LOSAutopilot(TensorDictModuleBase):
         return td
 
 
-def los_policy(lookahead: float = 3.0 * L_PP, kappa: float = 0.0, control_interval: float = 1.0) -> LOSAutopilot:
-    """LOS (kappa = 0) or ILOS with the SIMmariner heading PID, as a TensorDict policy."""
-    return LOSAutopilot(LOSConfig(lookahead=lookahead, kappa=kappa), control_interval)
+def los_policy(
+    lookahead: float = 3.0 * L_PP, kappa: float = 0.0, control_interval: float = 1.0, reference_model: bool = False
+) -> LOSAutopilot:
+    """LOS (kappa = 0) or ILOS with the SIMmariner heading PID (and with `reference_model` its
+    reference model and feed-forward), as a TensorDict policy."""
+    return LOSAutopilot(LOSConfig(lookahead=lookahead, kappa=kappa, reference_model=reference_model), control_interval)

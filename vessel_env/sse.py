@@ -3,11 +3,20 @@
 A policy trained without current keeps a constant cross-track offset under current. The
 compensation integrates the cross-track error, y_ss = k_i * integral(y_e dt), and feeds the
 policy y_e + y_ss in place of y_e, so the policy steers until the *true* y_e integrates to zero.
-Anti-windup clamps y_ss to +-limit (m). The state is not reset on waypoint switching (as MSS's
-ILOS integral state) and is reset with the episode.
+The paper names an "integration strategy with anti-windup" that reduces overshoot but does not
+give it; the one here has three parts (README, Reproduction):
+  - conditional integration: y_e is integrated only while |y_e| < band (m), so the approach to a
+    path (100 m off at the start of scenario A, ~50 m after a waypoint switch) does not wind the
+    integral up: integrating the whole approach drove a 10 m clamp to saturation on every leg and
+    made the policy overshoot by ~10 m;
+  - a clamp of y_ss to +-limit (m);
+  - a reset at a waypoint switch (the along-path current component and the offset it causes change
+    with the leg's direction), and with the episode.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 from tensordict import TensorDictBase
@@ -15,41 +24,75 @@ from tensordict.nn import TensorDictModuleBase
 from torch import Tensor
 
 
-def integrate_steady_state_error(y_ss: Tensor, y_e: Tensor, dt: float, k_i: float, limit: float) -> Tensor:
-    """One Euler step of y_ss = k_i * integral(y_e dt) over dt (s), clamped to +-limit (m)."""
-    return (y_ss + k_i * dt * y_e).clamp(-limit, limit)
+def integrate_steady_state_error(
+    y_ss: Tensor,
+    y_e: Tensor,
+    dt: float,
+    k_i: float,
+    limit: float,
+    band: float = math.inf,
+    reset: Tensor | None = None,
+) -> Tensor:
+    """One Euler step of y_ss = k_i * integral(y_e dt) over dt (s), clamped to +-limit (m), taken
+    only where |y_e| < band (m); where `reset` is set (a waypoint switch) the integral starts from 0."""
+    if reset is not None:
+        y_ss = torch.where(reset, torch.zeros_like(y_ss), y_ss)
+    stepped = (y_ss + k_i * dt * y_e).clamp(-limit, limit)
+    return torch.where(y_e.abs() < band, stepped, y_ss)
 
 
 class SSECompensatedPolicy(TensorDictModuleBase):
     """A trained policy with steady-state-error compensation added at evaluation time (eq. 18).
 
-    Each call integrates y_ss <- clamp(y_ss + k_i * dt * y_e, +-limit) from the env's true
-    cross-track error and hands the wrapped policy the observation with y_e + y_ss in place of y_e;
-    it writes only "action" and its state ("sse", "y_ss"), which is cleared where `is_init` is set.
-    Use it with an env whose own `sse` integrator is off (the paper trains without it).
+    Each call integrates y_ss from the env's true cross-track error by the rule of
+    `integrate_steady_state_error` (band, clamp, reset where the env's `wp_index` changed) and
+    hands the wrapped policy the observation with y_e + y_ss in place of y_e; it writes only
+    "action" and its state ("sse", "y_ss" | "wp_index"), cleared where `is_init` is set. Use it with
+    an env whose own `sse` integrator is off (the paper trains without it); with the same settings
+    it equals that integrator (tested).
     """
 
-    def __init__(self, policy, k_i: float, limit: float, control_interval: float) -> None:
+    def __init__(
+        self,
+        policy,
+        k_i: float,
+        limit: float,
+        control_interval: float,
+        band: float = math.inf,
+        reset_on_switch: bool = False,
+    ) -> None:
         super().__init__()
-        if k_i < 0 or limit < 0 or control_interval <= 0:
+        if k_i < 0 or limit < 0 or control_interval <= 0 or not band > 0:
             raise ValueError(
-                f"SSE needs k_i >= 0, limit >= 0 and control_interval > 0, got {k_i}, {limit}, {control_interval}"
+                f"SSE needs k_i >= 0, limit >= 0, control_interval > 0 and band > 0, got {k_i}, {limit}, "
+                f"{control_interval}, {band}"
             )
         self.policy = policy
-        self.k_i, self.limit, self.h = k_i, limit, control_interval
-        self.in_keys = ["observation", "y_e", "is_init", ("sse", "y_ss")]
-        self.out_keys = ["action", ("sse", "y_ss")]
+        self.k_i, self.limit, self.h, self.band, self.reset_on_switch = (
+            k_i,
+            limit,
+            control_interval,
+            band,
+            reset_on_switch,
+        )
+        self.in_keys = ["observation", "y_e", "wp_index", "is_init", ("sse", "y_ss"), ("sse", "wp_index")]
+        self.out_keys = ["action", ("sse", "y_ss"), ("sse", "wp_index")]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        y_e = td.get("y_e")
+        y_e, wp_index = td.get("y_e"), td.get("wp_index")
         fresh = td.get("is_init", None)
         fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
         y_ss = torch.where(fresh, torch.zeros_like(y_e), td.get(("sse", "y_ss"), torch.zeros_like(y_e)))
+        switched = None
+        if self.reset_on_switch:
+            switched = ~fresh & (wp_index != td.get(("sse", "wp_index"), wp_index))
         # at an episode start the observation is uncompensated, as the env's own integrator does
-        y_ss = torch.where(fresh, y_ss, integrate_steady_state_error(y_ss, y_e, self.h, self.k_i, self.limit))
+        stepped = integrate_steady_state_error(y_ss, y_e, self.h, self.k_i, self.limit, self.band, switched)
+        y_ss = torch.where(fresh, y_ss, stepped)
         observation = td.get("observation").clone()
         observation[..., 0] = observation[..., 0] + y_ss
         action = self.policy(td.empty().set("observation", observation)).get("action")
         td.set("action", action)
         td.set(("sse", "y_ss"), y_ss)
+        td.set(("sse", "wp_index"), wp_index.clone())
         return td
