@@ -4,24 +4,33 @@ python pipelines/train.py                                   # defaults (conf/con
 python pipelines/train.py reward=gaussian current=random    # switch config groups
 python pipelines/train.py -m reward=gaussian reward.sigma=5,10,20 reward.c_delta_dot=0,0.05
 python pipelines/train.py train.resume=outputs/train/<run>  # continue a run
+
+Ctrl-C or SIGTERM stops at the end of the iteration in progress, with a checkpoint that
+train.resume continues (exit status 130 / 143); a second one stops at once.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import hydra
 from omegaconf import DictConfig
 
 from vessel_env.training.config import register_configs
-from vessel_env.training.trainer import train
+from vessel_env.training.trainer import TrainingInterrupted, train
 
 register_configs()
 
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
-    final = train(cfg)
+    try:
+        final = train(cfg)
+    except TrainingInterrupted as stop:
+        run_dir = stop.checkpoint.parent.parent
+        print(f"{stop}\ncontinue with: .venv/bin/python pipelines/train.py train.resume={run_dir} <same overrides>")
+        sys.exit(128 + stop.signum)
     beat = final["beats_los_wall_time_s"]
     recordings = sorted(Path(final["run_dir"]).glob("recordings/*.rrd"))
     watch = f".venv/bin/rerun {recordings[-1]}  |  " if recordings else ""

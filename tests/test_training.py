@@ -6,8 +6,10 @@ import csv
 import io
 import itertools
 import json
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -287,15 +289,49 @@ def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path, monkeypatch):
     assert ckpt["counters"]["updates"] == 0
 
 
-def test_ctrl_c_saves_a_checkpoint_and_closes_logs(tmp_path, monkeypatch):
+def test_an_immediate_interrupt_keeps_the_last_consistent_checkpoint(tmp_path, monkeypatch):
     def interrupt(*args, **kwargs):
         raise KeyboardInterrupt
 
     monkeypatch.setattr(trainer_module, "_update", interrupt)
     with pytest.raises(KeyboardInterrupt):
         train(compose_cfg(TINY), output_dir=tmp_path)
-    assert (tmp_path / "checkpoints" / "interrupted.pt").is_file()
+    # the checkpoint after the LOS reference, not a half-updated snapshot of iteration 1
+    assert torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=True)["counters"]["iteration"] == 0
     assert (tmp_path / "metrics.csv").read_text().startswith("kind,iteration")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_stops_at_an_iteration_boundary_and_the_run_resumes(sig, tmp_path):
+    run = tmp_path / "run"
+    args = [*TINY, "train.iterations=400", "train.eval_interval=1000", "logger=none", f"hydra.run.dir={run}"]
+    proc = subprocess.Popen(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), *args],
+        cwd=ROOT,
+        text=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (
+        (run / "metrics.csv").is_file() and (run / "metrics.csv").read_text().count("\ntrain,") >= 3
+    ):
+        time.sleep(0.2)
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + sig, out[-2000:]
+    assert "continue with:" in out and "train.resume=" in out
+    ckpt = torch.load(run / "checkpoints" / "last.pt", weights_only=True)
+    rows = read_metrics(run)
+    stopped = ckpt["counters"]["iteration"]
+    assert 3 <= stopped < 400 and stopped == sum(r["kind"] == "train" for r in rows)
+    assert ckpt["counters"]["updates"] == 4 * stopped  # every counted iteration made its updates
+    resumed = train(
+        compose_cfg([*TINY, f"train.iterations={stopped + 2}", "logger=none", f"train.resume={run}"]),
+        output_dir=tmp_path / "resumed",
+    )
+    assert resumed["iteration"] == stopped + 2
 
 
 def _run_cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:

@@ -14,6 +14,8 @@ import csv
 import json
 import logging
 import math
+import signal
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -73,6 +75,49 @@ COUNTERS = (
 BEST_UNSET = {"best_return": -math.inf, "best_iteration": 0, "los_return": math.inf, "beats_los_wall_time_s": -1.0}
 # where the wall time goes (final_metrics.json "time_split_s"); "compile" is the explicit warm-ups
 PHASES = ("compile", "collection", "updates", "evaluation", "checkpoints")
+
+
+class TrainingInterrupted(Exception):
+    """SIGINT or SIGTERM stopped the run at an iteration boundary, after a checkpoint to last.pt."""
+
+    def __init__(self, signum: int, iteration: int, checkpoint: Path) -> None:
+        name = signal.Signals(signum).name
+        super().__init__(f"{name}: stopped after iteration {iteration}; checkpoint {checkpoint}")
+        self.signum, self.iteration, self.checkpoint = signum, iteration, checkpoint
+
+
+class StopSignals:
+    """SIGINT (Ctrl-C) and SIGTERM (a cluster's preemption) end the run at the next iteration boundary.
+
+    The first signal lets the iteration in progress finish its collection and updates, so the
+    checkpoint written then holds a consistent state that `train.resume` continues exactly; a second
+    signal stops at once (KeyboardInterrupt), keeping the last checkpoint. Installed only when
+    `train()` runs in the main thread (signal handlers cannot be set elsewhere).
+    """
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self, say) -> None:
+        self.say, self.received, self._old = say, None, {}
+
+    def __enter__(self) -> StopSignals:
+        if threading.current_thread() is threading.main_thread():
+            self._old = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._old.items():
+            signal.signal(sig, handler)
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.received is not None:
+            raise KeyboardInterrupt
+        self.received = signum
+        print(
+            f"\n{signal.Signals(signum).name}: stopping after this iteration with a checkpoint "
+            "(send it again to stop now, keeping the last checkpoint)",
+            flush=True,
+        )
 
 
 class PhaseClock:
@@ -193,7 +238,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None
     update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
+    stop = StopSignals(say)
     try:
+        stop.__enter__()
         if cfg.env.compile:
             say("compiling the env step and the collection step (actor + OU noise + env), once per process ...")
             with clock("compile"):
@@ -263,11 +310,16 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 los=f"{state['los_return']:.1f}",
             )
             bar.update(1)
+            if stop.received is not None and not last:
+                with clock("checkpoints"):
+                    path = checkpoint()
+                raise TrainingInterrupted(stop.received, state["iteration"], path)
     except KeyboardInterrupt:
-        path = checkpoint("interrupted")
-        print(f"\ninterrupted at iteration {state['iteration']}: checkpoint saved to {path}")
+        # a second signal, mid-iteration: its state is half-updated, so the last checkpoint stands
+        print(f"\nstopped during iteration {state['iteration'] + 1}; the last checkpoint is kept", flush=True)
         raise
     finally:
+        stop.__exit__()
         if bar is not None:
             bar.close()
         metrics.close()
