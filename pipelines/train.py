@@ -11,13 +11,15 @@ train.resume continues (exit status 130 / 143); a second one stops at once.
 
 from __future__ import annotations
 
+import shutil
 import sys
 from pathlib import Path
 
 import hydra
+from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from vessel_env.training.config import register_configs
+from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.trainer import TrainingInterrupted, train
 
 register_configs()
@@ -25,6 +27,11 @@ register_configs()
 
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
+    try:
+        to_config(cfg)  # every value checked before anything is written
+    except (ValueError, KeyError, TypeError):
+        _remove_if_untouched(Path(HydraConfig.get().runtime.output_dir))
+        raise
     try:
         final = train(cfg)
     except TrainingInterrupted as stop:
@@ -45,6 +52,12 @@ def main(cfg: DictConfig) -> float:
         f"next: {watch}.venv/bin/python pipelines/evaluate.py 'runs=[{final['run_dir']}]'"
     )
     return final["return"]
+
+
+def _remove_if_untouched(run_dir: Path) -> None:
+    """A run that failed validation leaves no directory behind (Hydra made it before the check)."""
+    if run_dir.is_dir() and {p.name for p in run_dir.iterdir()} <= {".hydra", "train.log"}:
+        shutil.rmtree(run_dir)
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import csv
 import io
 import itertools
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -351,7 +352,7 @@ def test_cli_run_and_bad_override(tmp_path):
     assert "outputs in" in ok.stdout and (tmp_path / "run" / "actor" / "actor.pt").is_file()
     bad = _run_cli([*TINY, "reward.sigma=-5", f"hydra.run.dir={tmp_path / 'bad'}"], ROOT)
     assert bad.returncode != 0 and "reward.sigma must be > 0 m, got -5" in bad.stderr
-    assert not (tmp_path / "bad" / "metrics.csv").exists()
+    assert not (tmp_path / "bad").exists()  # a run that failed validation leaves no directory
 
 
 @pytest.mark.slow
@@ -523,3 +524,20 @@ def test_observed_rudder_trains_and_exports_seven_inputs(tmp_path):
     assert policy(torch.zeros(3, 7)).shape == (3, 1)
     with pytest.raises(RuntimeError):
         policy(torch.zeros(3, 6))
+
+
+def test_resume_refuses_changed_settings_and_names_them(tmp_path):
+    train(compose_cfg(TINY), output_dir=tmp_path / "run")
+    resume = f"train.resume={tmp_path / 'run'}"
+    with pytest.raises(ValueError, match=r"agent\.gamma: 0\.99 -> 0\.5.*reward\.kind: 'boundary' -> 'gaussian'"):
+        train(compose_cfg([*TINY, "reward=gaussian", "agent.gamma=0.5", resume]), output_dir=tmp_path / "bad")
+    final = train(compose_cfg([*TINY, "train.iterations=3", "logger=none", resume]), output_dir=tmp_path / "ok")
+    assert final["iteration"] == 3
+
+
+def test_a_second_training_in_the_same_run_dir_is_refused(tmp_path):
+    holder = trainer_module.RunDirLock(tmp_path)
+    with pytest.raises(RuntimeError, match=f"in use by another training \\(pid {os.getpid()}\\)"):
+        train(compose_cfg(TINY), output_dir=tmp_path)
+    holder.release()
+    assert train(compose_cfg(TINY), output_dir=tmp_path)["iteration"] == 2

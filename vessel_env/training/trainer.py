@@ -14,6 +14,7 @@ import csv
 import json
 import logging
 import math
+import os
 import signal
 import threading
 import time
@@ -177,8 +178,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated.*", category=FutureWarning)
     cfg = to_config(cfg_in)  # validates every value before anything runs
     resume = load_checkpoint(cfg.train.resume) if cfg.train.resume else None
+    if resume is not None:
+        check_resume_config(resume["config"], cfg, cfg.train.resume)
     run_dir = _run_dir(cfg, output_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
+    lock = RunDirLock(run_dir)  # released when the process ends, however it ends
     (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
     device = torch.device(cfg.train.device)
     if device.type == "cuda" and not torch.cuda.is_available():
@@ -318,6 +322,9 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         # a second signal, mid-iteration: its state is half-updated, so the last checkpoint stands
         print(f"\nstopped during iteration {state['iteration'] + 1}; the last checkpoint is kept", flush=True)
         raise
+    except BaseException:
+        lock.release()
+        raise
     finally:
         stop.__exit__()
         if bar is not None:
@@ -334,7 +341,79 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         **latest_eval,
     }
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
+    lock.release()
     return final
+
+
+# keys a resumed run may change: how long it runs and how it reports, not what it learns
+RESUME_MAY_CHANGE = (
+    "train.iterations",
+    "train.resume",
+    "train.progress",
+    "train.eval_interval",
+    "train.checkpoint_interval",
+    "train.num_threads",
+    "train.compile_update",
+    "train.device",
+    "env.compile",
+    "env.validate_actions",
+    "logger.",
+)
+
+
+def check_resume_config(saved: dict, cfg: Config, run: str) -> None:
+    """A resumed run continues the saved one: only keys in RESUME_MAY_CHANGE may differ.
+
+    Anything else (the reward, the current, gamma, the networks, the number of ships...) would train
+    a different run from the saved state, silently; the error lists every differing key.
+    """
+    now = _flat(OmegaConf.to_container(OmegaConf.structured(cfg), enum_to_str=True))
+    before = _flat(saved)
+    changed = [
+        f"{key}: {before.get(key, '<absent>')!r} -> {now.get(key, '<absent>')!r}"
+        for key in sorted(set(now) | set(before))
+        if before.get(key) != now.get(key) and not key.startswith(RESUME_MAY_CHANGE)
+    ]
+    if changed:
+        raise ValueError(
+            f"train.resume={run}: the run was trained with other settings ({'; '.join(changed)}); a resumed run "
+            f"may change only {', '.join(k.rstrip('.') for k in RESUME_MAY_CHANGE)}. Start a new run to train these."
+        )
+
+
+def _flat(node, prefix: str = "") -> dict:
+    if isinstance(node, dict):
+        return {k: v for key, value in node.items() for k, v in _flat(value, f"{prefix}{key}.").items()}
+    return {prefix.rstrip("."): node}
+
+
+class RunDirLock:
+    """An exclusive lock on `<run_dir>/.lock` for the life of the process (fcntl.flock).
+
+    Two trainings writing one run directory would interleave metrics.csv and overwrite each other's
+    checkpoints; the second fails at once, naming the directory and the holder's pid.
+    """
+
+    def __init__(self, run_dir: Path) -> None:
+        import fcntl
+
+        self._file = (run_dir / ".lock").open("a+")
+        try:
+            fcntl.flock(self._file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._file.seek(0)
+            holder = self._file.read().strip() or "?"
+            self._file.close()
+            raise RuntimeError(
+                f"{run_dir} is in use by another training (pid {holder}); give this run its own hydra.run.dir"
+            ) from None
+        self._file.seek(0)
+        self._file.truncate()
+        self._file.write(str(os.getpid()))
+        self._file.flush()
+
+    def release(self) -> None:
+        self._file.close()  # closing the file drops the lock
 
 
 def _status_printer(enabled: bool):
