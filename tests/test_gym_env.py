@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -16,6 +19,39 @@ SHORT = {"episode_length": 12.0, "sub_step": 0.5}
 
 def test_passes_gymnasiums_env_checker():
     check_env(MarinerGymEnv(env=SHORT), skip_render_check=True)
+    check_env(MarinerGymEnv(env=SHORT, render_mode="rgb_array"))
+
+
+def test_make_by_id_after_importing_the_package():
+    code = "import gymnasium as gym, vessel_env; print(gym.make('MarinerPath-v0').observation_space.shape)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "(6,)"
+
+
+def test_stepping_an_ended_episode_raises_until_reset():
+    env = MarinerGymEnv(env={**SHORT, "episode_length": 3.0})
+    env.reset(seed=0)
+    for _ in range(3):
+        *_, truncated, _ = env.step(np.zeros(1, np.float32))
+    assert truncated
+    with pytest.raises(RuntimeError, match="episode has ended"):
+        env.step(np.zeros(1, np.float32))
+    env.reset(seed=0)
+    env.step(np.zeros(1, np.float32))
+
+
+def test_render_draws_the_ship_on_its_path():
+    env = MarinerGymEnv(env=SHORT, render_mode="rgb_array")
+    env.reset(seed=1)
+    for _ in range(5):
+        env.step(np.array([0.2], np.float32))
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[-1] == 3
+    red = (frame[..., 0] > 180) & (frame[..., 1] < 80) & (frame[..., 2] < 80)
+    assert red.sum() > 20  # the hull outline is drawn
+    assert MarinerGymEnv(env=SHORT).render() is None
+    with pytest.raises(ValueError, match="render_mode"):
+        MarinerGymEnv(render_mode="human")
 
 
 def test_registered_with_gymnasium_make():

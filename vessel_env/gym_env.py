@@ -11,7 +11,12 @@ project's trainer sees. numpy in and out:
     info         y_e, psi_tilde, gamma_p, t, delta (actual rudder, MSS sign) and each reward term
 
     import gymnasium as gym
-    env = gym.make("vessel_env.gym_env:MarinerPath-v0", reward={"kind": "gaussian"})
+    import vessel_env  # registers MarinerPath-v0 when gymnasium is installed
+    env = gym.make("MarinerPath-v0", reward={"kind": "gaussian"}, render_mode="rgb_array")
+
+Stepping an episode that has ended (terminated or truncated) raises until `reset()`.
+`render_mode="rgb_array"` draws the path, the track so far and the hull (matplotlib, East to the
+right, North up) as an (H, W, 3) uint8 frame.
 """
 
 from __future__ import annotations
@@ -50,7 +55,7 @@ class MarinerGymEnv(gym.Env):
         device: where the ship is simulated.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": []}
+    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
 
     def __init__(
         self,
@@ -60,7 +65,11 @@ class MarinerGymEnv(gym.Env):
         sse: SSEConfig | dict | None = None,
         compile: bool = False,
         device: str = "cpu",
+        render_mode: str | None = None,
     ) -> None:
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
         env_cfg = _typed(EnvConfig, env)
         env_cfg = EnvConfig(**{**vars(env_cfg), "num_envs": 1, "compile": compile})
         self.task = MarinerPathEnv(
@@ -74,17 +83,23 @@ class MarinerGymEnv(gym.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         self.action_space = spaces.Box(-DELTA_MAX, DELTA_MAX, shape=(1,), dtype=np.float32)
         self._td = None
+        self._ended = False
+        self._track: list[tuple[float, float]] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         if seed is not None:
             self.task.set_seed(seed)
         self._td = self.task.reset()
+        self._ended = False
+        self._track = [self._position(self._td)]
         return self._observation(self._td), self._info(self._td)
 
     def step(self, action) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._td is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended:
+            raise RuntimeError("the episode has ended (terminated or truncated): call reset() before step()")
         a = np.asarray(action, dtype=np.float32).reshape(-1)
         if a.shape != (1,):
             raise ValueError(f"action must hold one rudder command (rad), got shape {np.shape(action)}")
@@ -98,7 +113,43 @@ class MarinerGymEnv(gym.Env):
         terminated, truncated = bool(nxt["terminated"].reshape(())), bool(nxt["truncated"].reshape(()))
         info = self._info(nxt)
         self._td = nxt.exclude("reward", "done", "terminated", "truncated")
+        self._ended = terminated or truncated
+        self._track.append(self._position(nxt))
         return self._observation(nxt), reward, terminated, truncated, info
+
+    @staticmethod
+    def _position(td) -> tuple[float, float]:
+        return float(td["ship", "x"].reshape(())), float(td["ship", "y"].reshape(()))
+
+    def render(self) -> np.ndarray | None:
+        """An (H, W, 3) uint8 frame of the path, the track so far and the hull (render_mode="rgb_array")."""
+        if self.render_mode is None:
+            return None
+        if self._td is None:
+            raise RuntimeError("call reset() before render()")
+        import matplotlib
+
+        matplotlib.use("Agg")
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        from vessel_env.recording import hull_outline
+
+        td = self._td
+        wps = td["waypoints"][0].to("cpu", torch.float64).numpy()
+        north, east = np.array(self._track).T
+        fig = Figure(figsize=(6, 6), dpi=80)
+        canvas = FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        ax.plot(wps[:, 1], wps[:, 0], "k--", lw=1)
+        ax.plot(east, north, color="tab:blue", lw=1.2)
+        hull = hull_outline(north[-1], east[-1], float(td["ship", "psi"].reshape(())))
+        ax.plot(hull[:, 0], -hull[:, 1], color="tab:red", lw=1.5)  # hull_outline draws (east, -north)
+        span = max(1000.0, 2 * float(np.abs(td["y_e"]).max()) + 400.0)
+        ax.set(xlim=(east[-1] - span / 2, east[-1] + span / 2), ylim=(north[-1] - span / 2, north[-1] + span / 2))
+        ax.set(aspect="equal", xlabel="East (m)", ylabel="North (m)", title=f"t = {float(td['t'].reshape(())):.0f} s")
+        canvas.draw()
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     @staticmethod
     def _observation(td) -> np.ndarray:
@@ -110,6 +161,3 @@ class MarinerGymEnv(gym.Env):
         info["delta"] = float(td["ship", "delta"].reshape(()))
         info |= {f"reward_{name}": float(td["reward_terms", name].reshape(())) for name in REWARD_TERMS}
         return info
-
-
-gym.register(id=ENV_ID, entry_point="vessel_env.gym_env:MarinerGymEnv")
