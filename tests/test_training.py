@@ -113,6 +113,7 @@ def test_group_options_carry_their_values():
         ("agent.observation_scale=[50,5,1,0.01,1,inf]", ValueError, "agent.observation_scale must be finite"),
         ("agent.updates_per_frame=-1", ValueError, "agent.updates_per_frame must be >= 0"),
         ("exploration.annealing_frames=0", ValueError, "exploration.annealing_frames must be >= 1"),
+        ("logger.backend=visdom", ValueError, "logger.backend must be one of"),
         ("train.seed=-1", ValueError, r"train.seed must be in \[0, 2\*\*63\), got -1"),
         ("current=fixed current.speed=50", ValueError, "current.speed must be below the ship's speed env.U0"),
         ("current=random current.speed_max=8", ValueError, "current.speed_max must be below the ship's speed"),
@@ -541,3 +542,10 @@ def test_a_second_training_in_the_same_run_dir_is_refused(tmp_path):
         train(compose_cfg(TINY), output_dir=tmp_path)
     holder.release()
     assert train(compose_cfg(TINY), output_dir=tmp_path)["iteration"] == 2
+
+
+def test_torchrl_logger_backend_and_learning_curve(tmp_path):
+    train(compose_cfg([*TINY, "logger.backend=csv"]), output_dir=tmp_path)
+    assert (tmp_path / "learning_curve.png").stat().st_size > 5_000
+    logged = {f"{p.parent.name}/{p.name}" for p in (tmp_path / "logs").rglob("*.csv")}
+    assert {"eval/return.csv", "train/loss_value.csv", "los/return.csv"} <= logged, logged

@@ -9,6 +9,7 @@ batch 64, Ornstein-Uhlenbeck exploration.
 
 from __future__ import annotations
 
+import importlib.util
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -144,13 +145,27 @@ class EvalConfig:
         _require(self.num_envs >= 1, "eval.num_envs", "must be >= 1", self.num_envs)
 
 
+# TorchRL logger backends (torchrl.record.loggers.get_logger) and the package each needs
+LOGGER_BACKENDS = {"": None, "csv": None, "tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+
+
 @dataclass
 class LoggerConfig:
     rerun: bool = True  # write a .rrd recording of every evaluation
     rerun_ships: int = 4  # ships drawn per recording
     hull_every: int = 10  # draw the hull outline every n control steps
+    # also send every metrics row to a TorchRL logger ("" = none; metrics.csv and learning_curve.png
+    # are always written): csv, tensorboard, wandb or mlflow, under <run>/logs
+    backend: str = ""
+    learning_curve: bool = True  # learning_curve.png (evaluation return vs frames, LOS) after each evaluation
 
     def __post_init__(self) -> None:
+        _require(
+            self.backend in LOGGER_BACKENDS, "logger.backend", f"must be one of {list(LOGGER_BACKENDS)}", self.backend
+        )
+        package = LOGGER_BACKENDS[self.backend]
+        if package is not None and importlib.util.find_spec(package) is None:
+            raise ValueError(f"logger.backend={self.backend} needs the {package!r} package: pip install {package}")
         _require(self.rerun_ships >= 1, "logger.rerun_ships", "must be >= 1", self.rerun_ships)
         _require(self.hull_every >= 1, "logger.hull_every", "must be >= 1", self.hull_every)
 

@@ -28,6 +28,7 @@ from tqdm import tqdm
 from vessel_env.evaluation import episode_metrics, run_episode
 from vessel_env.guidance import los_policy
 from vessel_env.recording import record_episode
+from vessel_env.report import plot_learning_curve
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
@@ -140,10 +141,12 @@ class PhaseClock:
 
 
 class MetricsCSV:
-    """metrics.csv: one row per iteration ("train") and per evaluation ("eval")."""
+    """metrics.csv: one row per iteration ("train") and per evaluation ("eval"); each new row also goes
+    to a TorchRL logger when one is given (scalars named "<kind>/<field>", step = frames)."""
 
-    def __init__(self, path: Path, rows: list[dict]) -> None:
+    def __init__(self, path: Path, rows: list[dict], tracker=None) -> None:
         self.rows = list(rows)
+        self.tracker = tracker
         self._file = path.open("w", newline="")
         self._writer = csv.DictWriter(self._file, fieldnames=METRIC_FIELDS, extrasaction="ignore")
         self._writer.writeheader()
@@ -155,6 +158,10 @@ class MetricsCSV:
         self.rows.append(row)
         self._writer.writerow(row)
         self._file.flush()
+        if self.tracker is not None:
+            for key, value in row.items():
+                if key not in ("kind", "frames") and isinstance(value, int | float) and math.isfinite(value):
+                    self.tracker.log_scalar(f"{row['kind']}/{key}", float(value), step=int(row["frames"]))
 
     def close(self) -> None:
         self._file.close()
@@ -235,7 +242,12 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             run_dir / "checkpoints" / f"{tag}.pt",
         )
 
-    metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"])
+    tracker = None
+    if cfg.logger.backend:
+        from torchrl.record.loggers import get_logger
+
+        tracker = get_logger(cfg.logger.backend, logger_name=str(run_dir / "logs"), experiment_name=run_dir.name)
+    metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"], tracker)
     actor_extra = {"config": "config_resolved.yaml"}
     say = _status_printer(cfg.train.progress)
     latest_eval: dict = {}
@@ -296,6 +308,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
                 with clock("evaluation"):
                     latest_eval = evaluate(actor, eval_env, cfg, run_dir, state["iteration"])
                 metrics.write({"kind": "eval", **_progress(state)} | latest_eval)
+                if cfg.logger.learning_curve:
+                    plot_learning_curve(metrics.rows, run_dir / "learning_curve.png")
                 if latest_eval["return"] > state["best_return"]:
                     # keep the best evaluated actor too: DDPG's evaluation return fluctuates
                     state["best_return"], state["best_iteration"] = latest_eval["return"], state["iteration"]
