@@ -337,3 +337,15 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
     assert other.returncode != 0 and "pass another train_root" in other.stderr
     typo = subprocess.run([*base[:-1], "only=[boundry]"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert typo.returncode != 0 and "only names no variant of study=main" in typo.stderr and "boundry" in typo.stderr
+
+
+def test_play_runs_a_saved_actor_beside_los(tiny_runs):
+    run = tiny_runs[0]
+    cmd = [sys.executable, str(ROOT / "pipelines" / "play.py"), f"run={run}", "actor=best", "ships=2", "compile=false"]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert "DRL (best)" in done.stdout and "LOS" in done.stdout
+    metrics = json.loads((run / "play" / "best_seed2018.json").read_text())
+    assert set(metrics) == {"DRL (best)", "LOS"} and (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
+    bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
