@@ -35,6 +35,7 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.sweep import summarize_sweep
 from vessel_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -374,11 +375,23 @@ def test_multirun_sweep_leaves_a_summary(tmp_path, launcher):
     assert result.returncode == 0, result.stderr[-3000:]
     with (sweep / "summary.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 2 and {"reward.sigma=5", "reward.sigma=10"} <= set(
-        " ".join(r["overrides"] for r in rows).split()
-    )
-    assert all(float(r["rms_y_e"]) >= 0 for r in rows)
-    assert "| job | overrides |" in (sweep / "summary.md").read_text()
+    assert [(r["job"], r["reward.sigma"]) for r in rows] == [("0", "5"), ("1", "10")]
+    assert all(float(r["rms_y_e"]) >= 0 and float(r["los_return"]) > 0 for r in rows)
+    summary = (sweep / "summary.md").read_text()
+    assert "| job | reward.sigma | return | best_return | los_return |" in summary
+    assert "reward=gaussian" in summary.splitlines()[0]  # shared overrides above the table
+    assert (sweep / "summary.png").stat().st_size > 5_000
+
+
+def test_sweep_summary_orders_jobs_as_numbers(tmp_path):
+    for job in range(12):
+        (tmp_path / str(job) / ".hydra").mkdir(parents=True)
+        (tmp_path / str(job) / ".hydra" / "overrides.yaml").write_text(f"- agent.tau={job}\n- reward=gaussian\n")
+        final = {"return": float(job), "best_return": float(job), "los_return": 5.0, "wall_time_s": 1.0}
+        (tmp_path / str(job) / "final_metrics.json").write_text(json.dumps(final))
+    rows = summarize_sweep(tmp_path)
+    assert [r["job"] for r in rows] == [str(j) for j in range(12)]
+    assert [r["agent.tau"] for r in rows] == [str(j) for j in range(12)] and "reward" not in rows[0]
 
 
 @pytest.mark.gpu
