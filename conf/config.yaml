@@ -24,6 +24,28 @@ train:
   compile_update: true
 
 hydra:
+  help:
+    app_name: train
+    header: |-
+      DDPG path following for the MSS Mariner under unknown current (Martinsen & Lekkas 2018).
+      Trains on the batched env, evaluates against LOS, writes metrics.csv, checkpoints/, actor/,
+      recordings/*.rrd and learning_curve.png to the run directory (hydra.run.dir).
+
+      Examples:
+        python pipelines/train.py reward=gaussian current=random
+        python pipelines/train.py agent=paper env.num_envs=1 train.iterations=80   # the paper's DDPG
+        python pipelines/train.py -m reward.sigma=5,10,20 reward.c_delta_dot=0,0.01  # a sweep
+        python pipelines/train.py train.resume=outputs/train/<run>                   # continue a run
+      Ctrl-C / SIGTERM: stops after the iteration in progress, with a checkpoint to resume from.
+    footer: "Every value is checked before anything runs; see README.md."
+    template: |-
+      ${hydra.help.header}
+
+      == Config groups (group=option) ==
+      $APP_CONFIG_GROUPS
+      == Config (override any key: foo.bar=value) ==
+      $CONFIG
+      ${hydra.help.footer}
   run:
     dir: outputs/train/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

@@ -8,6 +8,20 @@ defaults:
   - _self_
 
 hydra:
+  help:
+    app_name: evaluate
+    header: |-
+      Trained runs against LOS / ILOS on the paper's scenarios A and B, with report.md and figures.
+        python pipelines/evaluate.py 'runs=[outputs/train/<a>,outputs/train/<b>]'
+    footer: "Every value is checked before anything runs; see README.md."
+    template: |-
+      ${hydra.help.header}
+
+      == Config groups (group=option) ==
+      $APP_CONFIG_GROUPS
+      == Config (override any key: foo.bar=value) ==
+      $CONFIG
+      ${hydra.help.footer}
   run:
     dir: outputs/evaluate/${now:%Y-%m-%d_%H-%M-%S}
   job:

@@ -7,6 +7,23 @@ defaults:
   - _self_
 
 hydra:
+  help:
+    app_name: reproduce
+    header: |-
+      The reproduction of Martinsen & Lekkas (2018) over seeds (resumable: finished trainings are skipped).
+        python pipelines/reproduce.py                 # study=main: Table 1, claims 1, 3, 4, figures
+        python pipelines/reproduce.py study=rudder    # claim 2: the rudder-penalty sweep
+        python pipelines/reproduce.py 'seeds=[0,1]' only=[boundary,gaussian] train_root=outputs/quick
+      Report: outputs/reproduce/<study>/report.md.
+    footer: "Every value is checked before anything runs; see README.md."
+    template: |-
+      ${hydra.help.header}
+
+      == Config groups (group=option) ==
+      $APP_CONFIG_GROUPS
+      == Config (override any key: foo.bar=value) ==
+      $CONFIG
+      ${hydra.help.footer}
   run:
     dir: outputs/reproduce/${study}
   job:

@@ -562,3 +562,11 @@ def test_torchrl_logger_backend_and_learning_curve(tmp_path):
     assert (tmp_path / "learning_curve.png").stat().st_size > 5_000
     logged = {f"{p.parent.name}/{p.name}" for p in (tmp_path / "logs").rglob("*.csv")}
     assert {"eval/return.csv", "train/loss_value.csv", "los/return.csv"} <= logged, logged
+
+
+@pytest.mark.parametrize(("script", "phrase"), [("train", "agent=paper"), ("reproduce", "study=rudder")])
+def test_app_help_says_what_the_pipeline_does(script, phrase):
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "pipelines" / f"{script}.py"), "--help"], capture_output=True, text=True, check=True
+    ).stdout
+    assert phrase in out and "== Config groups (group=option) ==" in out and "powered by Hydra" not in out
