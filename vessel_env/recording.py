@@ -29,7 +29,33 @@ _HULL = np.array(
         [L_PP / 2, 0.0],
     ]
 )
-PLOTS = ("y_e", "psi_tilde", "delta", "delta_c")
+PLOTS = {  # entity name -> view title, with its unit
+    "y_e": "cross-track error y_e (m)",
+    "psi_tilde": "heading error ψ̃ (deg)",
+    "delta": "actual rudder δ (deg, + turns to starboard)",
+    "delta_c": "commanded rudder δ_c (deg)",
+}
+REWARD_VIEWS = {  # reward term -> view title
+    "boundary": "reward: boundary term (per step)",
+    "gaussian": "reward: Gaussian term (per step)",
+    "rudder_rate": "reward: rudder-rate penalty (per step)",
+}
+# one colour per drawn ship (track, hull and every plot alike): tab10
+PALETTE = [
+    (31, 119, 180),
+    (255, 127, 14),
+    (44, 160, 44),
+    (214, 39, 40),
+    (148, 103, 189),
+    (140, 86, 75),
+    (227, 119, 194),
+    (127, 127, 127),
+    (188, 189, 34),
+    (23, 190, 207),
+]
+WHOLE_EPISODE = rrb.VisibleTimeRange(
+    "sim_time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
+)
 
 
 def _to_view(north: np.ndarray, east: np.ndarray) -> np.ndarray:
@@ -45,11 +71,18 @@ def hull_outline(x: float, y: float, psi: float) -> np.ndarray:
 
 
 def blueprint() -> rrb.Blueprint:
-    plots = [rrb.TimeSeriesView(origin=f"plots/{name}", name=name) for name in PLOTS]
-    plots.append(rrb.TimeSeriesView(origin="plots/reward", name="reward terms"))
+    """The map beside one plot per signal and per reward term, each showing the whole episode."""
+    plots = [
+        rrb.TimeSeriesView(origin=f"plots/{name}", name=title, time_ranges=WHOLE_EPISODE)
+        for name, title in PLOTS.items()
+    ]
+    plots += [
+        rrb.TimeSeriesView(origin=f"plots/reward/{term}", name=title, time_ranges=WHOLE_EPISODE)
+        for term, title in REWARD_VIEWS.items()
+    ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="map", name="map (East right, North up)"),
+            rrb.Spatial2DView(origin="map", name="map, m (East right, North up; 1 km scale bar)"),
             rrb.Vertical(*plots),
             column_shares=[3, 2],
         ),
@@ -72,8 +105,11 @@ def record_rollouts(
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("vessel_env", recording_id=title)
     rec.save(path, default_blueprint=blueprint())
+    first = next(iter(rollouts.values()))
+    _log_scenery(rec, first, ships)
+    n = 0
     for label, rollout in rollouts.items():
-        _log_rollout(rec, rollout, label, ships, hull_every)
+        n = _log_rollout(rec, rollout, label, ships, hull_every, n)
     rec.flush()
     rec.disconnect()
     return path
@@ -83,7 +119,51 @@ def _entity_label(label: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in label).strip("_")
 
 
-def _log_rollout(rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int) -> None:
+def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -> None:
+    """Paths, waypoints, a 1 km scale bar and one arrow per distinct current (none when still water)."""
+    data = rollout.detach().to("cpu")
+    seen_paths, seen_currents = set(), set()
+    corners = []
+    for i in range(min(ships, data.shape[0])):
+        wps = data["waypoints"][i, 0].double().numpy()
+        corners.append(wps)
+        key = wps.round(3).tobytes()
+        if key not in seen_paths:
+            seen_paths.add(key)
+            k = len(seen_paths) - 1
+            view = _to_view(wps[:, 0], wps[:, 1])
+            rec.log(f"map/path/{k}", rr.LineStrips2D([view], colors=[128, 128, 128]), static=True)
+            rec.log(
+                f"map/waypoints/{k}",
+                rr.Points2D(view, radii=rr.Radius.ui_points(5.0), colors=[90, 90, 90]),
+                static=True,
+            )
+        V_c, beta_c = float(data["current", "V_c"][i, 0]), float(data["current", "beta_c"][i, 0])
+        if V_c > 0 and (round(V_c, 3), round(beta_c, 3)) not in seen_currents:
+            seen_currents.add((round(V_c, 3), round(beta_c, 3)))
+            arrow = 200.0 * V_c * np.array([math.sin(beta_c), -math.cos(beta_c)])  # 200 m per m/s
+            origin = _to_view(data["ship", "x"][i, :1].double().numpy(), data["ship", "y"][i, :1].double().numpy())
+            rec.log(
+                f"map/current/{len(seen_currents) - 1}",
+                rr.Arrows2D(
+                    origins=origin,
+                    vectors=[arrow],
+                    labels=[f"current {V_c:.2f} m/s towards {math.degrees(beta_c) % 360:.0f} deg"],
+                    colors=[0, 120, 200],
+                ),
+                static=True,
+            )
+    pts = np.concatenate(corners)
+    south, west = pts[:, 0].min() - 300.0, pts[:, 1].min()
+    bar = _to_view(np.array([south, south]), np.array([west, west + 1000.0]))
+    rec.log("map/scale", rr.LineStrips2D([bar], colors=[0, 0, 0], labels=["1 km"]), static=True)
+
+
+def _log_rollout(
+    rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int, n: int
+) -> int:
+    """Track (drawn up to the current time), hull and plots of the first `ships` ships; the k-th ship
+    drawn in the recording (counting from `n`) has the k-th PALETTE colour everywhere. Returns n + ships."""
     data = rollout.detach().to("cpu")
     nxt = data["next"]
     t = nxt["t"].double().numpy()
@@ -95,31 +175,28 @@ def _log_rollout(rec: rr.RecordingStream, rollout: TensorDictBase, label: str, s
         "delta_c": np.degrees(data["action"][..., 0].double().numpy()),
     }
     rewards = {name: value.double().numpy() for name, value in nxt["reward_terms"].items()}
-    for i in range(min(ships, data.shape[0])):
+    drawn = min(ships, data.shape[0])
+    for i in range(drawn):
         ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
-        wps = data["waypoints"][i, 0].double().numpy()
-        rec.log(
-            f"map/path/{ship}", rr.LineStrips2D([_to_view(wps[:, 0], wps[:, 1])], colors=[128, 128, 128]), static=True
-        )
-        rec.log(f"map/waypoints/{ship}", rr.Points2D(_to_view(wps[:, 0], wps[:, 1]), radii=15.0), static=True)
+        name = f"{label} ship {i}" if label else f"ship {i}"
+        color = PALETTE[(n + i) % len(PALETTE)]
         north = np.concatenate([data["ship", "x"][i, :1].double().numpy(), nxt["ship", "x"][i].double().numpy()])
         east = np.concatenate([data["ship", "y"][i, :1].double().numpy(), nxt["ship", "y"][i].double().numpy()])
-        rec.log(f"map/track/{ship}", rr.LineStrips2D([_to_view(north, east)]), static=True)
-        V_c, beta_c = float(data["current", "V_c"][i, 0]), float(data["current", "beta_c"][i, 0])
-        arrow = 200.0 * V_c * np.array([math.sin(beta_c), -math.cos(beta_c)])  # 200 m per m/s
-        rec.log(
-            f"map/current/{ship}",
-            rr.Arrows2D(origins=[_to_view(north[:1], east[:1])[0]], vectors=[arrow], labels=[f"{V_c:.2f} m/s"]),
-            static=True,
-        )
+        track = _to_view(north, east)
         psi = nxt["ship", "psi"][i].double().numpy()
         for k in range(0, len(t[i]), hull_every):
             rec.set_time("sim_time", duration=float(t[i, k]))
-            rec.log(f"map/hull/{ship}", rr.LineStrips2D([hull_outline(north[k + 1], east[k + 1], psi[k])]))
-        times = rr.TimeColumn("sim_time", duration=t[i])
-        for name, values in series.items():
-            rec.send_columns(f"plots/{name}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i]))
-        for name, values in rewards.items():
-            rec.send_columns(
-                f"plots/reward/{name}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i])
+            rec.log(
+                f"map/hull/{ship}", rr.LineStrips2D([hull_outline(north[k + 1], east[k + 1], psi[k])], colors=[color])
             )
+            rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color], labels=[name]))
+        times = rr.TimeColumn("sim_time", duration=t[i])
+        for key, values in series.items():
+            rec.log(f"plots/{key}/{ship}", rr.SeriesLines(colors=[color], names=[name]), static=True)
+            rec.send_columns(f"plots/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i]))
+        for key, values in rewards.items():
+            rec.log(f"plots/reward/{key}/{ship}", rr.SeriesLines(colors=[color], names=[name]), static=True)
+            rec.send_columns(
+                f"plots/reward/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i])
+            )
+    return n + drawn

@@ -1,0 +1,42 @@
+"""The rerun recordings, read back with rerun's own RRD reader: what is drawn, and how."""
+
+from __future__ import annotations
+
+import pytest
+from rerun.chunk import RrdReader
+from torchrl.envs import InitTracker, TransformedEnv
+
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
+from vessel_env.evaluation import run_episode
+from vessel_env.guidance import los_policy
+from vessel_env.recording import record_rollouts
+
+
+def _columns(path) -> dict[str, dict[str, bool]]:
+    """entity path -> {component name: static?}"""
+    out: dict[str, dict[str, bool]] = {}
+    for col in RrdReader(path).store().schema().component_columns():
+        out.setdefault(col.entity_path, {})[col.component] = col.is_static
+    return out
+
+
+def _rollout(kind: str):
+    env = MarinerPathEnv(EnvConfig(num_envs=2, episode_length=20, sub_step=0.5), current=CurrentConfig(kind=kind))
+    return run_episode(TransformedEnv(env, InitTracker()), los_policy(), seed=1)
+
+
+@pytest.mark.parametrize(("kind", "arrows"), [("fixed", 1), ("none", 0)])
+def test_recording_draws_scale_colours_and_a_track_that_grows_with_time(kind, arrows, tmp_path):
+    roll = _rollout(kind)
+    cols = _columns(record_rollouts({"LOS": roll, "ILOS": roll}, tmp_path / "x.rrd", title="x", ships=2, hull_every=5))
+    assert "/map/scale" in cols and "LineStrips2D:labels" in cols["/map/scale"]
+    # one current arrow per distinct current (all ships share it here), none in still water
+    assert sum(e.startswith("/map/current/") for e in cols) == arrows
+    for controller in ("LOS", "ILOS"):
+        for i in (0, 1):
+            track = cols[f"/map/track/{controller}/ship_{i}"]
+            assert not track["LineStrips2D:strips"]  # drawn up to the current time, not all at once
+            assert "LineStrips2D:colors" in track and "LineStrips2D:colors" in cols[f"/map/hull/{controller}/ship_{i}"]
+            for plot in ("y_e", "psi_tilde", "delta", "delta_c", "reward/boundary", "reward/rudder_rate"):
+                series = cols[f"/plots/{plot}/{controller}/ship_{i}"]
+                assert series["SeriesLines:colors"] and series["SeriesLines:names"]  # one colour per ship
