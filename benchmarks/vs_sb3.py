@@ -36,6 +36,7 @@ from tensordict.nn import TensorDictModule
 from vessel_env.evaluation import episode_metrics, run_episode
 from vessel_env.guidance import los_policy
 from vessel_env.training.builders import make_env
+from vessel_env.training.checkpoint import load_actor
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.trainer import train
 
@@ -61,7 +62,7 @@ def run_ours(frames: int, seed: int) -> tuple[float, torch.nn.Module]:
         ]
         train(compose_cfg([*overrides, "train.eval_interval=1000"]), tmp)
         wall = time.perf_counter() - t0
-        actor = torch.jit.load(str(Path(tmp) / "actor" / "actor.pt"))
+        actor = load_actor(Path(tmp) / "actor")
     return wall, actor
 
 

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
-import torch
 import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -28,6 +27,7 @@ from vessel_env.evaluation import episode_metrics, run_episode
 from vessel_env.guidance import los_policy
 from vessel_env.recording import record_rollouts
 from vessel_env.training.builders import make_env
+from vessel_env.training.checkpoint import actor_file, load_actor
 from vessel_env.training.config import Config, to_config
 
 ACTORS = {"final": "actor", "best": "actor_best"}
@@ -61,15 +61,14 @@ def run_config(run: Path) -> Config:
 def main(cfg_in: DictConfig) -> None:
     cfg: PlayConfig = OmegaConf.to_object(cfg_in)
     run = Path(cfg.run)
-    actor_path = run / ACTORS[cfg.actor] / "actor.pt"
-    if not actor_path.is_file():
-        raise FileNotFoundError(f"run={run}: no {actor_path.relative_to(run)} (actor={cfg.actor})")
+    if actor_file(run / ACTORS[cfg.actor]) is None:
+        raise FileNotFoundError(f"run={run}: no exported actor in {ACTORS[cfg.actor]}/ (actor={cfg.actor})")
     train_cfg = run_config(run)
     train_cfg.env.compile = cfg.compile
     train_cfg.train.device = "cpu"
     seed = train_cfg.eval.seed if cfg.seed is None else cfg.seed
     env = make_env(train_cfg, num_envs=cfg.ships or train_cfg.eval.num_envs, seed=seed)
-    module = torch.jit.load(str(actor_path), map_location="cpu")
+    module = load_actor(run / ACTORS[cfg.actor])
     actor = TensorDictModule(module, in_keys=["observation"], out_keys=["action"])
     rollouts = {
         f"DRL ({cfg.actor})": run_episode(env, actor, seed=seed),

@@ -48,7 +48,7 @@ def main(cfg: DictConfig) -> float:
         f"RMS y_e {final['rms_y_e']:.2f} m, final |y_e| {final['final_abs_y_e']:.2f} m\n"
         f"{'beat LOS after ' + format(beat, '.0f') + ' s of training' if beat >= 0 else 'never beat LOS'}; "
         f"{final['wall_time_s']:.0f} s in all ({split})\n"
-        f"outputs in {final['run_dir']}: metrics.csv, checkpoints/, recordings/*.rrd, actor/actor.pt, actor_best/\n"
+        f"outputs in {final['run_dir']}: metrics.csv, checkpoints/, recordings/*.rrd, actor/actor.pt2, actor_best/\n"
         f"next: {watch}.venv/bin/python pipelines/evaluate.py 'runs=[{final['run_dir']}]'"
     )
     return final["return"]

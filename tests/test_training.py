@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import pytest
@@ -34,6 +35,7 @@ from vessel_env.training.builders import (
     make_multistep,
     make_replay_buffer,
 )
+from vessel_env.training.checkpoint import load_actor
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.sweep import summarize_sweep
 from vessel_env.training.trainer import train
@@ -200,11 +202,11 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
     assert int(rows[-1]["updates"]) == 8 and int(rows[-1]["frames"]) == 2 * 2 * 6
     evals = [float(r["return"]) for r in rows if r["kind"] == "eval"]
     assert final["best_return"] == max(evals) and final["los_return"] == float(rows[0]["return"])
-    assert (tmp_path / "actor_best" / "actor.pt").is_file()
+    assert (tmp_path / "actor_best" / "actor.pt2").is_file()
     assert sorted(p.name for p in (tmp_path / "recordings").glob("*.rrd")) == ["eval_00001.rrd", "eval_00002.rrd"]
     assert (tmp_path / "recordings" / "eval_00002.rrd").stat().st_size > 1000
     assert json.loads((tmp_path / "final_metrics.json").read_text())["return"] == pytest.approx(final["return"])
-    assert (tmp_path / "actor" / "actor.pt").is_file()
+    assert (tmp_path / "actor" / "actor.pt2").is_file()
 
 
 def test_logging_can_be_switched_off(tmp_path):
@@ -218,7 +220,7 @@ def test_exported_actor_loads_standalone_and_matches(tmp_path):
     code = (
         "import json, sys, torch\n"
         f"p = {str(tmp_path / 'actor')!r}\n"
-        "pol = torch.jit.load(p + '/actor.pt')\n"
+        "pol = torch.export.load(p + '/actor.pt2').module()\n"
         "meta = json.load(open(p + '/actor.json'))\n"
         "obs = torch.tensor([[20.0, 1.0, 0.1, 0.001, 0.0, 0.0]])\n"
         "print(float(pol(obs)), meta['output']['unit'], meta['input']['fields'][0])\n"
@@ -351,7 +353,7 @@ def _run_cli(args: list[str], cwd: Path) -> subprocess.CompletedProcess:
 def test_cli_run_and_bad_override(tmp_path):
     ok = _run_cli([*TINY, f"hydra.run.dir={tmp_path / 'run'}"], ROOT)
     assert ok.returncode == 0, ok.stderr[-2000:]
-    assert "outputs in" in ok.stdout and (tmp_path / "run" / "actor" / "actor.pt").is_file()
+    assert "outputs in" in ok.stdout and (tmp_path / "run" / "actor" / "actor.pt2").is_file()
     bad = _run_cli([*TINY, "reward.sigma=-5", f"hydra.run.dir={tmp_path / 'bad'}"], ROOT)
     assert bad.returncode != 0 and "reward.sigma must be > 0 m, got -5" in bad.stderr
     assert not (tmp_path / "bad").exists()  # a run that failed validation leaves no directory
@@ -534,9 +536,9 @@ def test_observed_rudder_trains_and_exports_seven_inputs(tmp_path):
     train(cfg, output_dir=tmp_path)
     meta = json.loads((tmp_path / "actor" / "actor.json").read_text())
     assert meta["input"]["shape"] == [-1, 7] and meta["input"]["fields"][-1] == "rudder"
-    policy = torch.jit.load(str(tmp_path / "actor" / "actor.pt"))
-    assert policy(torch.zeros(3, 7)).shape == (3, 1)
-    with pytest.raises(RuntimeError):
+    policy = torch.export.load(tmp_path / "actor" / "actor.pt2").module()
+    assert policy(torch.zeros(3, 7)).shape == (3, 1) and policy(torch.zeros(1, 7)).shape == (1, 1)
+    with pytest.raises(Exception, match="7"):  # the program's input shape is checked
         policy(torch.zeros(3, 6))
 
 
@@ -570,3 +572,17 @@ def test_app_help_says_what_the_pipeline_does(script, phrase):
         [sys.executable, str(ROOT / "pipelines" / f"{script}.py"), "--help"], capture_output=True, text=True, check=True
     ).stdout
     assert phrase in out and "== Config groups (group=option) ==" in out and "powered by Hydra" not in out
+
+
+def test_an_older_runs_torchscript_actor_still_loads(tmp_path):
+    net = torch.nn.Linear(6, 1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.jit.trace(net, torch.zeros(1, 6)).save(str(tmp_path / "actor.pt"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # loading it warns about nothing
+        loaded = load_actor(tmp_path)
+    x = torch.randn(4, 6)
+    torch.testing.assert_close(loaded(x), net(x))
+    with pytest.raises(FileNotFoundError, match=r"actor\.pt2"):
+        load_actor(tmp_path / "missing")

@@ -50,6 +50,7 @@ from vessel_env.mariner import L_PP
 from vessel_env.recording import record_rollouts
 from vessel_env.sse import SSECompensatedPolicy
 from vessel_env.stats import RULE, combine, compare, mean_ci
+from vessel_env.training.checkpoint import ACTOR_FILE, actor_file, load_actor
 
 # the four reward variants of Table 1, in its row order: (tracking term, rudder penalty on?)
 VARIANTS = {
@@ -110,18 +111,19 @@ class LoadedPolicy:
 
 
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
-    """The exported actor of a training run (`<run>/actor/actor.pt`) as a TensorDict policy."""
+    """The exported actor of a training run (`<run>/actor/actor.pt2`) as a TensorDict policy."""
     run_dir = Path(run_dir)
-    actor_path, cfg_path = run_dir / "actor" / "actor.pt", run_dir / "config_resolved.yaml"
-    for path in (actor_path, cfg_path):
-        if not path.is_file():
-            raise FileNotFoundError(f"{run_dir}: no {path.relative_to(run_dir)} (is it a finished training run?)")
+    cfg_path = run_dir / "config_resolved.yaml"
+    if actor_file(run_dir / "actor") is None or not cfg_path.is_file():
+        raise FileNotFoundError(
+            f"{run_dir}: no actor/{ACTOR_FILE} or config_resolved.yaml (is it a finished training run?)"
+        )
     cfg = yaml.safe_load(cfg_path.read_text())
     kind, penalty = cfg["reward"]["kind"], float(cfg["reward"]["c_delta_dot"]) > 0
     variant = next(name for name, spec in VARIANTS.items() if spec == (kind, penalty))
     in_current = cfg["current"]["kind"] != CurrentKind.none.value
     name = variant + (f", {cfg['current']['kind']} current" if in_current else "")
-    module = torch.jit.load(str(actor_path), map_location="cpu")
+    module = load_actor(run_dir / "actor")
     meta_path = run_dir / "actor" / "actor.json"
     n_obs = json.loads(meta_path.read_text())["input"]["shape"][-1] if meta_path.is_file() else 6
     actors = SeedActors([module], [n_obs])
@@ -688,9 +690,9 @@ def evaluate_study(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], out:
     """Evaluate the finished trainings of a study (every seed of a variant as one group); write report.md."""
     by_variant: dict[str, list[Path]] = {}
     for (name, _seed), run_dir in runs.items():
-        if (run_dir / "actor" / "actor.pt").is_file():
+        if actor_file(run_dir / "actor") is not None:
             by_variant.setdefault(name, []).append(run_dir)
-    missing = [f"{n} seed {s}" for (n, s), d in runs.items() if not (d / "actor" / "actor.pt").is_file()]
+    missing = [f"{n} seed {s}" for (n, s), d in runs.items() if actor_file(d / "actor") is None]
     if missing:
         print(f"not trained (left out): {', '.join(missing)}")
     labelled = {}

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from pathlib import Path
 
 import torch
@@ -60,10 +61,13 @@ class BoundedPolicy(nn.Module):
         return mid + half * torch.tanh(self.backbone(observation))
 
 
-def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -> Path:
-    """Export the actor as TorchScript (`actor.pt`) with a JSON of its conventions (`actor.json`).
+ACTOR_FILE = "actor.pt2"  # torch.export program; runs before this change wrote TorchScript "actor.pt"
 
-    Loads with `torch.jit.load("actor.pt")`, no Hydra or project code needed.
+
+def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -> Path:
+    """Export the actor with torch.export (`actor.pt2`, any batch size) and its conventions (`actor.json`).
+
+    Loads with `torch.export.load("actor.pt2").module()`, no Hydra or project code needed.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     backbone = actor_backbone(actor)
@@ -73,9 +77,8 @@ def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -
         names.append(RUDDER_OBSERVATION)
         units.append("rad, actual rudder angle, positive as the command (env.observe_rudder)")
     policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
-    # traced (torchrl's MLP takes *inputs, which scripting rejects); the graph has no branches
-    scripted = torch.jit.trace(policy, torch.zeros(1, n_obs))
-    scripted.save(str(out_dir / "actor.pt"))
+    program = torch.export.export(policy, (torch.zeros(2, n_obs),), dynamic_shapes=({0: torch.export.Dim("batch")},))
+    torch.export.save(program, out_dir / ACTOR_FILE)
     conventions = {
         "input": {"name": "observation", "shape": [-1, n_obs], "dtype": "float32", "fields": names},
         "input_units": units,
@@ -86,4 +89,24 @@ def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -
         **(extra or {}),
     }
     (out_dir / "actor.json").write_text(json.dumps(conventions, indent=2))
-    return out_dir / "actor.pt"
+    return out_dir / ACTOR_FILE
+
+
+def actor_file(actor_dir: Path) -> Path | None:
+    """The exported actor in `actor_dir`: actor.pt2, or an older run's TorchScript actor.pt; None if neither."""
+    for name in (ACTOR_FILE, "actor.pt"):
+        if (actor_dir / name).is_file():
+            return actor_dir / name
+    return None
+
+
+def load_actor(actor_dir: Path) -> nn.Module:
+    """An exported actor as a module on the CPU: observation (..., n) -> rudder command (..., 1), rad."""
+    path = actor_file(Path(actor_dir))
+    if path is None:
+        raise FileNotFoundError(f"{actor_dir}: no {ACTOR_FILE} (or actor.pt)")
+    if path.suffix == ".pt2":
+        return torch.export.load(path).module()
+    with warnings.catch_warnings():  # TorchScript, deprecated in torch 2.13: older runs only
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return torch.jit.load(str(path), map_location="cpu")
