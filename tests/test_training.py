@@ -207,6 +207,8 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
     assert (tmp_path / "recordings" / "eval_00002.rrd").stat().st_size > 1000
     assert json.loads((tmp_path / "final_metrics.json").read_text())["return"] == pytest.approx(final["return"])
     assert (tmp_path / "actor" / "actor.pt2").is_file()
+    log = (tmp_path / "train.log").read_text()
+    assert "iteration 2/2" in log and "LOS return" in log and "finished: final evaluation" in log
 
 
 def test_logging_can_be_switched_off(tmp_path):

@@ -249,7 +249,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         tracker = get_logger(cfg.logger.backend, logger_name=str(run_dir / "logs"), experiment_name=run_dir.name)
     metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"], tracker)
     actor_extra = {"config": "config_resolved.yaml"}
-    say = _status_printer(cfg.train.progress)
+    say = _status_printer(cfg.train.progress, run_dir / "train.log")
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None
@@ -320,14 +320,19 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             if state["iteration"] % cfg.train.checkpoint_interval == 0 or last:
                 with clock("checkpoints"):
                     checkpoint()
-            bar.set_postfix(
-                fps=f"{batch.numel() / max(collect_s, 1e-9):.0f}",
-                ups=f"{n_updates / max(update_s, 1e-9):.0f}",
-                eval=f"{latest_eval.get('return', float('nan')):.1f}",
-                best=f"{state['best_return']:.1f}",
-                los=f"{state['los_return']:.1f}",
-            )
+            postfix = {
+                "fps": f"{batch.numel() / max(collect_s, 1e-9):.0f}",
+                "ups": f"{n_updates / max(update_s, 1e-9):.0f}",
+                "eval": f"{latest_eval.get('return', float('nan')):.1f}",
+                "best": f"{state['best_return']:.1f}",
+                "los": f"{state['los_return']:.1f}",
+            }
+            bar.set_postfix(postfix)
             bar.update(1)
+            say.log(
+                f"iteration {state['iteration']}/{cfg.train.iterations}, {state['wall_time_s']:.0f} s: "
+                + ", ".join(f"{k} {v}" for k, v in postfix.items())
+            )
             if stop.received is not None and not last:
                 with clock("checkpoints"):
                     path = checkpoint()
@@ -355,6 +360,10 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         **latest_eval,
     }
     (run_dir / "final_metrics.json").write_text(json.dumps(final, indent=2))
+    say.log(
+        f"finished: final evaluation {final.get('return', float('nan')):.1f}, best {state['best_return']:.1f} at "
+        f"iteration {state['best_iteration']}, LOS {state['los_return']:.1f}; {state['wall_time_s']:.0f} s"
+    )
     lock.release()
     return final
 
@@ -430,14 +439,21 @@ class RunDirLock:
         self._file.close()  # closing the file drops the lock
 
 
-def _status_printer(enabled: bool):
-    """Status lines, printed above the progress bar when one runs; silent with train.progress=false."""
+class _status_printer:
+    """Status lines, printed above the progress bar when one runs (silent with train.progress=false),
+    and kept with one line per iteration in the run's train.log."""
 
-    def say(message: str, bar: tqdm | None = None) -> None:
-        if enabled:
+    def __init__(self, enabled: bool, log_path: Path) -> None:
+        self.enabled, self.log_path = enabled, log_path
+
+    def __call__(self, message: str, bar: tqdm | None = None) -> None:
+        if self.enabled:
             (bar.write if bar is not None else print)(message)
+        self.log(message)
 
-    return say
+    def log(self, message: str) -> None:
+        with self.log_path.open("a") as f:
+            f.write(f"[{time.strftime('%Y-%m-%d %H:%M:%S')}] {message}\n")
 
 
 def _warm_up_env(env) -> None:
