@@ -53,7 +53,10 @@ def run_config(run: Path) -> Config:
     path = run / "config_resolved.yaml"
     if not path.is_file():
         raise FileNotFoundError(f"run={run}: no config_resolved.yaml (is it a training run directory?)")
-    merged = OmegaConf.merge(OmegaConf.structured(Config), yaml.safe_load(path.read_text()))
+    saved = yaml.safe_load(path.read_text())
+    if not isinstance(saved, dict):
+        raise ValueError(f"{path} is not a training run's resolved config (empty or damaged)")
+    merged = OmegaConf.merge(OmegaConf.structured(Config), saved)
     return to_config(merged)
 
 

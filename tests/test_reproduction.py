@@ -349,3 +349,16 @@ def test_play_runs_a_saved_actor_beside_los(tiny_runs):
     assert set(metrics) == {"DRL (best)", "LOS"} and (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
     bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
+
+
+def test_damaged_run_files_are_named(tiny_runs, tmp_path):
+    run = tmp_path / "run"
+    shutil.copytree(tiny_runs[0], run)
+    (run / "config_resolved.yaml").write_text("")
+    with pytest.raises(ValueError, match=r"config_resolved\.yaml is not a training run's resolved config"):
+        load_policy(run)
+    shutil.copy(tiny_runs[0] / "config_resolved.yaml", run / "config_resolved.yaml")
+    actor = run / "actor" / "actor.pt2"
+    actor.write_bytes(actor.read_bytes()[:300])
+    with pytest.raises(ValueError, match=r"actor\.pt2 is not a loadable exported actor"):
+        load_policy(run)

@@ -35,7 +35,7 @@ from vessel_env.training.builders import (
     make_multistep,
     make_replay_buffer,
 )
-from vessel_env.training.checkpoint import load_actor
+from vessel_env.training.checkpoint import load_actor, save_atomic
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.sweep import summarize_sweep
 from vessel_env.training.trainer import train
@@ -588,3 +588,18 @@ def test_an_older_runs_torchscript_actor_still_loads(tmp_path):
     torch.testing.assert_close(loaded(x), net(x))
     with pytest.raises(FileNotFoundError, match=r"actor\.pt2"):
         load_actor(tmp_path / "missing")
+
+
+def test_a_failed_checkpoint_write_names_the_file_and_keeps_the_previous(tmp_path, monkeypatch):
+    path = tmp_path / "checkpoints" / "last.pt"
+    save_atomic({"a": torch.zeros(2)}, path)
+
+    def full_disk(obj, f, *args, **kwargs):
+        raise RuntimeError("[enforce fail at inline_container.cc:672] . unexpected pos 64 vs 0")
+
+    monkeypatch.setattr(torch, "save", full_disk)
+    with pytest.raises(OSError, match=r"could not write the checkpoint .*last\.pt .*is the disk full"):
+        save_atomic({"a": torch.ones(2)}, path)
+    monkeypatch.undo()
+    assert torch.equal(torch.load(path, weights_only=True)["a"], torch.zeros(2))
+    assert not path.with_name("last.pt.tmp").exists()

@@ -119,6 +119,8 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
             f"{run_dir}: no actor/{ACTOR_FILE} or config_resolved.yaml (is it a finished training run?)"
         )
     cfg = yaml.safe_load(cfg_path.read_text())
+    if not isinstance(cfg, dict) or not {"reward", "current", "agent", "env", "train"} <= cfg.keys():
+        raise ValueError(f"{cfg_path} is not a training run's resolved config (empty or damaged)")
     kind, penalty = cfg["reward"]["kind"], float(cfg["reward"]["c_delta_dot"]) > 0
     variant = next(name for name, spec in VARIANTS.items() if spec == (kind, penalty))
     in_current = cfg["current"]["kind"] != CurrentKind.none.value

@@ -18,7 +18,14 @@ def save_atomic(state: dict, path: Path) -> Path:
     """torch.save `state` so that `path` is always either the old or the complete new file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(state, tmp)
+    try:
+        torch.save(state, tmp)
+    except (OSError, RuntimeError) as err:  # a full disk surfaces as "unexpected pos ..." from the zip writer
+        tmp.unlink(missing_ok=True)
+        raise OSError(
+            f"could not write the checkpoint {path} ({type(err).__name__}: {str(err).strip()[:200]}); is the disk "
+            "full? The previous checkpoint is kept"
+        ) from err
     os.replace(tmp, path)
     return path
 
@@ -105,8 +112,12 @@ def load_actor(actor_dir: Path) -> nn.Module:
     path = actor_file(Path(actor_dir))
     if path is None:
         raise FileNotFoundError(f"{actor_dir}: no {ACTOR_FILE} (or actor.pt)")
-    if path.suffix == ".pt2":
-        return torch.export.load(path).module()
-    with warnings.catch_warnings():  # TorchScript, deprecated in torch 2.13: older runs only
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return torch.jit.load(str(path), map_location="cpu")
+    try:
+        if path.suffix == ".pt2":
+            return torch.export.load(path).module()
+        with warnings.catch_warnings():  # TorchScript, deprecated in torch 2.13: older runs only
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return torch.jit.load(str(path), map_location="cpu")
+    except Exception as err:  # zip, pickle or format errors, by the kind of damage
+        cause = (str(err).strip().splitlines() or [type(err).__name__])[-1][:200]
+        raise ValueError(f"{path} is not a loadable exported actor ({type(err).__name__}: {cause})") from None
