@@ -396,6 +396,22 @@ def test_sweep_summary_orders_jobs_as_numbers(tmp_path):
     rows = summarize_sweep(tmp_path)
     assert [r["job"] for r in rows] == [str(j) for j in range(12)]
     assert [r["agent.tau"] for r in rows] == [str(j) for j in range(12)] and "reward" not in rows[0]
+    assert "not comparable" not in (tmp_path / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("swept", [["reward.sigma"], ["reward.sigma", "agent.tau"], ["reward.sigma", "train.seed"]])
+def test_sweep_plot_and_reward_note(swept, tmp_path):
+    values = {"reward.sigma": ["5", "10"], "agent.tau": ["0.001", "0.01"], "train.seed": ["0", "1"]}
+    combos = list(itertools.product(*(values[k] for k in swept)))
+    for job, combo in enumerate(combos):
+        (tmp_path / str(job) / ".hydra").mkdir(parents=True)
+        lines = "".join(f"- {k}={v}\n" for k, v in zip(swept, combo, strict=True))
+        (tmp_path / str(job) / ".hydra" / "overrides.yaml").write_text(lines)
+        final = {"return": 100.0 + job, "best_return": 101.0 + job, "los_return": 50.0, "wall_time_s": 1.0}
+        (tmp_path / str(job) / "final_metrics.json").write_text(json.dumps(final))
+    rows = summarize_sweep(tmp_path)
+    assert len(rows) == len(combos) and (tmp_path / "summary.png").stat().st_size > 5_000
+    assert "not comparable" in (tmp_path / "summary.md").read_text()
 
 
 @pytest.mark.gpu
@@ -603,3 +619,26 @@ def test_a_failed_checkpoint_write_names_the_file_and_keeps_the_previous(tmp_pat
     monkeypatch.undo()
     assert torch.equal(torch.load(path, weights_only=True)["a"], torch.zeros(2))
     assert not path.with_name("last.pt.tmp").exists()
+
+
+def test_an_interrupt_inside_the_update_loop_resumes_to_the_uninterrupted_run(tmp_path, monkeypatch):
+    overrides = [*TINY, "train.iterations=4", "train.checkpoint_interval=10", "exploration.annealing_frames=100"]
+    train(compose_cfg(overrides), output_dir=tmp_path / "full")
+    real_update, calls = trainer_module._update, []
+
+    def update_then_sigterm(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:  # SIGTERM arrives while iteration 2's updates run
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real_update(*args, **kwargs)
+
+    monkeypatch.setattr(trainer_module, "_update", update_then_sigterm)
+    with pytest.raises(trainer_module.TrainingInterrupted, match="SIGTERM: stopped after iteration 2"):
+        train(compose_cfg(overrides), output_dir=tmp_path / "cut")
+    monkeypatch.setattr(trainer_module, "_update", real_update)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is removed again
+    train(compose_cfg([*overrides, f"train.resume={tmp_path / 'cut'}"]), output_dir=tmp_path / "resumed")
+    full, resumed = read_metrics(tmp_path / "full"), read_metrics(tmp_path / "resumed")
+    for a, b in zip(full, resumed, strict=True):
+        a.pop("wall_time_s"), b.pop("wall_time_s")
+        assert a == b

@@ -60,7 +60,14 @@ def summarize_sweep(sweep_dir: Path) -> list[dict]:
         writer = csv.DictWriter(f, fieldnames=fields)
         writer.writeheader()
         writer.writerows(rows)
-    lines = [f"Overrides of every job: {' '.join(shared) or 'none'}", "", "| " + " | ".join(fields) + " |"]
+    lines = [f"Overrides of every job: {' '.join(shared) or 'none'}", ""]
+    if any(k.startswith("reward") for k in swept):
+        lines += [
+            "Note: the jobs train and evaluate under different reward settings, so their returns are not "
+            "comparable across rows (compare within one reward setting, or the cross-track metrics).",
+            "",
+        ]
+    lines += ["| " + " | ".join(fields) + " |"]
     lines.append("|" + "---|" * len(fields))
     for row in rows:
         cells = [f"{v:.3f}" if isinstance(v, float) else str(v) for v in row.values()]
@@ -70,25 +77,74 @@ def summarize_sweep(sweep_dir: Path) -> list[dict]:
     return rows
 
 
+def _value(v: str):
+    try:
+        return float(v)
+    except ValueError:
+        return v
+
+
 def _plot(rows: list[dict], swept: list[str], path: Path) -> None:
-    """Final and best evaluation return per job, labelled by its swept values, with LOS's return."""
+    """The final evaluation return against the swept settings, LOS as a line; `train.seed`, when
+    swept, makes repetitions (mean over seeds, seeds as a band). One swept key: a line over its
+    values; two: a heatmap of the mean; otherwise one bar per job."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
-    labels = [f"{r['job']}: " + ", ".join(f"{k.split('.')[-1]}={r[k]}" for k in swept) for r in rows]
-    x = range(len(rows))
-    fig, ax = plt.subplots(figsize=(max(6, 0.5 * len(rows) + 3), 4.5))
-    ax.bar([i - 0.2 for i in x], [r["return"] or 0 for r in rows], 0.4, label="final evaluation")
-    ax.bar([i + 0.2 for i in x], [r["best_return"] or 0 for r in rows], 0.4, label="best evaluation")
-    los = [r["los_return"] for r in rows if r["los_return"] is not None]
-    if los:
-        ax.axhline(los[0], color="k", ls="--", lw=1, label=f"LOS ({los[0]:.1f})")
-    ax.set_xticks(list(x), labels, rotation=60, ha="right", fontsize=7)
-    ax.set(ylabel="return per ship (evaluation scenarios)", title="sweep")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, axis="y")
+    keys = [k for k in swept if k != "train.seed"]
+    los = next((r["los_return"] for r in rows if r["los_return"] is not None), None)
+    groups: dict[tuple, list[float]] = {}
+    for r in rows:
+        groups.setdefault(tuple(_value(r[k]) for k in keys), []).append(float(r["return"] or 0.0))
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    if len(keys) == 1:
+        settings = sorted(groups, key=lambda g: (isinstance(g[0], str), g[0]))
+        x = [g[0] for g in settings] if all(not isinstance(g[0], str) for g in settings) else list(range(len(settings)))
+        mean = np.array([np.mean(groups[g]) for g in settings])
+        lo, hi = (np.array([f(groups[g]) for g in settings]) for f in (np.min, np.max))
+        ax.plot(
+            x,
+            mean,
+            "o-",
+            label="final evaluation" + (" (mean over seeds, band: min-max)" if "train.seed" in swept else ""),
+        )
+        ax.fill_between(x, lo, hi, alpha=0.2)
+        if isinstance(settings[0][0], str):
+            ax.set_xticks(x, [str(g[0]) for g in settings])
+        ax.set(xlabel=keys[0])
+    elif len(keys) == 2:
+        xs = sorted({g[0] for g in groups}, key=str)
+        ys = sorted({g[1] for g in groups}, key=str)
+        grid = np.full((len(ys), len(xs)), np.nan)
+        for (a, b), values in groups.items():
+            grid[ys.index(b), xs.index(a)] = np.mean(values)
+        image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+        for (i, j), v in np.ndenumerate(grid):
+            ax.text(j, i, "" if np.isnan(v) else f"{v:.0f}", ha="center", va="center", color="w", fontsize=8)
+        ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+        ax.set_yticks(range(len(ys)), [str(v) for v in ys])
+        ax.set(xlabel=keys[0], ylabel=keys[1])
+        fig.colorbar(
+            image, ax=ax, label="final evaluation return" + (" (mean over seeds)" if "train.seed" in swept else "")
+        )
+        los = None  # a line has no place on a heatmap; LOS is in the table
+    else:
+        labels = [f"{r['job']}: " + ", ".join(f"{k.split('.')[-1]}={r[k]}" for k in swept) for r in rows]
+        ax.bar(range(len(rows)), [r["return"] or 0 for r in rows], label="final evaluation")
+        ax.set_xticks(range(len(rows)), labels, rotation=60, ha="right", fontsize=7)
+    if los is not None:
+        ax.axhline(los, color="k", ls="--", lw=1, label=f"LOS ({los:.1f})")
+        ax.legend(fontsize=7)
+    if len(keys) != 2:
+        ax.set_ylabel("return per ship (evaluation scenarios)")
+        ax.grid(alpha=0.3)
+    title = "sweep"
+    if any(k.startswith("reward") for k in swept):
+        title += ": returns under different reward settings are not comparable"
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
