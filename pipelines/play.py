@@ -3,11 +3,13 @@
 python pipelines/play.py run=outputs/train/<run>                 # the final actor (actor/)
 python pipelines/play.py run=outputs/train/<run> actor=best      # the best evaluated one (actor_best/)
 python pipelines/play.py run=outputs/train/<run> ships=4 seed=7  # other starts, fewer ships
+python pipelines/play.py run=outputs/train/<run> scenario=A      # the paper's scenario A (or B)
 
 Prints return, cross-track and rudder metrics of the actor and of LOS on the same starts, and writes
-<run>/play/<actor>_seed<seed>.rrd (open it with `.venv/bin/rerun <file>`) and a metrics JSON beside
-it. The env is the run's own (config_resolved.yaml: reward, current, observation); `seed` picks the
-starts (default: the run's eval.seed, the scenarios its evaluations used).
+<run>/play/<actor>_<scenario>.rrd (open it with `.venv/bin/rerun <file>`), a PNG of y_e and the
+rudder, and a metrics JSON beside them. scenario=eval is the run's own env (config_resolved.yaml:
+reward, current, observation) with the starts of `seed` (default: the run's eval.seed, the
+scenarios its evaluations used); A and B are the reproduction's fixed one-ship scenarios.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import hydra
+import numpy as np
 import yaml
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
@@ -26,6 +29,7 @@ from vessel_env.config import _require
 from vessel_env.evaluation import episode_metrics, run_episode
 from vessel_env.guidance import los_policy
 from vessel_env.recording import record_rollouts
+from vessel_env.reproduction import EvaluateConfig, SeedActors, baselines, reward_config, run_scenario, scenario_env
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import actor_file, load_actor
 from vessel_env.training.config import Config, to_config
@@ -37,12 +41,14 @@ ACTORS = {"final": "actor", "best": "actor_best"}
 class PlayConfig:
     run: str = "???"  # a training run directory
     actor: str = "final"  # final | best
+    scenario: str = "eval"  # eval (the run's evaluation starts) | A | B (vessel_env.reproduction)
     ships: int | None = None  # default: the run's eval.num_envs
     seed: int | None = None  # default: the run's eval.seed
     compile: bool = True  # compile the env step (~10 s once; 1000 s episodes then take ~1 s)
 
     def __post_init__(self) -> None:
         _require(self.actor in ACTORS, "actor", f"must be one of {list(ACTORS)}", self.actor)
+        _require(self.scenario in ("eval", "A", "B"), "scenario", "must be one of ['eval', 'A', 'B']", self.scenario)
         _require(self.ships is None or self.ships >= 1, "ships", "must be >= 1", self.ships)
 
 
@@ -67,29 +73,64 @@ def main(cfg_in: DictConfig) -> None:
     if actor_file(run / ACTORS[cfg.actor]) is None:
         raise FileNotFoundError(f"run={run}: no exported actor in {ACTORS[cfg.actor]}/ (actor={cfg.actor})")
     train_cfg = run_config(run)
-    train_cfg.env.compile = cfg.compile
-    train_cfg.train.device = "cpu"
-    seed = train_cfg.eval.seed if cfg.seed is None else cfg.seed
-    env = make_env(train_cfg, num_envs=cfg.ships or train_cfg.eval.num_envs, seed=seed)
     module = load_actor(run / ACTORS[cfg.actor])
-    actor = TensorDictModule(module, in_keys=["observation"], out_keys=["action"])
-    rollouts = {
-        f"DRL ({cfg.actor})": run_episode(env, actor, seed=seed),
-        "LOS": run_episode(env, los_policy(control_interval=train_cfg.env.control_interval), seed=seed),
-    }
-    metrics = {name: episode_metrics(r) for name, r in rollouts.items()}
+    name = f"DRL ({cfg.actor})"
+    if cfg.scenario == "eval":
+        train_cfg.env.compile = cfg.compile
+        train_cfg.train.device = "cpu"
+        seed = train_cfg.eval.seed if cfg.seed is None else cfg.seed
+        env = make_env(train_cfg, num_envs=cfg.ships or train_cfg.eval.num_envs, seed=seed)
+        actor = TensorDictModule(module, in_keys=["observation"], out_keys=["action"])
+        los = los_policy(control_interval=train_cfg.env.control_interval)
+        rollouts = {name: run_episode(env, actor, seed=seed), "LOS": run_episode(env, los, seed=seed)}
+        stem, where = f"{cfg.actor}_seed{seed}", f"starts of seed {seed}"
+    else:
+        evaluation = EvaluateConfig()
+        scenario = evaluation.scenario_a if cfg.scenario == "A" else evaluation.scenario_b
+        env = scenario_env(scenario, reward_config(evaluation.rudder_penalty), compile=cfg.compile)
+        n_obs = json.loads((run / ACTORS[cfg.actor] / "actor.json").read_text())["input"]["shape"][-1]
+        actor = TensorDictModule(SeedActors([module], [n_obs]), in_keys=["observation"], out_keys=["action"])
+        los = baselines(evaluation)["LOS"]
+        rollouts = {name: run_scenario(env, scenario, actor), "LOS": run_scenario(env, scenario, los)}
+        stem, where = f"{cfg.actor}_{cfg.scenario}", f"scenario {cfg.scenario}"
+    metrics = {n: episode_metrics(r) for n, r in rollouts.items()}
     out = run / "play"
     out.mkdir(exist_ok=True)
-    stem = f"{cfg.actor}_seed{seed}"
-    record_rollouts(rollouts, out / f"{stem}.rrd", title=stem, ships=env.batch_size[0])
+    ships = env.batch_size[0]
+    record_rollouts(rollouts, out / f"{stem}.rrd", title=stem, ships=ships)
     (out / f"{stem}.json").write_text(json.dumps(metrics, indent=2))
+    _plot(rollouts, out / f"{stem}.png", f"{run.name}: {where}")
     keys = ("return", "rms_y_e", "steady_abs_y_e", "rudder_total_variation", "terminated_fraction")
-    task = f"{train_cfg.reward.kind} reward, {train_cfg.current.kind} current"
-    print(f"{env.batch_size[0]} ships, starts of seed {seed}, {task}")
+    task = f"{train_cfg.reward.kind} reward, {train_cfg.current.kind} current (trained)"
+    print(f"{ships} ship(s), {where}, actor trained with {task}")
     print("controller       " + "".join(f"{k:>24}" for k in keys))
-    for name, m in metrics.items():
-        print(f"{name:<17}" + "".join(f"{m[k]:>24.2f}" for k in keys))
-    print(f"recording: {out / (stem + '.rrd')}  (open with .venv/bin/rerun)")
+    for n, m in metrics.items():
+        print(f"{n:<17}" + "".join(f"{m[k]:>24.2f}" for k in keys))
+    print(f"recording: {out / (stem + '.rrd')}  (open with .venv/bin/rerun), plot: {out / (stem + '.png')}")
+
+
+def _plot(rollouts: dict, path: Path, title: str) -> None:
+    """y_e and the actual rudder of every ship against time, one colour per controller."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
+    for (n, roll), c in zip(rollouts.items(), ("tab:blue", "black"), strict=False):
+        t = roll["next", "t"][0].numpy()
+        for i in range(roll.shape[0]):
+            label = n if i == 0 else None
+            axes[0].plot(t, roll["next", "y_e"][i].numpy(), color=c, lw=0.8, alpha=0.7, label=label)
+            axes[1].plot(t, -np.degrees(roll["next", "ship", "delta"][i].numpy()), color=c, lw=0.8, alpha=0.7)
+    axes[0].set(ylabel="y_e (m)", title=title)
+    axes[1].set(ylabel="actual rudder δ (deg)", xlabel="time (s)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -347,6 +347,7 @@ def test_play_runs_a_saved_actor_beside_los(tiny_runs):
     assert "DRL (best)" in done.stdout and "LOS" in done.stdout
     metrics = json.loads((run / "play" / "best_seed2018.json").read_text())
     assert set(metrics) == {"DRL (best)", "LOS"} and (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
+    assert (run / "play" / "best_seed2018.png").stat().st_size > 5_000
     bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
 
