@@ -112,7 +112,7 @@ class TestObservation:
         np.testing.assert_allclose((y_e[2:] - y_e[:-2]) / 0.2, rate[1:-1], rtol=2e-3)
 
     def test_sse_integrates_clamps_and_resets(self):
-        sse = SSEConfig(enabled=True, k_i=0.05, limit=3.0, band=200.0)  # wide: the ship drifts off
+        sse = SSEConfig(enabled=True, k_i=0.05, limit=3.0, band=200.0, rate_band=100.0)  # wide: the ship drifts off
         env = make_env(num_envs=1, sse=sse)
         scenario = env.scenario(x=0.0, y=20.0, psi=0.0)
         td = env.reset(scenario.clone(), set_state=True)

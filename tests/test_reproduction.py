@@ -67,10 +67,10 @@ def test_anti_windup_clamps_the_integral():
 def test_sse_wrapper_matches_the_envs_own_integrator():
     """The eval-time wrapper around a policy equals training-env SSE: same observations, actions, track."""
     current = CurrentConfig(kind="fixed", speed=0.9, direction_deg=45.0)
-    sse = SSEConfig(enabled=True, k_i=0.02, limit=5.0, band=200.0)  # a wide band: the clamp is reached
+    sse = SSEConfig(enabled=True, k_i=0.02, limit=5.0, band=200.0, rate_band=100.0)  # wide: the clamp is reached
     in_env = run_episode(env_with(sse, current), linear_policy(), seed=11)
     wrapped = SSECompensatedPolicy(
-        linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=sse.reset_on_switch
+        linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=sse.reset_on_switch, rate_band=100.0
     )
     outside = run_episode(env_with(SSEConfig(), current), wrapped, seed=11)
     torch.testing.assert_close(outside["action"], in_env["action"])
@@ -143,11 +143,14 @@ def test_sse_integrates_only_inside_the_band_and_restarts_at_a_switch():
     reset = torch.tensor([False, False, True])
     out = integrate_steady_state_error(y_ss, torch.tensor([5.0, 25.0, 5.0]), 1.0, 0.1, 10.0, 20.0, reset)
     torch.testing.assert_close(out, torch.tensor([1.5, 1.0, 0.5]))
+    moving = torch.tensor([0.1, 0.1, 0.5])  # m/s: the third ship is still approaching
+    out = integrate_steady_state_error(y_ss, torch.tensor([5.0, 5.0, 5.0]), 1.0, 0.1, 10.0, 20.0, None, moving, 0.2)
+    torch.testing.assert_close(out, torch.tensor([1.5, 1.5, 1.0]))
 
 
 def test_sse_wrapper_with_band_and_reset_matches_the_envs_integrator_through_a_switch():
     current = CurrentConfig(kind="fixed", speed=0.9, direction_deg=45.0)
-    sse = SSEConfig(enabled=True, k_i=0.05, limit=8.0, band=30.0, reset_on_switch=True)
+    sse = SSEConfig(enabled=True, k_i=0.05, limit=8.0, band=30.0, rate_band=0.5, reset_on_switch=True)
     path = PathConfig(kind="waypoints", waypoints=SMALL_A.waypoints)
 
     def env(s: SSEConfig) -> TransformedEnv:
@@ -156,10 +159,15 @@ def test_sse_wrapper_with_band_and_reset_matches_the_envs_integrator_through_a_s
 
     in_env = run_episode(env(sse), linear_policy(), seed=5)
     assert (in_env["next", "wp_index"] == 1).any()  # a switch happened
-    wrapped = SSECompensatedPolicy(linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=True)
+    wrapped = SSECompensatedPolicy(
+        linear_policy(), sse.k_i, sse.limit, 1.0, band=sse.band, reset_on_switch=True, rate_band=sse.rate_band
+    )
     outside = run_episode(env(SSEConfig()), wrapped, seed=5)
     torch.testing.assert_close(outside["action"], in_env["action"])
     torch.testing.assert_close(outside["sse", "y_ss"], in_env["y_ss"])
+    # the rate band held the integral on some steps inside the 30 m band (the ship was still moving)
+    inside = (in_env["next", "y_e"].abs() < 30.0) & (in_env["next", "observation"][..., 1].abs() >= 0.5)
+    assert inside.any()
 
 
 def test_seed_actors_steer_each_ship_with_its_own_actor():

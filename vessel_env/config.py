@@ -116,6 +116,7 @@ class SSEConfig:
     k_i: float = 0.01  # 1/s, integral gain
     limit: float = 30.0  # m, anti-windup clamp on the compensation
     band: float = 20.0  # m, integrate only while |y_e| is below this (no windup on an approach)
+    rate_band: float = 0.2  # m/s, ... and |y_e_dot| below this (near a steady state)
     reset_on_switch: bool = True  # restart the integral at a waypoint switch
 
     def __post_init__(self) -> None:
@@ -123,6 +124,7 @@ class SSEConfig:
         _require(self.k_i >= 0, "sse.k_i", "must be >= 0 1/s", self.k_i)
         _require(self.limit > 0, "sse.limit", "must be > 0 m", self.limit)
         _require(self.band > 0, "sse.band", "must be > 0 m", self.band)
+        _require(self.rate_band > 0, "sse.rate_band", "must be > 0 m/s", self.rate_band)
 
 
 @dataclass

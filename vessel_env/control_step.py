@@ -55,6 +55,7 @@ class StepParams:
     k_i: float  # 1/s
     sse_limit: float  # m
     sse_band: float  # m
+    sse_rate_band: float  # m/s
     sse_reset_on_switch: bool
     corridor: float  # m
     episode_length: float  # s
@@ -78,6 +79,13 @@ class StepResult(NamedTuple):
     non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
 
 
+def heading_error_and_rate(ship: ShipState, errors: PathErrors, U0: float) -> tuple[Tensor, Tensor]:
+    """psi_tilde = ssa(psi - gamma_p) and the cross-track rate y_e_dot (d/dt of eq. 2 with gamma_p
+    constant, from the velocity over ground)."""
+    psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
+    return psi_tilde, (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
+
+
 def observe(
     ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float, observe_rudder: bool = False
 ) -> tuple[Tensor, Tensor, Tensor]:
@@ -90,9 +98,7 @@ def observe(
     buffer (even a terminal transition's next observation is multiplied by 0 in the TD target, and
     NaN * 0 is NaN); the flag says where that happened, and the step terminates those episodes.
     """
-    psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
-    # cross-track rate from the velocity over ground: d/dt of eq. 2 with gamma_p constant
-    y_e_dot = (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
+    psi_tilde, y_e_dot = heading_error_and_rate(ship, errors, U0)
     # stacked as (6, B) and viewed as (B, 6): compiled, a kernel storing an interleaved (B, 6) tensor
     # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
     entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v]
@@ -144,8 +150,9 @@ def control_step(
     errors = path_errors(ship.x, ship.y, waypoints, wp_index)
     if p.sse_enabled:
         switched = wp_index != wp_prev if p.sse_reset_on_switch else None
+        y_e_dot = heading_error_and_rate(ship, errors, p.U0)[1]
         y_ss = integrate_steady_state_error(
-            y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched
+            y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched, y_e_dot, p.sse_rate_band
         )
     t = t + p.control_interval
     psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder)

@@ -147,6 +147,7 @@ class MarinerPathEnv(EnvBase):
             k_i=sse.k_i,
             sse_limit=sse.limit,
             sse_band=sse.band,
+            sse_rate_band=sse.rate_band,
             sse_reset_on_switch=sse.reset_on_switch,
             corridor=cfg.corridor,
             episode_length=cfg.episode_length,

@@ -352,12 +352,16 @@ class SSESettings:
     limit: float = 10.0
     # m, integrate only while |y_e| < band: the approach (100 m) does not wind the integral up
     band: float = 20.0
+    # m/s, ... and while |y_e_dot| < rate_band: near a steady state (the 20 m band alone still let
+    # each approach's last 20 m wind the integral up: 1.5-3 m overshoots on scenario A)
+    rate_band: float = 0.2
     reset_on_switch: bool = True  # restart the integral on a new leg
 
     def __post_init__(self) -> None:
         _require(self.k_i > 0, "sse.k_i", "must be > 0", self.k_i)
         _require(self.limit > 0, "sse.limit", "must be > 0 m", self.limit)
         _require(self.band > 0, "sse.band", "must be > 0 m", self.band)
+        _require(self.rate_band > 0, "sse.rate_band", "must be > 0 m/s", self.rate_band)
 
 
 LOS_LOOKAHEAD_PRINTED = 583.0  # m, the look-ahead printed in the paper next to "three ship lengths"
@@ -401,7 +405,9 @@ def baselines(cfg: EvaluateConfig) -> dict:
 def sse_policy(cfg: EvaluateConfig, policy) -> SSECompensatedPolicy:
     h = EnvConfig().control_interval
     s = cfg.sse
-    return SSECompensatedPolicy(policy, s.k_i, s.limit, h, band=s.band, reset_on_switch=s.reset_on_switch)
+    return SSECompensatedPolicy(
+        policy, s.k_i, s.limit, h, band=s.band, reset_on_switch=s.reset_on_switch, rate_band=s.rate_band
+    )
 
 
 def evaluate_groups(cfg: EvaluateConfig, groups: dict[str, Group], out_dir: str | Path) -> dict:
@@ -571,7 +577,8 @@ def settings_lines(cfg: EvaluateConfig) -> list[str]:
         f"LOS look-ahead {cfg.lookahead:.1f} m (3 ship lengths; the paper prints 583 m, run as 'LOS, 583 m'), ILOS "
         f"kappa = {cfg.ilos_kappa}; heading PID of MSS SIMmariner (Kp 1.45, Td 36.3 s, Ti 200 s), and 'SIMmariner "
         "loop': its reference model (omega 0.1 rad/s, zeta 1, 1 deg/s) and Nomoto feed-forward",
-        f"SSE (evaluation only): k_i = {cfg.sse.k_i} 1/s, integrating only while |y_e| < {cfg.sse.band} m, "
+        f"SSE (evaluation only): k_i = {cfg.sse.k_i} 1/s, integrating only while |y_e| < {cfg.sse.band} m and "
+        f"|y_e_dot| < {cfg.sse.rate_band} m/s, "
         f"|y_ss| <= {cfg.sse.limit} m, " + ("restarted at each waypoint switch" if cfg.sse.reset_on_switch else ""),
         f"settled windows: {SETTLE_TIME:.0f} s after the start and after each waypoint switch are left out of the "
         f"steady |y_e| (mean per leg with >= {MIN_SETTLED:.0f} s settled, then over legs) and the settled rudder "

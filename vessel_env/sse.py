@@ -5,10 +5,11 @@ compensation integrates the cross-track error, y_ss = k_i * integral(y_e dt), an
 policy y_e + y_ss in place of y_e, so the policy steers until the *true* y_e integrates to zero.
 The paper names an "integration strategy with anti-windup" that reduces overshoot but does not
 give it; the one here has three parts (README, Reproduction):
-  - conditional integration: y_e is integrated only while |y_e| < band (m), so the approach to a
-    path (100 m off at the start of scenario A, ~50 m after a waypoint switch) does not wind the
-    integral up: integrating the whole approach drove a 10 m clamp to saturation on every leg and
-    made the policy overshoot by ~10 m;
+  - conditional integration: y_e is integrated only near a steady state, while |y_e| < band (m)
+    and |y_e_dot| < rate_band (m/s), so the approach to a path (100 m off at the start of scenario
+    A, ~50 m after a waypoint switch) does not wind the integral up: integrating the whole
+    approach drove a 10 m clamp to saturation on every leg and made the policy overshoot by ~10 m,
+    and integrating inside a 20 m band alone still overshot by 1.5-3 m after each approach;
   - a clamp of y_ss to +-limit (m);
   - a reset at a waypoint switch (the along-path current component and the offset it causes change
     with the leg's direction), and with the episode.
@@ -32,13 +33,19 @@ def integrate_steady_state_error(
     limit: float,
     band: float = math.inf,
     reset: Tensor | None = None,
+    y_e_dot: Tensor | None = None,
+    rate_band: float = math.inf,
 ) -> Tensor:
     """One Euler step of y_ss = k_i * integral(y_e dt) over dt (s), clamped to +-limit (m), taken
-    only where |y_e| < band (m); where `reset` is set (a waypoint switch) the integral starts from 0."""
+    only where |y_e| < band (m) and |y_e_dot| < rate_band (m/s); where `reset` is set (a waypoint
+    switch) the integral starts from 0."""
     if reset is not None:
         y_ss = torch.where(reset, torch.zeros_like(y_ss), y_ss)
     stepped = (y_ss + k_i * dt * y_e).clamp(-limit, limit)
-    return torch.where(y_e.abs() < band, stepped, y_ss)
+    inside = y_e.abs() < band
+    if y_e_dot is not None:
+        inside = inside & (y_e_dot.abs() < rate_band)
+    return torch.where(inside, stepped, y_ss)
 
 
 class SSECompensatedPolicy(TensorDictModuleBase):
@@ -60,21 +67,17 @@ class SSECompensatedPolicy(TensorDictModuleBase):
         control_interval: float,
         band: float = math.inf,
         reset_on_switch: bool = False,
+        rate_band: float = math.inf,
     ) -> None:
         super().__init__()
-        if k_i < 0 or limit < 0 or control_interval <= 0 or not band > 0:
+        if k_i < 0 or limit < 0 or control_interval <= 0 or not band > 0 or not rate_band > 0:
             raise ValueError(
                 f"SSE needs k_i >= 0, limit >= 0, control_interval > 0 and band > 0, got {k_i}, {limit}, "
                 f"{control_interval}, {band}"
             )
         self.policy = policy
-        self.k_i, self.limit, self.h, self.band, self.reset_on_switch = (
-            k_i,
-            limit,
-            control_interval,
-            band,
-            reset_on_switch,
-        )
+        self.k_i, self.limit, self.h = k_i, limit, control_interval
+        self.band, self.rate_band, self.reset_on_switch = band, rate_band, reset_on_switch
         self.in_keys = ["observation", "y_e", "wp_index", "is_init", ("sse", "y_ss"), ("sse", "wp_index")]
         self.out_keys = ["action", ("sse", "y_ss"), ("sse", "wp_index")]
 
@@ -87,7 +90,10 @@ class SSECompensatedPolicy(TensorDictModuleBase):
         if self.reset_on_switch:
             switched = ~fresh & (wp_index != td.get(("sse", "wp_index"), wp_index))
         # at an episode start the observation is uncompensated, as the env's own integrator does
-        stepped = integrate_steady_state_error(y_ss, y_e, self.h, self.k_i, self.limit, self.band, switched)
+        y_e_dot = td.get("observation")[..., 1]  # the observation's cross-track rate (eq. 10)
+        stepped = integrate_steady_state_error(
+            y_ss, y_e, self.h, self.k_i, self.limit, self.band, switched, y_e_dot, self.rate_band
+        )
         y_ss = torch.where(fresh, y_ss, stepped)
         observation = td.get("observation").clone()
         observation[..., 0] = observation[..., 0] + y_ss
