@@ -116,8 +116,34 @@ def main(cfg_in: DictConfig) -> None:
     t_train = train_all(cfg, runs)
     if cfg.train_only:
         return
-    report = evaluate_study(cfg, runs, out, [f"trainings ({cfg.parallel} at a time): {t_train / 60:.1f} min"])
+    report = evaluate_study(cfg, runs, out, training_times(cfg, runs, t_train))
     print(f"report: {report}")
+
+
+def training_times(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], t_train: float) -> list[str]:
+    """Wall time of each variant's trainings (from their final_metrics.json) and of this invocation."""
+    lines = []
+    for name in cfg.variants:
+        walls = [
+            json.loads((d / "final_metrics.json").read_text())["wall_time_s"]
+            for (n, _), d in runs.items()
+            if n == name and (d / "final_metrics.json").is_file()
+        ]
+        if walls:
+            lines.append(
+                f"training {name}: {len(walls)} seeds, {sum(walls) / len(walls) / 60:.1f} min each "
+                f"({min(walls) / 60:.1f}-{max(walls) / 60:.1f}), {cfg.parallel} at a time on this machine"
+            )
+    total = sum(
+        json.loads((d / "final_metrics.json").read_text())["wall_time_s"]
+        for d in runs.values()
+        if (d / "final_metrics.json").is_file()
+    )
+    lines.append(
+        f"all trainings: {total / 60:.1f} min of training time, {total / 60 / cfg.parallel:.1f} min of wall "
+        f"time at {cfg.parallel} at a time (this invocation trained for {t_train / 60:.1f} min)"
+    )
+    return lines
 
 
 if __name__ == "__main__":
