@@ -44,3 +44,11 @@ def test_metrics_values_and_mask_after_termination():
     assert m["rudder_total_variation"] == pytest.approx((10.0 + 2.0) / 2)
     assert m["mean_abs_delta_dot"] == pytest.approx((10.0 / 4 + 2.0 / 2) / 2)
     assert m["return_boundary"] == m["return"] and m["terminated_fraction"] == 1.0
+
+
+def test_median_row_picks_the_seed_of_median_return():
+    from vessel_env.report import median_row
+
+    rewards = torch.tensor([[5.0, 5.0], [1.0, 0.0], [3.0, 3.0], [9.0, 9.0], [0.0, 0.0]])  # returns 10, 1, 6, 18, 0
+    roll = TensorDict({"next": {"reward_terms": {"boundary": rewards}}}, batch_size=[5, 2])
+    assert median_row(roll) == 2

@@ -200,14 +200,21 @@ def plot_tracks(rollouts: dict[str, TensorDictBase], path: Path, title: str) -> 
     return _save(fig, path)
 
 
+def median_row(rollout: TensorDictBase, term: str = "boundary") -> int:
+    """The ship (seed) whose cumulative `term` reward is the median of the rollout's ships."""
+    returns = rollout["next", "reward_terms", term].sum(-1)
+    return int(returns.argsort()[(returns.numel() - 1) // 2])
+
+
 def plot_rudder_pair(without: TensorDictBase, with_: TensorDictBase, path: Path, names: tuple[str, str]) -> Path:
-    """Figs. 7-8: commanded and actual rudder without and with the penalty (seed 0 of each)."""
+    """Figs. 7-8: commanded and actual rudder without and with the penalty, each group's median-return
+    seed (seed 0 may be one that failed)."""
     fig, axes = plt.subplots(2, 1, figsize=(9, 5.5), sharex=True)
     for ax, rollout, name in zip(axes, (without, with_), names, strict=True):
-        s = _series(rollout)
-        ax.plot(s["t"], s["delta_c"][0], lw=0.7, color="0.55", label="δ_c (commanded)")
-        ax.plot(s["t"], s["delta"][0], lw=1.3, color=color(name), label="δ (actual)")
-        ax.set(ylabel="rudder (deg)", title=f"{name}, seed 0")
+        s, i = _series(rollout), median_row(rollout)
+        ax.plot(s["t"], s["delta_c"][i], lw=0.7, color="0.55", label="δ_c (commanded)")
+        ax.plot(s["t"], s["delta"][i], lw=1.3, color=color(name), label="δ (actual)")
+        ax.set(ylabel="rudder (deg)", title=f"{name}, the seed of median return (ship {i} of {s['delta'].shape[0]})")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper right")
     axes[-1].set_xlabel("time (s)")
