@@ -72,8 +72,8 @@ class SSECompensatedPolicy(TensorDictModuleBase):
         super().__init__()
         if k_i < 0 or limit < 0 or control_interval <= 0 or not band > 0 or not rate_band > 0:
             raise ValueError(
-                f"SSE needs k_i >= 0, limit >= 0, control_interval > 0 and band > 0, got {k_i}, {limit}, "
-                f"{control_interval}, {band}"
+                f"SSE needs k_i >= 0, limit >= 0, control_interval > 0, band > 0 and rate_band > 0, got {k_i}, "
+                f"{limit}, {control_interval}, {band}, {rate_band}"
             )
         self.policy = policy
         self.k_i, self.limit, self.h = k_i, limit, control_interval
