@@ -21,9 +21,9 @@ import time
 import torch
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
-from vessel_env.dynamics import ShipState, ship_derivatives
-from vessel_env.integrators import rk4_step
-from vessel_env.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
+from vessel_env.ships.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
+from vessel_env.task.dynamics import ShipState, ship_derivatives
+from vessel_env.task.integrators import rk4_step
 
 SIZES = (1, 16, 1024, 16384, 131072)
 

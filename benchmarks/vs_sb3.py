@@ -9,7 +9,7 @@ already there is not redone: the learners can run in separate invocations (SB3's
 seed in the background, ours later) and the table is printed from all results present.
 
 Both learn the same task (the default EnvConfig, boundary reward, no current; SB3 on one ship
-through `vessel_env.gym_env`, ours on the default 16 ships), for the same number of environment
+through `vessel_env.task.gym_env`, ours on the default 16 ships), for the same number of environment
 steps, with the paper's hyperparameters: 400-300 ReLU actor and critic, Adam lr 1e-4 / 1e-3
 (SB3 has one learning rate; a subclass gives its two optimisers the paper's two), tau 1e-3,
 gamma 0.99, batch 64, replay 1e6, OU noise with the project's theta and sigma. SB3 runs its DDPG
@@ -33,8 +33,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from tensordict.nn import TensorDictModule
 
-from vessel_env.evaluation import episode_metrics, run_episode
-from vessel_env.guidance import los_policy
+from vessel_env.study.evaluation import episode_metrics, run_episode
+from vessel_env.task.guidance import los_policy
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import load_actor
 from vessel_env.training.config import register_configs, to_config
@@ -70,7 +70,7 @@ def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Mo
     from stable_baselines3 import DDPG
     from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
-    from vessel_env.gym_env import MarinerGymEnv
+    from vessel_env.task.gym_env import MarinerGymEnv
 
     cfg = to_config(compose_cfg([]))
     agent, ex = cfg.agent, cfg.exploration

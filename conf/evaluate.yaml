@@ -1,5 +1,5 @@
 # pipelines/evaluate.py: compare trained policies with LOS / ILOS on the paper's scenarios.
-# The schema is vessel_env.reproduction.EvaluateConfig (typed; unknown keys and bad values fail).
+# The schema is vessel_env.study.reproduction.EvaluateConfig (typed; unknown keys and bad values fail).
 #   python pipelines/evaluate.py 'runs=[outputs/train/<run-a>,outputs/train/<run-b>]'
 # Scenario A (Figs. 5-9): legs of ~3.2 km turning +37, -37, -42 deg, no current, start 100 m off.
 # Scenario B (Figs. 10-11): one leg north in a 0.9 m/s current towards 45 deg, start 100 m off.

@@ -15,7 +15,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from vessel_env.reproduction import EvaluateConfig, evaluate_runs, write_report_for
+from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs, write_report_for
 
 ConfigStore.instance().store(name="evaluate_schema", node=EvaluateConfig)
 

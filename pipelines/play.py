@@ -25,11 +25,18 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule
 
-from vessel_env.config import _require
-from vessel_env.evaluation import episode_metrics, run_episode
-from vessel_env.guidance import los_policy
-from vessel_env.recording import record_rollouts
-from vessel_env.reproduction import EvaluateConfig, SeedActors, baselines, reward_config, run_scenario, scenario_env
+from vessel_env.study.evaluation import episode_metrics, run_episode
+from vessel_env.study.recording import record_rollouts
+from vessel_env.study.reproduction import (
+    EvaluateConfig,
+    SeedActors,
+    baselines,
+    reward_config,
+    run_scenario,
+    scenario_env,
+)
+from vessel_env.task.config import _require
+from vessel_env.task.guidance import los_policy
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import actor_file, load_actor
 from vessel_env.training.config import Config, to_config
@@ -41,7 +48,7 @@ ACTORS = {"final": "actor", "best": "actor_best"}
 class PlayConfig:
     run: str = "???"  # a training run directory
     actor: str = "final"  # final | best
-    scenario: str = "eval"  # eval (the run's evaluation starts) | A | B (vessel_env.reproduction)
+    scenario: str = "eval"  # eval (the run's evaluation starts) | A | B (vessel_env.study.reproduction)
     ships: int | None = None  # default: the run's eval.num_envs
     seed: int | None = None  # default: the run's eval.seed
     compile: bool = True  # compile the env step (~10 s once; 1000 s episodes then take ~1 s)

@@ -5,7 +5,7 @@ python pipelines/reproduce.py study=rudder       # claim 2: the rudder-penalty s
 python pipelines/reproduce.py 'seeds=[0,1]' 'train_overrides=[train.iterations=10]' train_root=outputs/quick
 
 Every training is `pipelines/train.py` with the variant's overrides and `train.seed=<seed>` (see
-vessel_env/reproduction.py: main_variants, rudder_variants), run as a subprocess into
+vessel_env/study/reproduction.py: main_variants, rudder_variants), run as a subprocess into
 <train_root>/<variant>/seed_<seed>, `parallel` at once with one torch thread each. All overrides
 are composed and checked before the first training starts. The command resumes: a finished
 training (final_metrics.json) is skipped, an interrupted one continues from its last checkpoint, so
@@ -28,7 +28,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
-from vessel_env.reproduction import ReproduceConfig, evaluate_study
+from vessel_env.study.reproduction import ReproduceConfig, evaluate_study
 from vessel_env.training.config import register_configs, to_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -12,8 +12,8 @@ from torchrl.collectors import Collector
 from torchrl.envs.utils import check_env_specs
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, RewardConfig, SSEConfig
-from vessel_env.path import next_wp_index, path_errors, wrap_to_pi
-from vessel_env.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
+from vessel_env.task.path import next_wp_index, path_errors, wrap_to_pi
+from vessel_env.task.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
 
 NORTH_LINE = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [100_000.0, 0.0]])
 

@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from vessel_env.evaluation import alive_mask, episode_metrics
+from vessel_env.study.evaluation import alive_mask, episode_metrics
 
 
 def _rollout(y_e: torch.Tensor, delta_deg: torch.Tensor, done: torch.Tensor) -> TensorDict:
@@ -47,7 +47,7 @@ def test_metrics_values_and_mask_after_termination():
 
 
 def test_median_row_picks_the_seed_of_median_return():
-    from vessel_env.report import median_row
+    from vessel_env.study.report import median_row
 
     rewards = torch.tensor([[5.0, 5.0], [1.0, 0.0], [3.0, 3.0], [9.0, 9.0], [0.0, 0.0]])  # returns 10, 1, 6, 18, 0
     roll = TensorDict({"next": {"reward_terms": {"boundary": rewards}}}, batch_size=[5, 2])

@@ -12,7 +12,7 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 from vessel_env import EnvConfig, MarinerPathEnv
-from vessel_env.gym_env import MarinerGymEnv
+from vessel_env.task.gym_env import MarinerGymEnv
 
 SHORT = {"episode_length": 12.0, "sub_step": 0.5}
 
@@ -55,7 +55,7 @@ def test_render_draws_the_ship_on_its_path():
 
 
 def test_registered_with_gymnasium_make():
-    env = gym.make("vessel_env.gym_env:MarinerPath-v0", env=SHORT, reward={"kind": "gaussian"})
+    env = gym.make("vessel_env.task.gym_env:MarinerPath-v0", env=SHORT, reward={"kind": "gaussian"})
     obs, info = env.reset(seed=3)
     assert obs.shape == (6,) and obs.dtype == np.float32 and set(info) >= {"y_e", "psi_tilde", "t"}
     assert env.unwrapped.task.reward_cfg.kind.value == "gaussian"

@@ -11,8 +11,8 @@ import torch
 from conftest import STATE_COLUMNS, load_reference
 
 from vessel_env import mariner
-from vessel_env.dynamics import ShipState, ship_derivatives
-from vessel_env.integrators import euler_step, rk4_step
+from vessel_env.task.dynamics import ShipState, ship_derivatives
+from vessel_env.task.integrators import euler_step, rk4_step
 
 
 def _simulate(x0: torch.Tensor, ui: torch.Tensor | float, h: float, steps: int, step=rk4_step) -> torch.Tensor:

@@ -7,9 +7,9 @@ from rerun.chunk import RrdReader
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
-from vessel_env.evaluation import run_episode
-from vessel_env.guidance import los_policy
-from vessel_env.recording import record_rollouts
+from vessel_env.study.evaluation import run_episode
+from vessel_env.study.recording import record_rollouts
+from vessel_env.task.guidance import los_policy
 
 
 def _columns(path) -> dict[str, dict[str, bool]]:

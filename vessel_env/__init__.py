@@ -1,8 +1,8 @@
 """Deep-RL straight-path following for the Mariner-class vessel of Fossen's MSS."""
 
-from vessel_env.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig
-from vessel_env.env import MarinerPathEnv
-from vessel_env.mariner import mariner
+from vessel_env.ships.mariner import mariner
+from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig
+from vessel_env.task.env import MarinerPathEnv
 
 __all__ = ["CurrentConfig", "EnvConfig", "MarinerPathEnv", "PathConfig", "RewardConfig", "SSEConfig", "mariner"]
 
@@ -12,4 +12,4 @@ except ImportError:
     pass
 else:
     if "MarinerPath-v0" not in _gym.registry:
-        _gym.register(id="MarinerPath-v0", entry_point="vessel_env.gym_env:MarinerGymEnv")
+        _gym.register(id="MarinerPath-v0", entry_point="vessel_env.task.gym_env:MarinerGymEnv")

@@ -31,8 +31,8 @@ from torchrl.modules.models.models import ddpg_init_last_layer
 from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.env import MarinerPathEnv
-from vessel_env.mariner import DELTA_MAX
+from vessel_env.ships.mariner import DELTA_MAX
+from vessel_env.task.env import MarinerPathEnv
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
 

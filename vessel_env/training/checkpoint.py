@@ -10,7 +10,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from vessel_env.env import OBSERVATION_NAMES, RUDDER_OBSERVATION
+from vessel_env.task.env import OBSERVATION_NAMES, RUDDER_OBSERVATION
 from vessel_env.training.builders import actor_backbone
 
 

@@ -35,8 +35,8 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.dynamics import ShipState
-from vessel_env.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
+from vessel_env.task.dynamics import ShipState
+from vessel_env.task.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
 STATE_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index", "t", "y_ss")

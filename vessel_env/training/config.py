@@ -1,6 +1,6 @@
 """Typed configuration of DDPG training, and its registration in Hydra's ConfigStore.
 
-The task's own groups (env, reward, current, sse) come from `vessel_env.config`; this module adds
+The task's own groups (env, reward, current, sse) come from `vessel_env.task.config`; this module adds
 the agent, exploration, training, evaluation and logging groups and registers every group's
 options, so `conf/config.yaml` only picks defaults. The defaults are the paper's (Martinsen &
 Lekkas 2018, §4): actor and critic 400-300 ReLU, Adam lr 1e-4 / 1e-3, tau = 1e-3, gamma = 0.99,
@@ -17,7 +17,7 @@ from typing import Any
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
-from vessel_env.config import (
+from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
     EnvConfig,

@@ -25,10 +25,10 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
-from vessel_env.evaluation import episode_metrics, run_episode
-from vessel_env.guidance import los_policy
-from vessel_env.recording import record_episode
-from vessel_env.report import plot_learning_curve
+from vessel_env.study.evaluation import episode_metrics, run_episode
+from vessel_env.study.recording import record_episode
+from vessel_env.study.report import plot_learning_curve
+from vessel_env.task.guidance import los_policy
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass, field, fields
 from enum import Enum, StrEnum
 
-from vessel_env.mariner import U0_NOMINAL
+from vessel_env.ships.mariner import U0_NOMINAL
 
 
 def _require(ok: bool, key: str, message: str, value: object) -> None:
@@ -110,7 +110,7 @@ class CurrentConfig:
 @dataclass
 class SSEConfig:
     """Steady-state-error compensation (§3.5): y_e + k_i * integral(y_e dt), clamped to +-limit,
-    integrated only while |y_e| < band and restarted at waypoint switches (`vessel_env.sse`)."""
+    integrated only while |y_e| < band and restarted at waypoint switches (`vessel_env.task.sse`)."""
 
     enabled: bool = False
     k_i: float = 0.01  # 1/s, integral gain

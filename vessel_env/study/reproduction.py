@@ -10,7 +10,7 @@ or without SIMmariner's reference model). A *group* is the actors of one trainin
 seeds: they run side by side, one ship per seed (`SeedActors`), through `run_episode` on an
 identical env whose reward terms are computed for every reward function at once, so one rollout
 gives every seed's cumulative reward under each of Table 1's four reward variants. Every metric is
-kept per seed and reported as mean and 95 % bootstrap interval (`vessel_env.stats`).
+kept per seed and reported as mean and 95 % bootstrap interval (`vessel_env.study.stats`).
 
 Settled windows: the rudder and steady-error metrics leave out the first `settle_time` (150 s) after
 the start and after each waypoint switch, where every controller is still converging.
@@ -32,7 +32,11 @@ from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.envs import InitTracker, TransformedEnv
 
-from vessel_env.config import (
+from vessel_env.ships.mariner import L_PP
+from vessel_env.study.evaluation import alive_mask, run_episode
+from vessel_env.study.recording import record_rollouts
+from vessel_env.study.stats import RULE, combine, compare, mean_ci
+from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
     EnvConfig,
@@ -43,13 +47,9 @@ from vessel_env.config import (
     SSEConfig,
     _require,
 )
-from vessel_env.env import MarinerPathEnv
-from vessel_env.evaluation import alive_mask, run_episode
-from vessel_env.guidance import los_policy
-from vessel_env.mariner import L_PP
-from vessel_env.recording import record_rollouts
-from vessel_env.sse import SSECompensatedPolicy
-from vessel_env.stats import RULE, combine, compare, mean_ci
+from vessel_env.task.env import MarinerPathEnv
+from vessel_env.task.guidance import los_policy
+from vessel_env.task.sse import SSECompensatedPolicy
 from vessel_env.training.checkpoint import ACTOR_FILE, actor_file, load_actor
 
 # the four reward variants of Table 1, in its row order: (tracking term, rudder penalty on?)
@@ -345,7 +345,7 @@ def reward_config(rudder_penalty: float) -> RewardConfig:
 
 @dataclass
 class SSESettings:
-    """SSE at evaluation (`vessel_env.sse`): conditional integration, clamp, reset at switches."""
+    """SSE at evaluation (`vessel_env.task.sse`): conditional integration, clamp, reset at switches."""
 
     k_i: float = 0.01  # 1/s, integral gain of eq. 17
     # m, clamp of y_ss: above the policies' offsets under 0.9 m/s current (4-6 m measured)
@@ -500,7 +500,7 @@ def _table1_row(label: str, controller: str, results_a: dict, variant: str) -> d
 
 
 def claims(results: dict, names: dict[str, str]) -> list[dict]:
-    """The paper's claims, each decided by `vessel_env.stats.RULE` over seeds.
+    """The paper's claims, each decided by `vessel_env.study.stats.RULE` over seeds.
 
     Each entry: claim, verdict, parts (each: what is compared, its verdict, both sides' intervals
     and per-seed values).

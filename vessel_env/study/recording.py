@@ -15,7 +15,7 @@ import rerun as rr
 import rerun.blueprint as rrb
 from tensordict import TensorDictBase
 
-from vessel_env.mariner import L_PP
+from vessel_env.ships.mariner import L_PP
 
 BEAM = 23.17  # m, Mariner beam (Chislett & Strom-Tejsen 1965); used only to draw the hull
 # hull outline in BODY axes (x forward, y starboard), m: a pointed bow over the last 15 % of L

@@ -22,7 +22,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from vessel_env.mariner import hydrodynamic_accelerations, rudder_rate
+from vessel_env.ships.mariner import hydrodynamic_accelerations, rudder_rate
 
 
 class ShipState(NamedTuple):

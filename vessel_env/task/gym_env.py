@@ -28,9 +28,9 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from vessel_env.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig
-from vessel_env.env import REWARD_TERMS, MarinerPathEnv, observation_names
-from vessel_env.mariner import DELTA_MAX
+from vessel_env.ships.mariner import DELTA_MAX
+from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig
+from vessel_env.task.env import REWARD_TERMS, MarinerPathEnv, observation_names
 
 ENV_ID = "MarinerPath-v0"
 
@@ -49,7 +49,7 @@ class MarinerGymEnv(gym.Env):
     """One Mariner ship on `MarinerPathEnv`'s task, as a `gymnasium.Env`.
 
     Args:
-        env, reward, current, sse: `vessel_env.config` dataclasses or dicts of their fields
+        env, reward, current, sse: `vessel_env.task.config` dataclasses or dicts of their fields
             (`env.num_envs` is forced to 1).
         compile: compile the integrator sub-step (~20 s once, then ~10x faster steps).
         device: where the ship is simulated.
@@ -133,7 +133,7 @@ class MarinerGymEnv(gym.Env):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from vessel_env.recording import hull_outline
+        from vessel_env.study.recording import hull_outline
 
         td = self._td
         wps = td["waypoints"][0].to("cpu", torch.float64).numpy()

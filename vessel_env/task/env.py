@@ -14,7 +14,7 @@ One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
 All episode state lives in the TensorDict (state keys below), never on `self`:
-    ("ship", u|v|r|x|y|psi|delta)  mariner's state, MSS layout and signs (see `vessel_env.mariner`;
+    ("ship", u|v|r|x|y|psi|delta)  mariner's state, MSS layout and signs (see `vessel_env.ships.mariner`;
                                    note delta is the *hydrodynamic* rudder sign, delta = -ui at rest)
     ("current", V_c|beta_c)        current speed (m/s) and direction it flows towards (rad)
     waypoints (B, N, 2), wp_index  each ship's path and active segment
@@ -35,7 +35,8 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
-from vessel_env.config import (
+from vessel_env.ships.mariner import DELTA_MAX
+from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
     EnvConfig,
@@ -44,10 +45,9 @@ from vessel_env.config import (
     SSEConfig,
     check_current_below_ship_speed,
 )
-from vessel_env.control_step import REWARD_TERMS, StepParams, control_step, observe
-from vessel_env.dynamics import ShipState, current_ned
-from vessel_env.mariner import DELTA_MAX
-from vessel_env.path import PathErrors, path_errors, segment_lengths
+from vessel_env.task.control_step import REWARD_TERMS, StepParams, control_step, observe
+from vessel_env.task.dynamics import ShipState, current_ned
+from vessel_env.task.path import PathErrors, path_errors, segment_lengths
 
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 # the 7th observation entry with env.observe_rudder: the actual rudder angle, positive as the command
@@ -81,7 +81,7 @@ class MarinerPathEnv(EnvBase):
     """`num_envs` Mariner ships, each following its own straight-line path in its own current.
 
     Args:
-        env, reward, current, sse: the task's typed configuration (`vessel_env.config`).
+        env, reward, current, sse: the task's typed configuration (`vessel_env.task.config`).
         device: where the ships are simulated.
         seed: seed of the env's single `torch.Generator` (start states, paths, currents).
 

@@ -30,8 +30,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from vessel_env.mariner import DELTA_MAX, L_PP
-from vessel_env.path import wrap_to_pi
+from vessel_env.ships.mariner import DELTA_MAX, L_PP
+from vessel_env.task.path import wrap_to_pi
 
 NOMOTO_K = 0.185  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
 NOMOTO_T = 107.3  # s, SIMmariner's Nomoto time constant

@@ -2,7 +2,7 @@
 
 Every figure draws a controller in the same colour (`color`), DRL groups as their mean over seeds
 with a 95 % bootstrap band, SSE-compensated controllers dashed. This module only draws and writes:
-it takes rollouts, metric summaries and names from `vessel_env.reproduction` and imports nothing
+it takes rollouts, metric summaries and names from `vessel_env.study.reproduction` and imports nothing
 from it.
 """
 
@@ -17,7 +17,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from tensordict import TensorDictBase
 
-from vessel_env.stats import RULE, band, fmt_ci
+from vessel_env.study.stats import RULE, band, fmt_ci
 
 # one colour per controller across every figure (SSE variants: the same colour, dashed)
 _FIXED = {

@@ -26,11 +26,11 @@ import torch
 from torch import Tensor
 from torch._higher_order_ops.while_loop import while_loop
 
-from vessel_env.dynamics import ShipState, current_ned, ship_derivatives
-from vessel_env.integrators import INTEGRATORS
-from vessel_env.path import PathErrors, next_wp_index, path_errors, wrap_to_pi
-from vessel_env.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
-from vessel_env.sse import integrate_steady_state_error
+from vessel_env.task.dynamics import ShipState, current_ned, ship_derivatives
+from vessel_env.task.integrators import INTEGRATORS
+from vessel_env.task.path import PathErrors, next_wp_index, path_errors, wrap_to_pi
+from vessel_env.task.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
+from vessel_env.task.sse import integrate_steady_state_error
 
 REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
 
