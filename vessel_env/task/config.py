@@ -13,7 +13,9 @@ import math
 from dataclasses import dataclass, field, fields
 from enum import Enum, StrEnum
 
+from vessel_env.ships import tanker
 from vessel_env.ships.mariner import U0_NOMINAL
+from vessel_env.ships.vessels import VESSELS, steady_speed
 
 
 def _require(ok: bool, key: str, message: str, value: object) -> None:
@@ -58,6 +60,13 @@ class CurrentKind(StrEnum):
 class PathKind(StrEnum):
     random_line = "random_line"
     waypoints = "waypoints"
+    random_waypoints = "random_waypoints"
+
+
+class VesselName(StrEnum):
+    mariner = "mariner"
+    container = "container"
+    tanker = "tanker"
 
 
 class Integrator(StrEnum):
@@ -128,31 +137,138 @@ class SSEConfig:
 
 
 @dataclass
+class VesselConfig:
+    """Which MSS ship is simulated (`vessel_env.ships.vessels`), and its operating point."""
+
+    name: VesselName = VesselName.mariner
+    # rpm, shaft speed held by the container ship and the tanker (None: the vessel's nominal 80 rpm);
+    # the Mariner has no shaft state (its speed is env.U0)
+    shaft_rpm: float | None = None
+    water_depth: float = 100.0  # m, the tanker's water depth (at least 18.5 m; draft 18.46 m)
+
+    def __post_init__(self) -> None:
+        _require_finite(self, "vessel")
+        self.name = _enum("vessel.name", VesselName, self.name)
+        model = VESSELS[self.name.value]
+        if self.shaft_rpm is not None:
+            _require(
+                model.shaft_rpm_max is not None,
+                "vessel.shaft_rpm",
+                f"must be null for the {self.name.value} (it has no shaft state; its speed is env.U0)",
+                self.shaft_rpm,
+            )
+            _require(
+                0 < self.shaft_rpm <= model.shaft_rpm_max,
+                "vessel.shaft_rpm",
+                f"must be in (0, {model.shaft_rpm_max}] rpm for the {self.name.value}",
+                self.shaft_rpm,
+            )
+        _require(
+            self.water_depth >= tanker.DEPTH_MIN,
+            "vessel.water_depth",
+            f"must be at least {tanker.DEPTH_MIN} m (the tanker's draft is {tanker.DRAFT} m)",
+            self.water_depth,
+        )
+
+    @property
+    def model(self):
+        return VESSELS[self.name.value]
+
+    @property
+    def rpm(self) -> float | None:
+        """The shaft speed held, rpm (None for the Mariner)."""
+        return self.model.shaft_rpm if self.shaft_rpm is None else self.shaft_rpm
+
+    def nominal_speed(self, U0: float = U0_NOMINAL) -> float:
+        """m/s, straight-running speed through the water at the operating point (the Mariner: U0)."""
+        return steady_speed(self.name.value, self.rpm, self.water_depth, U0)
+
+
+@dataclass
 class PathConfig:
-    """The path each episode follows: a random-bearing line, or the same given waypoints for all."""
+    """The path each episode follows: a random-bearing line, the same given waypoints for all, or
+    random waypoints; with `turn_radius` > 0 every corner is rounded by a circular arc (a curved
+    path, `vessel_env.task.path`), else the legs are straight with waypoint switching."""
 
     kind: PathKind = PathKind.random_line
     length: float = 20_000.0  # m, length of a random line (longer than an episode's run)
     waypoints: list[list[float]] = field(default_factory=list)  # [[x_north, y_east], ...] in m
-    switch_radius: float = 400.0  # m, switch when the distance left on a segment is below this
+    switch_radius: float = 400.0  # m, switch when the distance left on a segment is below this (straight legs)
+    turn_radius: float = 0.0  # m, radius of the arcs joining the legs; 0 = straight legs
+    # random_waypoints: `legs` legs from the origin in a random first direction, each of a length
+    # drawn in [leg_length_min, leg_length_max] m, turning by +-[turn_deg_min, turn_deg_max] deg
+    legs: int = 4
+    leg_length_min: float = 2500.0
+    leg_length_max: float = 3500.0
+    turn_deg_min: float = 30.0
+    turn_deg_max: float = 90.0
 
     def __post_init__(self) -> None:
         _require_finite(self, "env.path")
         self.kind = _enum("path.kind", PathKind, self.kind)
         _require(self.length > 0, "path.length", "must be > 0 m", self.length)
         _require(self.switch_radius >= 0, "path.switch_radius", "must be >= 0 m", self.switch_radius)
+        _require(self.turn_radius >= 0, "path.turn_radius", "must be >= 0 m", self.turn_radius)
         if self.kind == PathKind.waypoints:
             _require(len(self.waypoints) >= 2, "path.waypoints", "needs at least 2 waypoints", self.waypoints)
             for wp in self.waypoints:
                 _require(len(wp) == 2, "path.waypoints", "entries must be [x_north, y_east]", wp)
             lengths = [math.dist(p, q) for p, q in zip(self.waypoints[:-1], self.waypoints[1:], strict=True)]
             _require(min(lengths) > 0, "path.waypoints", "must not repeat a waypoint", self.waypoints)
+            if self.turn_radius > 0:
+                self._check_fillets(lengths)
+            else:
+                _require(
+                    self.switch_radius <= min(lengths),
+                    "path.switch_radius",
+                    f"must not exceed the shortest segment ({min(lengths):.1f} m)",
+                    self.switch_radius,
+                )
+        if self.kind == PathKind.random_waypoints:
+            _require(self.legs >= 1, "path.legs", "must be >= 1", self.legs)
+            _require(self.leg_length_min > 0, "path.leg_length_min", "must be > 0 m", self.leg_length_min)
             _require(
-                self.switch_radius <= min(lengths),
-                "path.switch_radius",
-                f"must not exceed the shortest segment ({min(lengths):.1f} m)",
-                self.switch_radius,
+                self.leg_length_max >= self.leg_length_min,
+                "path.leg_length_max",
+                "must be >= path.leg_length_min",
+                self.leg_length_max,
             )
+            _require(self.turn_deg_min >= 0, "path.turn_deg_min", "must be >= 0 deg", self.turn_deg_min)
+            _require(
+                self.turn_deg_min <= self.turn_deg_max < 180,
+                "path.turn_deg_max",
+                "must be in [path.turn_deg_min, 180) deg",
+                self.turn_deg_max,
+            )
+            cut = self.turn_radius * math.tan(math.radians(self.turn_deg_max) / 2)
+            _require(
+                2 * cut <= self.leg_length_min,
+                "path.leg_length_min",
+                f"must hold two arcs of path.turn_radius at path.turn_deg_max (>= {2 * cut:.1f} m)",
+                self.leg_length_min,
+            )
+
+    def _check_fillets(self, lengths: list[float]) -> None:
+        """Every leg must be long enough for the arcs at both its ends."""
+        cuts = [0.0]
+        for p, q, r in zip(self.waypoints[:-2], self.waypoints[1:-1], self.waypoints[2:], strict=True):
+            a = math.atan2(q[1] - p[1], q[0] - p[0])
+            b = math.atan2(r[1] - q[1], r[0] - q[0])
+            turn = abs(math.remainder(b - a, 2 * math.pi))
+            _require(turn < math.pi - 1e-9, "path.waypoints", "must not turn back on themselves", self.waypoints)
+            cuts.append(self.turn_radius * math.tan(turn / 2))
+        cuts.append(0.0)
+        for k, length in enumerate(lengths):
+            _require(
+                cuts[k] + cuts[k + 1] <= length + 1e-9,
+                "path.turn_radius",
+                f"is too large for leg {k} ({length:.1f} m long; its arcs need {cuts[k] + cuts[k + 1]:.1f} m)",
+                self.turn_radius,
+            )
+
+    @property
+    def curved(self) -> bool:
+        return self.turn_radius > 0
 
 
 @dataclass
@@ -216,8 +332,10 @@ class EnvConfig:
         return round(self.control_interval / self.sub_step)
 
 
-def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig) -> None:
-    """The current must be slower than the ship's nominal speed, or no heading holds a straight path."""
+def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig, ship_speed: float | None = None) -> None:
+    """The current must be slower than the ship's nominal speed (default env.U0, the Mariner's), or no
+    heading holds a straight path."""
+    speed_name, ship_speed = ("env.U0", env.U0) if ship_speed is None else ("the vessel's nominal speed", ship_speed)
     if current.kind == CurrentKind.none:
         return
     key, speed = (
@@ -226,9 +344,9 @@ def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig) -> No
         else ("current.speed_max", current.speed_max)
     )
     _require(
-        speed < env.U0,
+        speed < ship_speed,
         key,
-        f"must be below the ship's speed env.U0 = {env.U0} m/s (no heading makes good a straight path in a current "
+        f"must be below the ship's speed {speed_name} = {ship_speed:g} m/s (no heading makes good a path in a current "
         "as fast as the ship)",
         speed,
     )

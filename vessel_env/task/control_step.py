@@ -20,15 +20,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 from typing import NamedTuple
 
 import torch
 from torch import Tensor
 from torch._higher_order_ops.while_loop import while_loop
 
-from vessel_env.task.dynamics import ShipState, current_ned, ship_derivatives
+from vessel_env.ships.vessels import VESSELS
+from vessel_env.task.dynamics import (
+    STATE_TYPES,
+    ShipState,
+    container_derivatives,
+    current_ned,
+    ship_derivatives,
+    tanker_derivatives,
+)
 from vessel_env.task.integrators import INTEGRATORS
-from vessel_env.task.path import PathErrors, next_wp_index, path_errors, wrap_to_pi
+from vessel_env.task.path import PathErrors, next_piece_index, next_wp_index, path_errors, piece_errors, wrap_to_pi
 from vessel_env.task.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
 from vessel_env.task.sse import integrate_steady_state_error
 
@@ -60,6 +69,12 @@ class StepParams:
     corridor: float  # m
     episode_length: float  # s
     observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
+    vessel: str = "mariner"  # a key of vessel_env.ships.vessels.VESSELS
+    shaft_rpm: float = 0.0  # rpm held by the container ship and the tanker
+    depth: float = 100.0  # m, the tanker's water depth
+    U_nominal: float = 0.0  # m/s, the container's or tanker's nominal speed (the observation's u is about it)
+    curved: bool = False  # the path is a chain of pieces (lines and arcs), not straight segments
+    n_pieces: int = 0
 
 
 class StepResult(NamedTuple):
@@ -79,30 +94,50 @@ class StepResult(NamedTuple):
     non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
 
 
-def heading_error_and_rate(ship: ShipState, errors: PathErrors, U0: float) -> tuple[Tensor, Tensor]:
-    """psi_tilde = ssa(psi - gamma_p) and the cross-track rate y_e_dot (d/dt of eq. 2 with gamma_p
-    constant, from the velocity over ground)."""
+def surge_over_ground(ship, U0: float, vessel: str = "mariner") -> Tensor:
+    """The absolute surge speed (m/s): mariner.m's u is a perturbation about U0, the others' absolute."""
+    return U0 + ship.u if vessel == "mariner" else ship.u
+
+
+def heading_error_and_rate(ship, errors: PathErrors, U0: float, vessel: str = "mariner") -> tuple[Tensor, Tensor]:
+    """psi_tilde = ssa(psi - gamma_p) and the cross-track rate y_e_dot (the velocity over ground
+    normal to the path: d/dt of eq. 2 on a line, and of the distance to the circle on an arc)."""
     psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
-    return psi_tilde, (U0 + ship.u) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
+    return psi_tilde, surge_over_ground(ship, U0, vessel) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
 
 
 def observe(
-    ship: ShipState, errors: PathErrors, y_ss: Tensor, U0: float, observe_rudder: bool = False
+    ship,
+    errors: PathErrors,
+    y_ss: Tensor,
+    U0: float,
+    observe_rudder: bool = False,
+    vessel: str = "mariner",
+    U_nominal: float = 0.0,
 ) -> tuple[Tensor, Tensor, Tensor]:
-    """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, r, u, v] (eqs. 10, 18), and
-    a (B,) bool: every state variable and observation entry is finite. With `observe_rudder` the
-    observation has a 7th entry, the actual rudder angle in the command's sign (-delta: mariner.m's
-    delta is the hydrodynamic rudder angle, opposite to the command).
+    """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10,
+    18), and a (B,) bool: every state variable and observation entry is finite. With `observe_rudder`
+    the observation has a 7th entry, the actual rudder angle in the command's sign (the vessel's
+    `rudder_sign` times its delta: mariner.m's delta is the hydrodynamic angle, opposite to the command).
+
+    u is the surge deviation from the nominal speed for every vessel (mariner.m's own u; the container's
+    and tanker's absolute u minus `U_nominal`). psi_tilde_dot is r on a straight line and
+    r - kappa * (speed along the path) on an arc of curvature kappa.
 
     Non-finite entries of the observation read as 0, so that no NaN reaches a network or the replay
     buffer (even a terminal transition's next observation is multiplied by 0 in the TD target, and
     NaN * 0 is NaN); the flag says where that happened, and the step terminates those episodes.
     """
-    psi_tilde, y_e_dot = heading_error_and_rate(ship, errors, U0)
+    psi_tilde, y_e_dot = heading_error_and_rate(ship, errors, U0, vessel)
+    psi_tilde_dot = ship.r
+    if isinstance(errors.curvature, Tensor):
+        along = surge_over_ground(ship, U0, vessel) * torch.cos(psi_tilde) - ship.v * torch.sin(psi_tilde)
+        psi_tilde_dot = ship.r - errors.curvature * along
+    u = ship.u if vessel == "mariner" else ship.u - U_nominal
     # stacked as (6, B) and viewed as (B, 6): compiled, a kernel storing an interleaved (B, 6) tensor
     # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
-    entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, ship.r, ship.u, ship.v]
-    entries += [-ship.delta] if observe_rudder else []
+    entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, ship.v]
+    entries += [VESSELS[vessel].rudder_sign * ship.delta] if observe_rudder else []
     observation = torch.stack(entries, dim=0).movedim(0, -1)
     # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
     # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
@@ -111,12 +146,20 @@ def observe(
 
 
 def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor) -> ShipState:
-    """`p.substeps` integrator sub-steps of the ship in current, command ui held."""
+    """`p.substeps` integrator sub-steps of the ship in current, command ui held (rad, positive turns
+    to starboard; the model gets `command_sign * ui`)."""
     step = INTEGRATORS[p.integrator]
+    state_type = STATE_TYPES[p.vessel]
+    if p.vessel == "mariner":
+        derivatives = partial(ship_derivatives, ui=ui, U0=p.U0)
+    elif p.vessel == "container":
+        derivatives = partial(container_derivatives, delta_c=ui, shaft_rpm=p.shaft_rpm)
+    else:
+        derivatives = partial(tanker_derivatives, delta_c=-ui, shaft_rpm=p.shaft_rpm, depth=p.depth)
 
     def substep(s: tuple) -> tuple:
         def f(x: tuple) -> tuple:
-            return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, p.U0))
+            return tuple(derivatives(state_type(*x), current_north=current_north, current_east=current_east))
 
         return tuple(step(f, s, p.sub_step))
 
@@ -124,12 +167,12 @@ def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor,
         state = tuple(ship)
         for _ in range(p.substeps):
             state = substep(state)
-        return ShipState(*state)
+        return state_type(*state)
     count = torch.zeros((), dtype=torch.int64, device=ship.x.device)
     # while_loop refuses carries that alias each other (a reset stores one zero tensor as u, v, r, delta)
     carry = (count, *(x.clone() for x in ship))
     out = while_loop(lambda i, *_: i < p.substeps, lambda i, *s: (i + 1, *substep(s)), carry)
-    return ShipState(*out[1:])
+    return state_type(*out[1:])
 
 
 def control_step(
@@ -146,16 +189,21 @@ def control_step(
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,))."""
     ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
     wp_prev = wp_index
-    wp_index = next_wp_index(path_errors(ship.x, ship.y, waypoints, wp_index), wp_index, p.switch_radius, p.n_waypoints)
-    errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+    if p.curved:  # `waypoints` holds the path's pieces and wp_index the active piece
+        wp_index = next_piece_index(piece_errors(ship.x, ship.y, waypoints, wp_index), wp_index, p.n_pieces)
+        errors = piece_errors(ship.x, ship.y, waypoints, wp_index)
+    else:
+        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        wp_index = next_wp_index(errors, wp_index, p.switch_radius, p.n_waypoints)
+        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
     if p.sse_enabled:
         switched = wp_index != wp_prev if p.sse_reset_on_switch else None
-        y_e_dot = heading_error_and_rate(ship, errors, p.U0)[1]
+        y_e_dot = heading_error_and_rate(ship, errors, p.U0, p.vessel)[1]
         y_ss = integrate_steady_state_error(
             y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched, y_e_dot, p.sse_rate_band
         )
     t = t + p.control_interval
-    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder)
+    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal)
 
     delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
     terms = (

@@ -1,4 +1,4 @@
-"""Mariner in a stationary, irrotational ocean current (Fossen 2021, §10.3 and §6.7).
+"""The ships in a stationary, irrotational ocean current (Fossen 2021, §10.3 and §6.7).
 
 The current has speed V_c (m/s) and direction beta_c (rad, the direction it flows *towards*,
 measured from North to East), constant in NED: v_c^n = V_c [cos beta_c, sin beta_c].
@@ -22,7 +22,9 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from vessel_env.ships.container import container_rates
 from vessel_env.ships.mariner import hydrodynamic_accelerations, rudder_rate
+from vessel_env.ships.tanker import tanker_rates
 
 
 class ShipState(NamedTuple):
@@ -58,3 +60,69 @@ def ship_derivatives(s: ShipState, ui: Tensor, current_north: Tensor, current_ea
         psi=s.r,
         delta=rudder_rate(s.delta, ui),
     )
+
+
+# --- the container ship and the tanker in current ------------------------------------------------
+# The same rule as for the Mariner: the MSS model acts on the velocity through the water
+# nu_r = nu - nu_c (its u, v replaced by u - u_c, v - v_c); d(nu_c)/dt = psi_dot (v_c, -u_c) is added
+# to the surge and sway accelerations and the current's NED velocity to the position rates. With
+# V_c = 0 every derivative is the MSS model's own (current_north = current_east = 0 adds exact zeros).
+
+
+class ContainerState(NamedTuple):
+    """`container.m`'s state, one (B,) tensor each; u is the absolute surge over ground (m/s)."""
+
+    u: Tensor
+    v: Tensor
+    r: Tensor
+    x: Tensor
+    y: Tensor
+    psi: Tensor
+    p: Tensor  # rad/s, roll rate
+    phi: Tensor  # rad, roll angle
+    delta: Tensor  # rad, actual rudder, settles at +delta_c (positive turns to starboard)
+    n: Tensor  # rpm, shaft speed
+
+
+class TankerState(NamedTuple):
+    """`tanker.m`'s state, one (B,) tensor each; u is the absolute surge over ground (m/s)."""
+
+    u: Tensor
+    v: Tensor
+    r: Tensor
+    x: Tensor
+    y: Tensor
+    psi: Tensor
+    delta: Tensor  # rad, actual rudder, settles at +delta_c (positive delta_c turns to *port*)
+    n: Tensor  # rpm, shaft speed
+
+
+def _body_current(psi: Tensor, current_north: Tensor, current_east: Tensor) -> tuple[Tensor, Tensor]:
+    c, s = torch.cos(psi), torch.sin(psi)
+    return c * current_north + s * current_east, -s * current_north + c * current_east
+
+
+def container_derivatives(
+    s: ContainerState, delta_c: Tensor, current_north: Tensor, current_east: Tensor, shaft_rpm: float
+) -> ContainerState:
+    """Time derivative of the container ship under rudder command delta_c (rad, MSS sign) in a NED current."""
+    u_c, v_c = _body_current(s.psi, current_north, current_east)
+    n_c = torch.full_like(s.n, shaft_rpm)
+    d = container_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.p, s.phi, s.delta, s.n, delta_c, n_c)
+    psi_dot = d[5]
+    return ContainerState(
+        d[0] + psi_dot * v_c, d[1] - psi_dot * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:10]
+    )
+
+
+def tanker_derivatives(
+    s: TankerState, delta_c: Tensor, current_north: Tensor, current_east: Tensor, shaft_rpm: float, depth: float
+) -> TankerState:
+    """Time derivative of the tanker under rudder command delta_c (rad, MSS sign) in a NED current."""
+    u_c, v_c = _body_current(s.psi, current_north, current_east)
+    n_c = torch.full_like(s.n, shaft_rpm)
+    d = tanker_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.delta, s.n, delta_c, n_c, depth)
+    return TankerState(d[0] + s.r * v_c, d[1] - s.r * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:8])
+
+
+STATE_TYPES: dict[str, type] = {"mariner": ShipState, "container": ContainerState, "tanker": TankerState}

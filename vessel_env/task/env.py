@@ -35,7 +35,6 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
-from vessel_env.ships.mariner import DELTA_MAX
 from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
@@ -43,11 +42,12 @@ from vessel_env.task.config import (
     PathKind,
     RewardConfig,
     SSEConfig,
+    VesselConfig,
     check_current_below_ship_speed,
 )
 from vessel_env.task.control_step import REWARD_TERMS, StepParams, control_step, observe
-from vessel_env.task.dynamics import ShipState, current_ned
-from vessel_env.task.path import PathErrors, path_errors, segment_lengths
+from vessel_env.task.dynamics import STATE_TYPES, ShipState, current_ned
+from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_errors, segment_lengths
 
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 # the 7th observation entry with env.observe_rudder: the actual rudder angle, positive as the command
@@ -59,9 +59,10 @@ def observation_names(observe_rudder: bool) -> tuple[str, ...]:
     return OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if observe_rudder else ())
 
 
-SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)
+SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)  # the Mariner's; env.ship_keys for any vessel
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
+PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
 @functools.cache
@@ -78,10 +79,12 @@ def compiled_control_step(params: StepParams) -> Callable:
 
 
 class MarinerPathEnv(EnvBase):
-    """`num_envs` Mariner ships, each following its own straight-line path in its own current.
+    """`num_envs` ships (the Mariner by default), each following its own path in its own current.
 
     Args:
         env, reward, current, sse: the task's typed configuration (`vessel_env.task.config`).
+        vessel: which MSS ship (mariner | container | tanker) and its operating point. The ship's
+            state keys are ("ship", name) for the model's MSS state names (`env.ship_keys`).
         device: where the ships are simulated.
         seed: seed of the env's single `torch.Generator` (start states, paths, currents).
 
@@ -99,6 +102,7 @@ class MarinerPathEnv(EnvBase):
         current: CurrentConfig | None = None,
         sse: SSEConfig | None = None,
         *,
+        vessel: VesselConfig | None = None,
         device: str | torch.device = "cpu",
         seed: int = 0,
     ) -> None:
@@ -106,24 +110,40 @@ class MarinerPathEnv(EnvBase):
         self.reward_cfg = reward if reward is not None else RewardConfig()
         self.current_cfg = current if current is not None else CurrentConfig()
         self.sse_cfg = sse if sse is not None else SSEConfig()
+        self.vessel_cfg = vessel if vessel is not None else VesselConfig()
         for name, cfg, cls in (
             ("env", self.env_cfg, EnvConfig),
             ("reward", self.reward_cfg, RewardConfig),
             ("current", self.current_cfg, CurrentConfig),
             ("sse", self.sse_cfg, SSEConfig),
+            ("vessel", self.vessel_cfg, VesselConfig),
         ):
             if not isinstance(cfg, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(cfg).__name__}")
-        check_current_below_ship_speed(self.env_cfg, self.current_cfg)
+        self.vessel = self.vessel_cfg.model
+        self.nominal_speed = self.vessel_cfg.nominal_speed(self.env_cfg.U0)  # m/s, through the water
+        mariner = self.vessel.name == "mariner"
+        check_current_below_ship_speed(self.env_cfg, self.current_cfg, None if mariner else self.nominal_speed)
         super().__init__(device=device, batch_size=torch.Size([self.env_cfg.num_envs]))
         self.dtype = getattr(torch, self.env_cfg.dtype.value)
+        self.state_type = STATE_TYPES[self.vessel.name]
+        self.ship_keys = tuple(("ship", name) for name in self.state_type._fields)
         path = self.env_cfg.path
+        self.curved = path.curved
         if path.kind == PathKind.waypoints:
             self._fixed_waypoints = torch.tensor(path.waypoints, dtype=self.dtype, device=self.device)
         else:
             self._fixed_waypoints = None
-        self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
-        params = self._step_params()
+        if path.kind == PathKind.random_waypoints:
+            self.n_waypoints = path.legs + 1
+        else:
+            self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
+        self.n_pieces = 2 * self.n_waypoints - 3
+        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, "waypoints", "wp_index")
+        # the state a control step reads, in `control_step`'s argument order (the collector's too)
+        geometry = PIECES_KEY if self.curved else "waypoints"
+        self.step_state_keys = (*self.ship_keys, *CURRENT_KEYS, geometry, "wp_index", "t", "y_ss")
+        params = self._control_step_params = self._step_params()
         self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
@@ -152,6 +172,12 @@ class MarinerPathEnv(EnvBase):
             corridor=cfg.corridor,
             episode_length=cfg.episode_length,
             observe_rudder=cfg.observe_rudder,
+            vessel=self.vessel.name,
+            shaft_rpm=float(self.vessel_cfg.rpm or 0.0),
+            depth=self.vessel_cfg.water_depth,
+            U_nominal=0.0 if self.vessel.name == "mariner" else self.nominal_speed,
+            curved=self.curved,
+            n_pieces=self.n_pieces if self.curved else 0,
         )
 
     # --- specs -------------------------------------------------------------------------------
@@ -162,15 +188,18 @@ class MarinerPathEnv(EnvBase):
         def scalar() -> Unbounded:
             return Unbounded(shape=B, **real)
 
+        last_index = self.n_pieces - 1 if self.curved else N - 2
         state = Composite(
-            ship=Composite({name: scalar() for name in ShipState._fields}, shape=B),
+            ship=Composite({name: scalar() for name in self.state_type._fields}, shape=B),
             current=Composite(V_c=scalar(), beta_c=scalar(), shape=B),
             waypoints=Unbounded(shape=(*B, N, 2), **real),
-            wp_index=Bounded(low=0, high=N - 2, shape=B, dtype=torch.int64, device=self.device),
+            wp_index=Bounded(low=0, high=last_index, shape=B, dtype=torch.int64, device=self.device),
             t=scalar(),
             y_ss=scalar(),
             shape=B,
         )
+        if self.curved:
+            state[PIECES_KEY] = Unbounded(shape=(*B, self.n_pieces, 5), **real)
         observation = state.clone()
         n_obs = len(observation_names(self.env_cfg.observe_rudder))
         observation["observation"] = Unbounded(shape=(*B, n_obs), **real)
@@ -181,7 +210,8 @@ class MarinerPathEnv(EnvBase):
         observation["non_finite"] = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=self.device)
         self.observation_spec = observation
         self.state_spec = state
-        self.action_spec = Bounded(low=-DELTA_MAX, high=DELTA_MAX, shape=(*B, 1), **real)
+        delta_max = self.vessel.delta_max
+        self.action_spec = Bounded(low=-delta_max, high=delta_max, shape=(*B, 1), **real)
         self.reward_spec = Unbounded(shape=(*B, 1), **real)
         self.done_spec = Composite(
             {
@@ -203,7 +233,9 @@ class MarinerPathEnv(EnvBase):
     def _draw_scenario(self) -> dict:
         """A random start near each ship's path, its path, and its current (all rows)."""
         cfg, B = self.env_cfg, self.batch_size
-        if self._fixed_waypoints is None:
+        if cfg.path.kind == PathKind.random_waypoints:
+            waypoints = self._random_waypoints()
+        elif self._fixed_waypoints is None:
             gamma = self._uniform(-math.pi, math.pi)
             end = cfg.path.length * torch.stack([torch.cos(gamma), torch.sin(gamma)], -1)
             waypoints = torch.stack([torch.zeros_like(end), end], dim=-2)
@@ -214,15 +246,10 @@ class MarinerPathEnv(EnvBase):
         y_e0 = self._uniform(-cfg.start_cross_track_max, cfg.start_cross_track_max)
         psi_err = self._uniform(-1.0, 1.0) * math.radians(cfg.start_heading_error_max_deg)
         zero = torch.zeros(B, dtype=self.dtype, device=self.device)
-        ship = ShipState(
-            u=zero,
-            v=zero,
-            r=zero.clone(),
-            x=p0[:, 0] - y_e0 * torch.sin(gamma0),
-            y=p0[:, 1] + y_e0 * torch.cos(gamma0),
-            psi=gamma0 + psi_err,
-            delta=zero.clone(),
-        )
+        ship = {name: zero.clone() for name in self.state_type._fields}
+        ship.update(x=p0[:, 0] - y_e0 * torch.sin(gamma0), y=p0[:, 1] + y_e0 * torch.cos(gamma0), psi=gamma0 + psi_err)
+        if "n" in ship:  # the shaft turns at the speed it is held at
+            ship["n"] = zero + self.vessel_cfg.rpm
         cur = self.current_cfg
         if cur.kind == CurrentKind.random:
             V_c, beta_c = self._uniform(cur.speed_min, cur.speed_max), self._uniform(-math.pi, math.pi)
@@ -230,17 +257,31 @@ class MarinerPathEnv(EnvBase):
             V_c, beta_c = zero + cur.speed, zero + math.radians(cur.direction_deg)
         else:
             V_c, beta_c = zero.clone(), zero.clone()
-        out = {("ship", name): value for name, value in zip(ShipState._fields, ship, strict=True)}
+        out = {("ship", name): value for name, value in ship.items()}
         out.update({("current", "V_c"): V_c, ("current", "beta_c"): beta_c, "waypoints": waypoints})
         out["wp_index"] = torch.zeros(B, dtype=torch.int64, device=self.device)
         return out
+
+    def _random_waypoints(self) -> torch.Tensor:
+        """(B, legs + 1, 2) waypoints from the origin: a random first bearing, then each leg turning by
+        a random angle in +-[turn_deg_min, turn_deg_max], each leg's length drawn in its range."""
+        path, B = self.env_cfg.path, self.batch_size
+        gamma = self._uniform(-math.pi, math.pi)
+        points = [torch.zeros((*B, 2), dtype=self.dtype, device=self.device)]
+        for leg in range(path.legs):
+            if leg > 0:
+                turn = self._uniform(math.radians(path.turn_deg_min), math.radians(path.turn_deg_max))
+                gamma = gamma + torch.where(self._uniform(-1.0, 1.0) < 0, -turn, turn)
+            length = self._uniform(path.leg_length_min, path.leg_length_max)
+            points.append(points[-1] + length.unsqueeze(-1) * torch.stack([torch.cos(gamma), torch.sin(gamma)], -1))
+        return torch.stack(points, dim=-2)
 
     def _reset(self, tensordict: TensorDictBase | None, **kwargs) -> TensorDictBase:
         set_state = bool(kwargs.get("set_state"))
         state = self._draw_scenario()
         given = set()
         if tensordict is not None and set_state:
-            given = {key for key in SCENARIO_KEYS if key in tensordict.keys(include_nested=True)}
+            given = {key for key in self.scenario_keys if key in tensordict.keys(include_nested=True)}
             for key in given:
                 state[key] = self._checked_scenario_value(key, tensordict.get(key))
         # a start not given explicitly moves steadily through the water at U0 (nu_r = 0), so over
@@ -249,8 +290,12 @@ class MarinerPathEnv(EnvBase):
         c, s = torch.cos(state["ship", "psi"]), torch.sin(state["ship", "psi"])
         if ("ship", "u") not in given:
             state["ship", "u"] = c * current_north + s * current_east
+            if self.vessel.absolute_surge:
+                state["ship", "u"] = state["ship", "u"] + self.nominal_speed
         if ("ship", "v") not in given:
             state["ship", "v"] = -s * current_north + c * current_east
+        if self.curved:
+            state[PIECES_KEY] = fillet_pieces(state["waypoints"], self.env_cfg.path.turn_radius)
         reset = None if tensordict is None else tensordict.get("_reset", None)
         if reset is not None and not set_state:
             # partial reset: rows not asked for keep their state when it is given
@@ -260,13 +305,19 @@ class MarinerPathEnv(EnvBase):
                 if old is not None:
                     m = mask.view(-1, *([1] * (value.ndim - 1)))
                     state[key] = torch.where(m, value, old)
-        ship = ShipState(*(state[k] for k in SHIP_KEYS))
+        ship = self.state_type(*(state[k] for k in self.ship_keys))
         waypoints, wp_index = state["waypoints"], state["wp_index"]
-        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        if self.curved:
+            errors = piece_errors(ship.x, ship.y, state[PIECES_KEY], wp_index)
+        else:
+            errors = path_errors(ship.x, ship.y, waypoints, wp_index)
         # state entries are distinct tensors: a compiled step given aliased inputs (one zero tensor as
         # t and y_ss) would be guarded and compiled a second time for the first step of an episode
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
-        psi_tilde, observation, finite = observe(ship, errors, zero, self.env_cfg.U0, self.env_cfg.observe_rudder)
+        params = self._control_step_params
+        psi_tilde, observation, finite = observe(
+            ship, errors, zero, params.U0, params.observe_rudder, params.vessel, params.U_nominal
+        )
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(
             ship,
@@ -281,6 +332,7 @@ class MarinerPathEnv(EnvBase):
             delta_c=zero.clone(),
             reward_terms=dict.fromkeys(REWARD_TERMS, zero),
             non_finite=~finite.unsqueeze(-1),
+            **({PIECES_KEY: state[PIECES_KEY]} if self.curved else {}),
             done=done,
             terminated=done.clone(),
             truncated=done.clone(),
@@ -292,7 +344,13 @@ class MarinerPathEnv(EnvBase):
             raise ValueError(f"scenario {key!r} must have shape {tuple(expected.shape)}, got {tuple(value.shape)}")
         value = value.to(device=self.device, dtype=expected.dtype)
         radius = self.env_cfg.path.switch_radius
-        if key == "waypoints" and (segment_lengths(value) < radius).any():
+        if key == "waypoints" and self.curved:
+            turn_radius = self.env_cfg.path.turn_radius
+            if (fillet_pieces(value, turn_radius)[..., 4] < -1e-6).any():
+                raise ValueError(
+                    f"scenario waypoints: a leg is too short for arcs of path.turn_radius = {turn_radius} m"
+                )
+        elif key == "waypoints" and (segment_lengths(value) < radius).any():
             raise ValueError(f"scenario waypoints: a segment is shorter than path.switch_radius = {radius} m")
         return value
 
@@ -305,7 +363,7 @@ class MarinerPathEnv(EnvBase):
         """
         td = TensorDict(batch_size=self.batch_size, device=self.device)
         names = {
-            **{k[-1]: k for k in SHIP_KEYS},
+            **{k[-1]: k for k in self.ship_keys},
             **{k[-1]: k for k in CURRENT_KEYS},
             "waypoints": "waypoints",
             "wp_index": "wp_index",
@@ -322,11 +380,12 @@ class MarinerPathEnv(EnvBase):
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
         ui = action.squeeze(-1)
-        ship0 = ShipState(*(tensordict.get(k) for k in SHIP_KEYS))
+        ship0 = self.state_type(*(tensordict.get(k) for k in self.ship_keys))
         V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
         waypoints = tensordict.get("waypoints")
+        geometry = tensordict.get(PIECES_KEY) if self.curved else waypoints
         step = self._control_step(
-            ship0, ui, V_c, beta_c, waypoints, tensordict.get("wp_index"), tensordict.get("t"), tensordict.get("y_ss")
+            ship0, ui, V_c, beta_c, geometry, tensordict.get("wp_index"), tensordict.get("t"), tensordict.get("y_ss")
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
         return self._output(
@@ -343,6 +402,7 @@ class MarinerPathEnv(EnvBase):
             reward_terms=dict(zip(REWARD_TERMS, step.reward_terms, strict=True)),
             reward=step.reward.unsqueeze(-1),
             non_finite=step.non_finite.bool().unsqueeze(-1),
+            **({PIECES_KEY: geometry} if self.curved else {}),
             terminated=terminated,
             truncated=truncated,
             done=terminated | truncated,

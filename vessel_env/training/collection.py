@@ -35,11 +35,9 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.task.dynamics import ShipState
-from vessel_env.task.env import CURRENT_KEYS, SHIP_KEYS, MarinerPathEnv
+from vessel_env.task.env import MarinerPathEnv
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
-STATE_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index", "t", "y_ss")
 COLLECTED_KEYS = (
     "observation",
     "action",
@@ -129,6 +127,9 @@ class FusedCollector:
         # with `env.compile` by `compiled_control_step`, shared with the evaluation env)
         self._explore = compile_or_eager(explore, "the exploration policy", dynamic=False) if compile else explore
         self._control_step = base._control_step
+        # the state a control step reads (ship, current, path geometry, active piece, t, y_ss), in order
+        self._state_keys = base.step_state_keys
+        self._state_type, self._n_ship = base.state_type, len(base.ship_keys)
 
     @property
     def frames_per_batch(self) -> int:
@@ -142,7 +143,7 @@ class FusedCollector:
         is_init = torch.ones((*B, 1), dtype=torch.bool, device=env.device)
         noise = torch.zeros((*B, 1), dtype=observation.dtype, device=env.device)
         noise_steps = torch.zeros(B, dtype=torch.int64, device=env.device)
-        return observation, [td.get(k) for k in STATE_KEYS], is_init, noise, noise_steps
+        return observation, [td.get(k) for k in self._state_keys], is_init, noise, noise_steps
 
     @torch.no_grad()
     def warm_up(self) -> None:
@@ -179,7 +180,8 @@ class FusedCollector:
             ):
                 out[key].append(value)
             observation = step.observation
-            state = [*step.ship, *state[7:9], state[9], step.wp_index, step.t, step.y_ss]
+            n = self._n_ship
+            state = [*step.ship, *state[n : n + 3], step.wp_index, step.t, step.y_ss]
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
@@ -188,17 +190,18 @@ class FusedCollector:
 
     def _step(self, observation, is_init, noise, noise_steps, gaussian, state: list[Tensor]):
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
-        step = self._control_step(ShipState(*state[:7]), action.squeeze(-1), *state[7:])
+        n = self._n_ship
+        step = self._control_step(self._state_type(*state[:n]), action.squeeze(-1), *state[n:])
         return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: list[Tensor], done: Tensor):
         """New starts for the done rows (the env's partial reset); the other rows keep their state."""
-        td = TensorDict(dict(zip(STATE_KEYS, state, strict=True)), batch_size=self.env.batch_size)
+        td = TensorDict(dict(zip(self._state_keys, state, strict=True)), batch_size=self.env.batch_size)
         reset = self.env.reset(td.set("observation", observation).set("_reset", done), set_state=False)
         rows = done.squeeze(-1)
 
         def merged(key, old: Tensor) -> Tensor:
             return torch.where(rows.view(-1, *([1] * (old.ndim - 1))), reset.get(key), old)
 
-        state = [merged(key, old) for key, old in zip(STATE_KEYS, state, strict=True)]
+        state = [merged(key, old) for key, old in zip(self._state_keys, state, strict=True)]
         return merged("observation", observation), state, done.clone()
