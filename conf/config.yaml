@@ -7,6 +7,8 @@ defaults:
   - reward: boundary
   - current: none
   - sse: "off"
+  - vessel: mariner
+  - path: line
   - agent: ddpg
   - exploration: ou
   - train: default

@@ -15,14 +15,20 @@ Nominal operating points (documented choices; `steady_speed` computes the speed 
 
 Nomoto (first-order, r/delta = K / (1 + T s)) per vessel, for the heading autopilot's pole
 placement. The Mariner keeps MSS SIMmariner's K = 0.185 1/s, T = 107.3 s (the paper's baseline);
-the others are least-squares fits (`vessel_env.ships.nomoto`) of a +-2 deg rudder step at the
+the others are least-squares fits (`vessel_env.task.nomoto`) of a +-2 deg rudder step at the
 nominal operating point, 800 s (container) or 1500 s (tanker), the response to -2 deg subtracted and
-halved so that any bias cancels. `tests/test_vessels.py` refits them.
+halved so that any bias cancels. `tests/test_vessels.py` refits them. The same fit gives the Mariner
+K = 0.1147 1/s, T = 46.8 s: SIMmariner's values are not a fit of this kind (a 2 deg step of the
+nonlinear model), and are kept because they are the paper's baseline.
+
+    vessel     K (1/s)   T (s)   how
+    mariner    0.185     107.3   MSS SIMmariner.m (a fit as below: 0.1147, 46.8)
+    container  0.1206    56.36   fit_nomoto, +-2 deg, 80 rpm, 800 s
+    tanker     0.1371    247.5   fit_nomoto, +-2 deg, 80 rpm, 100 m depth, 1500 s
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from vessel_env.ships import container, mariner, tanker
@@ -75,8 +81,8 @@ CONTAINER = VesselModel(
     absolute_surge=True,
     shaft_rpm=80.0,
     shaft_rpm_max=container.N_MAX,
-    nomoto_K=math.nan,  # filled in below from the documented fit
-    nomoto_T=math.nan,
+    nomoto_K=0.1206,  # vessel_env.task.nomoto.fit_nomoto (module docstring)
+    nomoto_T=56.36,
 )
 TANKER = VesselModel(
     name="tanker",
@@ -91,8 +97,8 @@ TANKER = VesselModel(
     absolute_surge=True,
     shaft_rpm=80.0,
     shaft_rpm_max=tanker.N_MAX,
-    nomoto_K=math.nan,
-    nomoto_T=math.nan,
+    nomoto_K=0.1371,
+    nomoto_T=247.5,
 )
 
 VESSELS: dict[str, VesselModel] = {v.name: v for v in (MARINER, CONTAINER, TANKER)}

@@ -5,10 +5,12 @@ Guidance (MSS `GNC/LOSchi.m`, `GNC/ILOSpsi.m`; MODEL.md §2; Børhaug, Pavlov & 
     ILOS  psi_d = gamma_p - atan((y_e + kappa * y_int) / Delta),
           y_int' = Delta * y_e / (Delta^2 + (y_e + kappa * y_int)^2), not reset on switching
 Heading autopilot (MSS `SIMmariner.m`, Fossen 2021 §15.3.4): PID by pole placement on the Nomoto
-model K = 0.185 1/s, T = 107.3 s with omega_n = 0.05 rad/s:
+model (the Mariner's K = 0.185 1/s, T = 107.3 s; every vessel's own, `vessel_env.ships.vessels`) with
+omega_n = 0.05 rad/s:
     ui = -Kp * (e + Td * (r - r_d) + e_int / Ti),  e = ssa(psi - psi_d),
     Kp = 1.45, Td = 36.27 s, Ti = 200 s; conditional integration (no windup while saturated).
-The desired yaw rate r_d is the rate of psi_d along the path, from the cross-track rate.
+The desired yaw rate r_d is the rate of psi_d along the path: the path's own turn rate on an arc
+(r - psi_tilde_dot from the observation; 0 on a line) plus the LOS term from the cross-track rate.
 
 With `reference_model=True` the heading loop is SIMmariner's whole one (MODEL.md §3): the LOS
 heading is the set-point of MSS `refModel.m` (3rd order, omega_d = 0.1 rad/s, zeta_d = 1, desired
@@ -31,6 +33,7 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from vessel_env.ships.mariner import DELTA_MAX, L_PP
+from vessel_env.ships.vessels import VESSELS
 from vessel_env.task.path import wrap_to_pi
 
 NOMOTO_K = 0.185  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
@@ -39,6 +42,8 @@ NOMOTO_T = 107.3  # s, SIMmariner's Nomoto time constant
 
 @dataclass
 class LOSConfig:
+    """LOS/ILOS and the heading PID; the defaults are the Mariner's (`for_vessel` gives any vessel's)."""
+
     lookahead: float = 3.0 * L_PP  # m, Delta: three ship lengths (Martinsen & Lekkas 2018)
     kappa: float = 0.0  # ILOS integral gain; 0 gives plain LOS
     omega_n: float = 0.05  # rad/s, heading-loop natural frequency for the pole placement
@@ -47,6 +52,16 @@ class LOSConfig:
     omega_ref: float = 0.1  # rad/s, reference model's natural frequency (SIMmariner)
     zeta_ref: float = 1.0
     r_max: float = math.radians(1.0)  # rad/s, the reference model's rate limit
+    nomoto_K: float = NOMOTO_K  # 1/s, the vessel's Nomoto model the PID is placed on
+    nomoto_T: float = NOMOTO_T  # s
+    delta_max: float = DELTA_MAX  # rad, the vessel's rudder limit (the command's saturation)
+
+    @classmethod
+    def for_vessel(cls, name: str, **overrides) -> LOSConfig:
+        """The LOS of a vessel: look-ahead 3 of its lengths, its Nomoto model and rudder limit."""
+        v = VESSELS[name]
+        values = dict(lookahead=3.0 * v.length, nomoto_K=v.nomoto_K, nomoto_T=v.nomoto_T, delta_max=v.delta_max)
+        return cls(**{**values, **overrides})
 
     def __post_init__(self) -> None:
         if self.lookahead <= 0:
@@ -57,8 +72,9 @@ class LOSConfig:
     @property
     def gains(self) -> tuple[float, float, float]:
         """(Kp, Td s, Ti s) by pole placement on the Nomoto model (MSS SIMmariner)."""
-        kp = NOMOTO_T / NOMOTO_K * self.omega_n**2
-        td = NOMOTO_T / (NOMOTO_K * kp) * (2 * self.zeta * self.omega_n - 1 / NOMOTO_T)
+        K, T = self.nomoto_K, self.nomoto_T
+        kp = T / K * self.omega_n**2
+        td = T / (K * kp) * (2 * self.zeta * self.omega_n - 1 / T)
         return kp, td, 10.0 / self.omega_n
 
 
@@ -75,7 +91,7 @@ class LOSAutopilot(TensorDictModuleBase):
 
     def __init__(self, cfg: LOSConfig, control_interval: float) -> None:
         super().__init__()
-        self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", "is_init"]
+        self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", ("ship", "r"), "is_init"]
         self.out_keys = ["action", ("los", "y_int"), ("los", "e_int")]
         if cfg.reference_model:
             self.out_keys += [("los", "psi_d"), ("los", "r_d"), ("los", "a_d")]
@@ -86,7 +102,8 @@ class LOSAutopilot(TensorDictModuleBase):
         cfg, h = self.cfg, self.h
         y_e, gamma_p, psi_tilde = td["y_e"], td["gamma_p"], td["psi_tilde"]
         obs = td["observation"]
-        r, y_e_dot = obs[..., 3], obs[..., 1]
+        r, y_e_dot = td["ship", "r"], obs[..., 1]
+        gamma_p_dot = r - obs[..., 3]  # psi_tilde_dot = r - gamma_p_dot: exactly 0 on a straight line
         zero = torch.zeros_like(y_e)
         fresh = td.get("is_init", None)
         fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
@@ -101,7 +118,7 @@ class LOSAutopilot(TensorDictModuleBase):
             r_d = torch.where(fresh, r, td.get(("los", "r_d"), r))
             a_d = torch.where(fresh, zero, td.get(("los", "a_d"), zero))
             e = wrap_to_pi(psi - psi_d)
-            feed_forward = (NOMOTO_T * a_d + r_d) / NOMOTO_K
+            feed_forward = (cfg.nomoto_T * a_d + r_d) / cfg.nomoto_K
             u = feed_forward - kp * (e + td_ * (r - r_d) + e_int / ti)
             w, z = cfg.omega_ref, cfg.zeta_ref  # refModel.m, advanced by Euler
             jerk = w**3 * wrap_to_pi(psi_los - psi_d) - (2 * z + 1) * w**2 * r_d - (2 * z + 1) * w * a_d
@@ -112,10 +129,11 @@ class LOSAutopilot(TensorDictModuleBase):
             # heading error from psi_tilde = ssa(psi - gamma_p), so no unwrapped heading is needed
             e = wrap_to_pi(psi_tilde + gamma_p - psi_los)
             ey = y_e + cfg.kappa * y_int
-            r_d = -cfg.lookahead * y_e_dot / (cfg.lookahead**2 + ey**2)  # d/dt of -atan(y_e / Delta)
+            # d/dt of gamma_p - atan(y_e / Delta): the path's turn rate (0 on a line) and the LOS term
+            r_d = gamma_p_dot + -cfg.lookahead * y_e_dot / (cfg.lookahead**2 + ey**2)
             u = -kp * (e + td_ * (r - r_d) + e_int / ti)
-        ui = u.clamp(-DELTA_MAX, DELTA_MAX)
-        saturated = (u.abs() > DELTA_MAX) & (torch.sign(e) == -torch.sign(u))
+        ui = u.clamp(-cfg.delta_max, cfg.delta_max)
+        saturated = (u.abs() > cfg.delta_max) & (torch.sign(e) == -torch.sign(u))
         td.set("action", ui.unsqueeze(-1))
         td.set(("los", "y_int"), y_int + h * y_int_dot)
         td.set(("los", "e_int"), torch.where(saturated, e_int, e_int + h * e))
@@ -123,8 +141,15 @@ class LOSAutopilot(TensorDictModuleBase):
 
 
 def los_policy(
-    lookahead: float = 3.0 * L_PP, kappa: float = 0.0, control_interval: float = 1.0, reference_model: bool = False
+    lookahead: float | None = None,
+    kappa: float = 0.0,
+    control_interval: float = 1.0,
+    reference_model: bool = False,
+    vessel: str = "mariner",
 ) -> LOSAutopilot:
     """LOS (kappa = 0) or ILOS with the SIMmariner heading PID (and with `reference_model` its
-    reference model and feed-forward), as a TensorDict policy."""
-    return LOSAutopilot(LOSConfig(lookahead=lookahead, kappa=kappa, reference_model=reference_model), control_interval)
+    reference model and feed-forward), as a TensorDict policy, for a vessel (look-ahead 3 of its
+    lengths unless given, PID placed on its Nomoto model, its rudder limit)."""
+    overrides = {} if lookahead is None else {"lookahead": lookahead}
+    cfg = LOSConfig.for_vessel(vessel, kappa=kappa, reference_model=reference_model, **overrides)
+    return LOSAutopilot(cfg, control_interval)

@@ -126,7 +126,7 @@ def piece_errors(x: Tensor, y: Tensor, pieces: Tensor, index: Tensor) -> PathErr
     rho = torch.hypot(wx, wy)
     theta = torch.atan2(sign * wx, -sign * wy)  # tangent angle at the closest point of the circle
     gamma_p = torch.where(is_arc, wrap_to_pi(theta), wrap_to_pi(gamma0))
-    x_e = torch.where(is_arc, wrap_to_pi(theta - gamma0) * radius, ex * c + ey * s)
+    x_e = torch.where(is_arc, sign * wrap_to_pi(theta - gamma0) * radius, ex * c + ey * s)
     y_e = torch.where(is_arc, sign * (radius - rho), -ex * s + ey * c)
     curvature = torch.where(is_arc, sign / rho.clamp_min(1e-6), 0.0)
     return PathErrors(gamma_p, x_e, y_e, length, curvature)

@@ -133,6 +133,7 @@ def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = Non
         cfg.reward,
         cfg.current,
         cfg.sse,
+        vessel=cfg.vessel,
         device=cfg.train.device,
         seed=cfg.train.seed if seed is None else seed,
     )

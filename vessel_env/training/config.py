@@ -21,9 +21,13 @@ from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
     EnvConfig,
+    PathConfig,
+    PathKind,
     RewardConfig,
     RewardKind,
     SSEConfig,
+    VesselConfig,
+    VesselName,
     _require,
     _require_finite,
     check_current_below_ship_speed,
@@ -182,11 +186,22 @@ class Config:
     reward: RewardConfig = field(default_factory=RewardConfig)
     current: CurrentConfig = field(default_factory=CurrentConfig)
     sse: SSEConfig = field(default_factory=SSEConfig)
+    vessel: VesselConfig = field(default_factory=VesselConfig)
     agent: AgentConfig = field(default_factory=AgentConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
+
+
+def curved_path() -> PathConfig:
+    """`path=curved`: three legs of 4.5-5.5 km turning by 30-90 deg, corners rounded at 2 km radius.
+
+    The radius is the tanker's: at its 10 deg rudder limit it turns at ~0.006 rad/s while slowing to
+    ~3 m/s (MSS tanker.m, 70 rpm), so a 1 km arc at 8 m/s (0.008 rad/s) is beyond it."""
+    return PathConfig(
+        kind=PathKind.random_waypoints, turn_radius=2000.0, legs=3, leg_length_min=4500.0, leg_length_max=5500.0
+    )
 
 
 def register_configs() -> None:
@@ -199,6 +214,12 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
+    cs.store(group="vessel", name="mariner", node=VesselConfig(name=VesselName.mariner))
+    cs.store(group="vessel", name="container", node=VesselConfig(name=VesselName.container))
+    cs.store(group="vessel", name="tanker", node=VesselConfig(name=VesselName.tanker))
+    # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
+    cs.store(group="path", name="line", node=PathConfig(), package="env.path")
+    cs.store(group="path", name="curved", node=curved_path(), package="env.path")
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     cs.store(group="agent", name="ddpg", node=AgentConfig)
@@ -223,7 +244,8 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
         unknown = _leaf_keys(OmegaConf.to_container(cfg)) - structured
         if unknown:
             raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
-    check_current_below_ship_speed(obj.env, obj.current)
+    mariner = obj.vessel.name == VesselName.mariner
+    check_current_below_ship_speed(obj.env, obj.current, None if mariner else obj.vessel.nominal_speed(obj.env.U0))
     return obj
 
 

@@ -267,7 +267,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             say("LOS on the evaluation scenarios (the bar to clear) ...")
             with clock("evaluation"):
                 los = episode_metrics(
-                    run_episode(eval_env, los_policy(control_interval=cfg.env.control_interval), seed=cfg.eval.seed)
+                    run_episode(
+                        eval_env,
+                        los_policy(control_interval=cfg.env.control_interval, vessel=cfg.vessel.name.value),
+                        seed=cfg.eval.seed,
+                    )
                 )
             state["los_return"] = los["return"]
             say(f"  LOS return {los['return']:.1f} per ship")
@@ -391,7 +395,9 @@ def check_resume_config(saved: dict, cfg: Config, run: str) -> None:
     a different run from the saved state, silently; the error lists every differing key.
     """
     now = _flat(OmegaConf.to_container(OmegaConf.structured(cfg), enum_to_str=True))
-    before = _flat(saved)
+    # a key the saved run predates (a later version's option) counts as having had its default
+    defaults = _flat(OmegaConf.to_container(OmegaConf.structured(Config()), enum_to_str=True))
+    before = {**defaults, **_flat(saved)}
     changed = [
         f"{key}: {before.get(key, '<absent>')!r} -> {now.get(key, '<absent>')!r}"
         for key in sorted(set(now) | set(before))
