@@ -1,10 +1,23 @@
 """Deep-RL straight-path following for the Mariner-class vessel of Fossen's MSS."""
 
+from vessel_env.ships.container import container
 from vessel_env.ships.mariner import mariner
-from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig
+from vessel_env.ships.tanker import tanker
+from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig, VesselConfig
 from vessel_env.task.env import MarinerPathEnv
 
-__all__ = ["CurrentConfig", "EnvConfig", "MarinerPathEnv", "PathConfig", "RewardConfig", "SSEConfig", "mariner"]
+__all__ = [
+    "CurrentConfig",
+    "EnvConfig",
+    "MarinerPathEnv",
+    "PathConfig",
+    "RewardConfig",
+    "SSEConfig",
+    "VesselConfig",
+    "container",
+    "mariner",
+    "tanker",
+]
 
 try:  # the optional extra `.[gym]`: make gym.make("MarinerPath-v0") work after `import vessel_env`
     import gymnasium as _gym

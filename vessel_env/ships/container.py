@@ -20,8 +20,9 @@ Input ui = [delta_c (rad), n_c (rpm)]; positive delta_c gives positive r (a star
 Rudder saturated at 10 deg, rate-limited at 5 deg/s; shaft command saturated at 160 rpm.
 
 MSS raises an error for U <= 0 or n <= 0; `container` does the same (`ValueError`). Inside the
-env (`container_rates(..., strict=False)`) U is floored at `U_MIN` and n at `N_MIN` instead, so a
-stopped ship stays finite (a documented clamp, never NaN).
+env (`container_rates(..., strict=False)`) U is floored at `U_MIN`, n at `N_MIN`, the advance ratio at
+`J_MIN` and the rudder inflow at `UR_MIN` instead, so a stopped ship stays finite (documented clamps,
+far outside normal running, never NaN).
 
 Elementwise over arbitrary batch shapes, any dtype and device.
 """
@@ -40,6 +41,8 @@ DELTA_DOT_MAX = math.radians(5.0)  # rad/s, rudder rate limit
 N_MAX = 160.0  # rpm, shaft command saturation
 U_MIN = 0.1  # m/s, speed floor of the env's non-strict model (MSS raises for U <= 0)
 N_MIN = 1.0  # rpm, shaft-speed floor of the env's non-strict model (MSS raises for n <= 0)
+J_MIN = 1e-3  # advance-ratio floor of the non-strict model (J -> 0 at rest; normal running J ~ 0.5)
+UR_MIN = 1e-6  # non-dimensional rudder inflow floor of the non-strict model
 
 # --- Non-dimensional masses and inertias (Son & Nomoto; MSS values) ---------------------------
 _m, _mx, _my = 0.00792, 0.000238, 0.007049
@@ -135,8 +138,12 @@ def container_rates(
     vR = _ga * vn + _cRr * rn + _cRrrr * rn**3 + _cRrrv * rn**2 * vn
     uP = un * ((1 - _wp) + _tau * ((vn + _xp * rn) ** 2 + _cpv * vn + _cpr * rn))
     J = uP * U / (n_rps * _D)
+    if not strict:  # a ship at rest: J -> 0 and uR -> 0 would make uR and atan(vR / uR) NaN
+        J = torch.where(J.abs() < J_MIN, J_MIN, J)
     KT = 0.527 - 0.455 * J
     uR = uP * _epsilon * torch.sqrt(1 + 8 * _kk * KT / (math.pi * J**2))
+    if not strict:
+        uR = torch.where(uR.abs() < UR_MIN, UR_MIN, uR)
     alphaR = delta + torch.atan(vR / uR)
     FN = -((6.13 * _Delta) / (_Delta + 2.25)) * (_AR / L**2) * (uR**2 + vR**2) * torch.sin(alphaR)
     T = 2 * _rho * _D**4 / (U**2 * L**2 * _rho) * KT * n_rps * n_rps.abs()

@@ -8,7 +8,9 @@ command, `tanker.m` to port (MSS's SIMtanker passes -delta_c), so `command_sign`
 the model's input. The models' actual rudder angles differ in sign too (the Mariner's settles at
 -ui, the others' at +delta_c); `rudder_sign` maps it back to the action's sign.
 
-Nominal operating points (documented choices; `steady_speed` computes the speed from the model):
+Nominal operating points (documented choices; `steady_speed` computes the straight-running speed,
+v = r = delta = 0, from the model; the tanker, like the Mariner, has a thrust-induced sway force
+and yaw moment (YT, NT in tanker.m), so at zero rudder it turns slowly and the speed is approximate):
     mariner    U0 = 7.7175 m/s (15 kn), mariner.m's own nominal speed (its u is a perturbation)
     container  80 rpm -> 8.377 m/s in straight running (Son & Nomoto's ship; 160 rpm is the limit)
     tanker     80 rpm (MSS's nominal propeller speed), 100 m water depth -> 8.125 m/s (design 8.23 m/s)
