@@ -30,7 +30,7 @@ def save_atomic(state: dict, path: Path) -> Path:
     return path
 
 
-def load_checkpoint(run_dir: str | Path) -> dict:
+def load_checkpoint(run_dir: str | Path, key: str = "train.resume") -> dict:
     """The run's last checkpoint, loaded with `weights_only=True`: tensors and plain Python types only.
 
     A checkpoint holds state dicts, counters, metric rows, RNG states and the config with its
@@ -39,15 +39,46 @@ def load_checkpoint(run_dir: str | Path) -> dict:
     """
     path = Path(run_dir) / "checkpoints" / "last.pt"
     if not path.is_file():
-        raise FileNotFoundError(f"train.resume={run_dir!s}: no checkpoint at {path}")
+        raise FileNotFoundError(f"{key}={run_dir!s}: no checkpoint at {path}")
     try:
         return torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:  # torch raises UnpicklingError, RuntimeError, EOFError... by the kind of damage
         cause = (str(err).strip().splitlines() or [type(err).__name__])[-1][:300]
         raise ValueError(
-            f"train.resume={run_dir!s}: {path} is not a loadable checkpoint ({type(err).__name__}: {cause}); "
+            f"{key}={run_dir!s}: {path} is not a loadable checkpoint ({type(err).__name__}: {cause}); "
             "checkpoints load with weights_only=True (tensors and plain Python types only)"
         ) from None
+
+
+# the networks' weights a transfer copies; the actor's output bounds stay the new vessel's
+_BOUND_SUFFIXES = (".action_low", ".action_high")
+
+
+def init_from_run(loss: nn.Module, run_dir: str | Path) -> dict:
+    """Load another run's actor, critic and target networks into `loss` (DDPGLoss) for `train.init_from`.
+
+    Every weight must fit: a different observation layout (env.observe_rudder) or network size gives
+    one error naming the mismatching entries. Returns the source run's saved config.
+    """
+    source = load_checkpoint(run_dir, key="train.init_from")
+    weights = {k: v for k, v in source["loss"].items() if not k.endswith(_BOUND_SUFFIXES)}
+    own = loss.state_dict()
+    bad = [
+        f"{k}: {tuple(v.shape)} there, {tuple(own[k].shape)} here"
+        for k, v in weights.items()
+        if k in own and tuple(v.shape) != tuple(own[k].shape)
+    ]
+    missing = sorted(set(own) - set(weights) - {k for k in own if k.endswith(_BOUND_SUFFIXES)})
+    if bad or missing:
+        was = source["config"].get("env", {}).get("observe_rudder")
+        raise ValueError(
+            f"train.init_from={run_dir!s}: its networks do not fit this run's (observation layout or network "
+            f"sizes differ; it was trained with env.observe_rudder={was}): "
+            + "; ".join(bad[:4] + [f"missing {k}" for k in missing[:4]])
+        )
+    own.update(weights)
+    loss.load_state_dict(own)
+    return source["config"]
 
 
 INPUT_UNITS = ("m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge perturbation about U0)", "m/s")

@@ -127,6 +127,10 @@ class TrainConfig:
     compile_update: bool = False
     progress: bool = True
     resume: str | None = None  # a run directory to continue
+    # a run directory whose final actor and critic (and their targets) start this run: transfer to
+    # another vessel, path or current. Optimisers, replay buffer and counters start afresh; the action
+    # bounds are this run's vessel's. The observation layout and network sizes must match.
+    init_from: str | None = None
 
     def __post_init__(self) -> None:
         _require_finite(self, "train")
@@ -135,6 +139,12 @@ class TrainConfig:
             _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
         _require(0 <= self.seed < 2**63, "train.seed", "must be in [0, 2**63)", self.seed)
+        _require(
+            not (self.resume and self.init_from),
+            "train.init_from",
+            "cannot be combined with train.resume (a resumed run already has its weights)",
+            self.init_from,
+        )
 
 
 @dataclass

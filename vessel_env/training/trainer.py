@@ -40,7 +40,7 @@ from vessel_env.training.builders import (
     make_multistep,
     make_replay_buffer,
 )
-from vessel_env.training.checkpoint import export_actor, load_checkpoint, save_atomic
+from vessel_env.training.checkpoint import export_actor, init_from_run, load_checkpoint, save_atomic
 from vessel_env.training.config import Config, annealing_frames, to_config, updates_per_iteration
 
 METRIC_FIELDS = (
@@ -220,6 +220,10 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         "opt_actor": agent.opt_actor,
         "opt_critic": agent.opt_critic,
     }
+    if cfg.train.init_from and not resume:
+        source = init_from_run(agent.loss, cfg.train.init_from)
+        vessel, path = source.get("vessel", {}).get("name", "mariner"), source["env"]["path"]["kind"]
+        init_message = f"starting from {cfg.train.init_from} (trained on vessel={vessel}, path kind {path})"
     if resume:
         for name, module in modules.items():
             module.load_state_dict(resume[name])
@@ -250,6 +254,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     metrics = MetricsCSV(run_dir / "metrics.csv", state["metrics"], tracker)
     actor_extra = {"config": "config_resolved.yaml"}
     say = _status_printer(cfg.train.progress, run_dir / "train.log")
+    if cfg.train.init_from and not resume:
+        say(init_message)
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None

@@ -1,0 +1,219 @@
+"""Policy transfer between vessels and path kinds: zero-shot, then after a short fine-tuning.
+
+A *target* is "<vessel>:<path>" with vessel in mariner | container | tanker and path in line |
+curved (the `path` config group's options). Every trained run is evaluated on every target, on the
+same random starts (the training's evaluation: `eval.num_envs` ships drawn with `eval.seed`, the
+run's reward and current), beside the vessel's own LOS. Fine-tuning trains `finetune_iterations`
+iterations from the run's networks (`train.init_from`) on each target the run was not trained on.
+
+Metrics per (trained-on, evaluated-on): return (the run's reward, summed per ship over the episode,
+mean over ships), settled |y_e| (m, mean over each ship's last 200 s), rudder activity (mean |actual
+rudder rate|, deg/s), and the fraction of ships that left the corridor.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from vessel_env.study.evaluation import episode_metrics, run_episode
+from vessel_env.study.reproduction import load_policy
+from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
+from vessel_env.task.guidance import los_policy
+
+PATHS = ("line", "curved")
+DEFAULT_TARGETS = [f"{v.value}:{p}" for p in PATHS for v in VesselName]
+METRICS = {
+    "return": "return",
+    "steady_abs_y_e": "settled |y_e| (m)",
+    "mean_abs_delta_dot": "rudder rate (deg/s)",
+    "terminated_fraction": "left corridor",
+}
+
+
+@dataclass
+class TransferConfig:
+    """pipelines/transfer.py: which runs to transfer, to which targets, and how long to fine-tune."""
+
+    runs: list[str] = field(default_factory=list)  # training run directories
+    targets: list[str] = field(default_factory=lambda: list(DEFAULT_TARGETS))  # "<vessel>:<path>"
+    finetune: bool = True
+    finetune_iterations: int = 5  # iterations of the default run (16 ships x 1000 s each) per target
+    eval_num_envs: int = 16
+    eval_seed: int = 2018
+    # where the fine-tuning runs go (finished ones are skipped, so an interrupted study resumes)
+    finetune_root: str = "outputs/transfer/finetune"
+
+    def __post_init__(self) -> None:
+        _require(len(self.runs) >= 1, "runs", "needs at least one training run directory", self.runs)
+        for target in self.targets:
+            parse_target(target)
+        _require(self.finetune_iterations >= 1, "finetune_iterations", "must be >= 1", self.finetune_iterations)
+        _require(self.eval_num_envs >= 1, "eval_num_envs", "must be >= 1", self.eval_num_envs)
+
+
+def parse_target(target: str) -> tuple[str, str]:
+    vessel, _, path = target.partition(":")
+    vessels = [v.value for v in VesselName]
+    if vessel not in vessels or path not in PATHS:
+        raise ValueError(f"targets: {target!r} must be <vessel>:<path> with vessel in {vessels} and path in {PATHS}")
+    return vessel, path
+
+
+def run_target(config: dict) -> str:
+    """The "<vessel>:<path>" a run was trained on, from its resolved config."""
+    vessel = config.get("vessel", {}).get("name", "mariner")
+    return f"{vessel}:{'curved' if float(config['env']['path'].get('turn_radius', 0.0)) > 0 else 'line'}"
+
+
+def target_env(target: str, config: dict, num_envs: int, seed: int):
+    """The evaluation env of a target for a run: the target's vessel and path, the run's reward,
+    current and observation layout."""
+    from torchrl.envs import InitTracker, TransformedEnv
+
+    from vessel_env.task.env import MarinerPathEnv
+    from vessel_env.training.config import curved_path
+
+    vessel, path = parse_target(target)
+    env_cfg = EnvConfig(
+        num_envs=num_envs,
+        observe_rudder=bool(config["env"].get("observe_rudder", False)),
+        path=curved_path() if path == "curved" else EnvConfig().path,
+    )
+    reward = RewardConfig(**{k: v for k, v in config["reward"].items()})
+    current = CurrentConfig(**config["current"])
+    base = MarinerPathEnv(env_cfg, reward, current, vessel=VesselConfig(name=vessel), seed=seed)
+    return TransformedEnv(base, InitTracker())
+
+
+def evaluate_on(policy, target: str, config: dict, cfg: TransferConfig) -> dict[str, float]:
+    env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed)
+    return episode_metrics(run_episode(env, policy, seed=cfg.eval_seed))
+
+
+def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
+    """Train `finetune_iterations` iterations from the run's networks on the target (skipped if done)."""
+    loaded = load_policy(run)
+    vessel, path = parse_target(target)
+    out = root / f"{run.name}__{vessel}_{path}"
+    if (out / "final_metrics.json").is_file():
+        return out
+    c = loaded.config
+    overrides = [
+        f"train.init_from={run}",
+        f"vessel={vessel}",
+        f"path={path}",
+        f"reward={c['reward']['kind']}",
+        f"reward.c_delta_dot={c['reward']['c_delta_dot']}",
+        f"current={c['current']['kind']}",
+        f"env.observe_rudder={c['env'].get('observe_rudder', False)}",
+        f"train.iterations={cfg.finetune_iterations}",
+        f"train.seed={c['train']['seed']}",
+        "logger.rerun=false",
+        f"hydra.run.dir={out}",
+    ]
+    train_py = Path(__file__).resolve().parents[2] / "pipelines" / "train.py"
+    subprocess.run([sys.executable, str(train_py), *overrides], check=True)
+    return out
+
+
+def transfer_study(cfg: TransferConfig, out_dir: Path) -> dict:
+    """Zero-shot and fine-tuned metrics of every run on every target, and LOS on every target."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    results: dict = {"zero_shot": {}, "fine_tuned": {}, "los": {}, "trained_on": {}}
+    for run_path in cfg.runs:
+        run = Path(run_path)
+        loaded = load_policy(run)
+        source = run_target(loaded.config)
+        results["trained_on"][run.name] = source
+        for target in cfg.targets:
+            print(f"{run.name} ({source}) on {target} ...", flush=True)
+            results["zero_shot"].setdefault(run.name, {})[target] = evaluate_on(
+                loaded.policy, target, loaded.config, cfg
+            )
+            if target not in results["los"]:
+                vessel = parse_target(target)[0]
+                results["los"][target] = evaluate_on(los_policy(vessel=vessel), target, loaded.config, cfg)
+            if cfg.finetune and target != source:
+                tuned = load_policy(finetune(run, target, cfg, Path(cfg.finetune_root)))
+                results["fine_tuned"].setdefault(run.name, {})[target] = evaluate_on(
+                    tuned.policy, target, tuned.config, cfg
+                )
+    (out_dir / "transfer.json").write_text(json.dumps(results, indent=2))
+    write_table(cfg, results, out_dir)
+    plot_transfer(cfg, results, out_dir)
+    return results
+
+
+def _fmt(metrics: dict | None, key: str) -> str:
+    if metrics is None:
+        return "—"
+    value = metrics[key]
+    return "nan" if math.isnan(value) else (f"{value:.0f}" if key == "return" else f"{value:.2f}")
+
+
+def write_table(cfg: TransferConfig, results: dict, out_dir: Path) -> Path:
+    lines = [
+        "# Policy transfer: trained-on x evaluated-on",
+        "",
+        f"{cfg.eval_num_envs} ships per target, random starts drawn with seed {cfg.eval_seed} (the training's "
+        f"evaluation). Fine-tuned: {cfg.finetune_iterations} iterations from the run's networks "
+        "(`train.init_from`). One training run per row: a single seed, not a distribution.",
+        "",
+    ]
+    for key, label in METRICS.items():
+        lines += [f"## {label}", "", "| run (trained on) | mode | " + " | ".join(cfg.targets) + " |"]
+        lines.append("|---|---|" + "---|" * len(cfg.targets))
+        lines.append(
+            "| LOS (each vessel's own) | — | " + " | ".join(_fmt(results["los"][t], key) for t in cfg.targets) + " |"
+        )
+        for run, source in results["trained_on"].items():
+            for mode in ("zero_shot", "fine_tuned"):
+                row = results[mode].get(run, {})
+                if not row:
+                    continue
+                cells = " | ".join(_fmt(row.get(t), key) for t in cfg.targets)
+                lines.append(f"| {run} ({source}) | {mode.replace('_', '-')} | {cells} |")
+        lines.append("")
+    path = out_dir / "transfer.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def plot_transfer(cfg: TransferConfig, results: dict, out_dir: Path) -> Path:
+    """Return relative to LOS (DRL - LOS, per ship) as a heat map: rows = run x mode, columns = targets."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    rows, labels = [], []
+    for run, source in results["trained_on"].items():
+        for mode in ("zero_shot", "fine_tuned"):
+            row = results[mode].get(run)
+            if row:
+                rows.append(
+                    [row[t]["return"] - results["los"][t]["return"] if t in row else np.nan for t in cfg.targets]
+                )
+                labels.append(f"{run}\n({source}, {mode.replace('_', '-')})")
+    data = np.array(rows, dtype=float)
+    fig, ax = plt.subplots(figsize=(1.6 * len(cfg.targets) + 3, 0.7 * len(rows) + 2))
+    limit = np.nanmax(np.abs(data)) if np.isfinite(data).any() else 1.0
+    image = ax.imshow(data, cmap="RdBu", vmin=-limit, vmax=limit, aspect="auto")
+    for (i, j), value in np.ndenumerate(data):
+        ax.text(j, i, "—" if np.isnan(value) else f"{value:+.0f}", ha="center", va="center", fontsize=9)
+    ax.set_xticks(range(len(cfg.targets)), cfg.targets, rotation=30, ha="right")
+    ax.set_yticks(range(len(labels)), labels, fontsize=8)
+    ax.set_xlabel("evaluated on (vessel:path)")
+    fig.colorbar(image, ax=ax, label="return - LOS return (per ship)")
+    ax.set_title("Transfer: DRL return above LOS")
+    fig.tight_layout()
+    path = out_dir / "transfer.png"
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
