@@ -20,6 +20,8 @@ import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from tensordict.nn import TensorDictModule
+
 from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.study.reproduction import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
@@ -90,6 +92,12 @@ def target_env(target: str, config: dict, num_envs: int, seed: int):
     return TransformedEnv(base, InitTracker())
 
 
+def actor_policy(run: Path):
+    """A run's exported actor as a TensorDict policy for a batch of ships, and the run's config."""
+    loaded = load_policy(run)
+    return TensorDictModule(loaded.module, in_keys=["observation"], out_keys=["action"]), loaded.config
+
+
 def evaluate_on(policy, target: str, config: dict, cfg: TransferConfig) -> dict[str, float]:
     env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed)
     return episode_metrics(run_episode(env, policy, seed=cfg.eval_seed))
@@ -127,22 +135,18 @@ def transfer_study(cfg: TransferConfig, out_dir: Path) -> dict:
     results: dict = {"zero_shot": {}, "fine_tuned": {}, "los": {}, "trained_on": {}}
     for run_path in cfg.runs:
         run = Path(run_path)
-        loaded = load_policy(run)
-        source = run_target(loaded.config)
+        policy, config = actor_policy(run)
+        source = run_target(config)
         results["trained_on"][run.name] = source
         for target in cfg.targets:
             print(f"{run.name} ({source}) on {target} ...", flush=True)
-            results["zero_shot"].setdefault(run.name, {})[target] = evaluate_on(
-                loaded.policy, target, loaded.config, cfg
-            )
+            results["zero_shot"].setdefault(run.name, {})[target] = evaluate_on(policy, target, config, cfg)
             if target not in results["los"]:
                 vessel = parse_target(target)[0]
-                results["los"][target] = evaluate_on(los_policy(vessel=vessel), target, loaded.config, cfg)
+                results["los"][target] = evaluate_on(los_policy(vessel=vessel), target, config, cfg)
             if cfg.finetune and target != source:
-                tuned = load_policy(finetune(run, target, cfg, Path(cfg.finetune_root)))
-                results["fine_tuned"].setdefault(run.name, {})[target] = evaluate_on(
-                    tuned.policy, target, tuned.config, cfg
-                )
+                tuned, tuned_config = actor_policy(finetune(run, target, cfg, Path(cfg.finetune_root)))
+                results["fine_tuned"].setdefault(run.name, {})[target] = evaluate_on(tuned, target, tuned_config, cfg)
     (out_dir / "transfer.json").write_text(json.dumps(results, indent=2))
     write_table(cfg, results, out_dir)
     plot_transfer(cfg, results, out_dir)
