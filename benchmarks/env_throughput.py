@@ -8,6 +8,9 @@ For batch sizes 1 to 131072, eager and compiled (`env.compile`), through the Tor
   once per sub-step (ten calls per control step), nothing else: no path, rewards, TensorDict or
   TorchRL. "of bare" is the compiled env step's rate as a fraction of it (target >= 80 % at 16384).
 
+For every vessel (--vessels), with the error of the default 0.1 s RK4 sub-step on a hard-over turn
+(whether the container's roll needs a smaller one).
+
     python benchmarks/env_throughput.py [--sizes 1 16 1024 16384 131072] [--steps 20] [--threads 1]
 """
 
@@ -20,9 +23,9 @@ import time
 
 import torch
 
-from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, VesselConfig
 from vessel_env.ships.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
-from vessel_env.task.dynamics import ShipState, ship_derivatives
+from vessel_env.task.dynamics import STATE_TYPES, container_derivatives, ship_derivatives, tanker_derivatives
 from vessel_env.task.integrators import rk4_step
 
 SIZES = (1, 16, 1024, 16384, 131072)
@@ -53,17 +56,36 @@ def plain_python_control_steps_per_s(seconds: float = 2.0, h: float = 0.1, subst
     return n / (time.perf_counter() - t0)
 
 
-def bare_kernel_steps_per_s(num_envs: int, steps: int, substeps: int = 10, h: float = 0.1) -> float:
-    """Control steps/s of `substeps` calls of one compiled RK4 sub-step of ship_derivatives."""
+def _derivatives(vessel: str):
+    """The vessel's derivative function in current, as the env's control step calls it."""
+    if vessel == "mariner":
+        return lambda s, ui, north, east: ship_derivatives(s, ui, north, east, U0_NOMINAL)
+    if vessel == "container":
+        return lambda s, ui, north, east: container_derivatives(s, ui, north, east, 80.0)
+    return lambda s, ui, north, east: tanker_derivatives(s, -ui, north, east, 80.0, 100.0)
+
+
+def _start_state(vessel: str, num_envs: int) -> tuple:
+    """Distinct tensors (no aliasing), at a plausible running state of the vessel."""
+    names = STATE_TYPES[vessel]._fields
+    values = {"u": 0.01 if vessel == "mariner" else 8.0, "n": 80.0}
+    return tuple(torch.full((num_envs,), values.get(name, 0.01 * k)) for k, name in enumerate(names))
+
+
+def bare_kernel_steps_per_s(
+    num_envs: int, steps: int, substeps: int = 10, h: float = 0.1, vessel: str = "mariner"
+) -> float:
+    """Control steps/s of `substeps` calls of one compiled RK4 sub-step of the vessel's derivatives."""
+    derivatives, state_type = _derivatives(vessel), STATE_TYPES[vessel]
 
     def substep(ship: tuple, ui, current_north, current_east) -> tuple:
         def f(x: tuple) -> tuple:
-            return tuple(ship_derivatives(ShipState(*x), ui, current_north, current_east, U0_NOMINAL))
+            return tuple(derivatives(state_type(*x), ui, current_north, current_east))
 
         return rk4_step(f, ship, h)
 
     kernel = torch.compile(substep, dynamic=False, fullgraph=True)
-    ship = tuple(torch.full((num_envs,), 0.01 * k) for k in range(7))  # distinct tensors (no aliasing)
+    ship = _start_state(vessel, num_envs)
     ui, north, east = (torch.full((num_envs,), value) for value in (0.05, 0.5, 0.3))
     state = ship
     for _ in range(2 * substeps):
@@ -77,10 +99,14 @@ def bare_kernel_steps_per_s(num_envs: int, steps: int, substeps: int = 10, h: fl
     return n / (time.perf_counter() - t0)
 
 
-def env_steps_per_s(num_envs: int, compile_step: bool, steps: int) -> tuple[float, float]:
+def env_steps_per_s(
+    num_envs: int, compile_step: bool, steps: int, vessel: str = "mariner", sub_step: float = 0.1
+) -> tuple[float, float]:
     """(env steps per second, seconds spent compiling and warming up)."""
     env = MarinerPathEnv(
-        EnvConfig(num_envs=num_envs, compile=compile_step, validate_actions=False), current=CurrentConfig()
+        EnvConfig(num_envs=num_envs, compile=compile_step, validate_actions=False, sub_step=sub_step),
+        current=CurrentConfig(),
+        vessel=VesselConfig(name=vessel),
     )
     td = env.reset()
     td["action"] = torch.full((num_envs, 1), 0.05)
@@ -101,6 +127,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20, help="timed env steps per configuration")
     parser.add_argument("--no-compile", action="store_true")
     parser.add_argument("--threads", type=int, default=1, help="torch threads (0: torch's default)")
+    parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -113,19 +140,41 @@ def main() -> None:
         f"{'ships':>7} {'mode':>8} {'env steps/s':>12} {'ship-s/wall-s':>14} {'x plain':>8} "
         f"{'bare steps/s':>12} {'of bare':>8} {'warm-up s':>9}"
     )
-    print(header)
-    print("-" * len(header))
-    for compiled in (False, True) if not args.no_compile else (False,):
-        for n in args.sizes:
-            sps, warm = env_steps_per_s(n, compiled, args.steps)
-            ship_seconds = sps * n * 1.0  # control interval 1 s
-            mode = "compiled" if compiled else "eager"
-            bare = f"{'':>12} {'':>8}"
-            if compiled:
-                kernel = bare_kernel_steps_per_s(n, args.steps)
-                bare = f"{kernel:>12,.1f} {sps / kernel:>8.0%}"
-            rates = f"{sps:>12,.1f} {ship_seconds:>14,.0f} {ship_seconds / plain:>8,.1f}"
-            print(f"{n:>7} {mode:>8} {rates} {bare} {warm:>9.1f}")
+    for vessel in args.vessels:
+        print(f"\n{vessel} (RK4 at 0.1 s): {sub_step_error(vessel)}")
+        print(header)
+        print("-" * len(header))
+        for compiled in (False, True) if not args.no_compile else (False,):
+            for n in args.sizes:
+                sps, warm = env_steps_per_s(n, compiled, args.steps, vessel)
+                ship_seconds = sps * n * 1.0  # control interval 1 s
+                mode = "compiled" if compiled else "eager"
+                bare = f"{'':>12} {'':>8}"
+                if compiled:
+                    kernel = bare_kernel_steps_per_s(n, args.steps, vessel=vessel)
+                    bare = f"{kernel:>12,.1f} {sps / kernel:>8.0%}"
+                rates = f"{sps:>12,.1f} {ship_seconds:>14,.0f} {ship_seconds / plain:>8,.1f}"
+                print(f"{n:>7} {mode:>8} {rates} {bare} {warm:>9.1f}")
+
+
+def sub_step_error(vessel: str, duration: float = 600.0) -> str:
+    """Integration error of the env's default 0.1 s RK4 sub-step: a 600 s hard-over turn (the vessel's
+    rudder limit), position and roll against RK4 at 0.01 s (float64, one ship)."""
+    finals = {}
+    for h in (0.1, 0.01):
+        cfg = EnvConfig(num_envs=1, dtype="float64", sub_step=h, episode_length=1e4, path=PathConfig(length=1e6))
+        env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=vessel))
+        td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, waypoints=[[0.0, 0.0], [1e6, 0.0]]), set_state=True)
+        action = torch.full((1, 1), env.vessel.delta_max, dtype=torch.float64)
+        for _ in range(round(duration)):
+            td = env.step(td.set("action", action))["next"]
+        finals[h] = td["ship"]
+    pos = float(torch.hypot(finals[0.1]["x"] - finals[0.01]["x"], finals[0.1]["y"] - finals[0.01]["y"])[0])
+    text = f"position error after {duration:.0f} s hard over vs 0.01 s: {pos:.2e} m"
+    if "phi" in finals[0.1].keys():  # noqa: SIM118 (a TensorDict has no __contains__)
+        roll = math.degrees(float((finals[0.1]["phi"] - finals[0.01]["phi"]).abs()[0]))
+        text += f", roll {roll:.2e} deg"
+    return text
 
 
 if __name__ == "__main__":

@@ -66,6 +66,8 @@ GROUPS = {
     "train": ["default"],
     "eval": ["default"],
     "logger": ["default", "none"],
+    "vessel": ["mariner", "container", "tanker"],
+    "path": ["line", "curved"],
 }
 
 register_configs()
