@@ -91,7 +91,8 @@ class LOSAutopilot(TensorDictModuleBase):
 
     def __init__(self, cfg: LOSConfig, control_interval: float) -> None:
         super().__init__()
-        self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", ("ship", "r"), "is_init"]
+        # ("ship", "r") too when present: on an arc the observation's 4th entry is psi_tilde_dot, not r
+        self.in_keys = ["y_e", "gamma_p", "psi_tilde", "observation", "is_init"]
         self.out_keys = ["action", ("los", "y_int"), ("los", "e_int")]
         if cfg.reference_model:
             self.out_keys += [("los", "psi_d"), ("los", "r_d"), ("los", "a_d")]
@@ -102,7 +103,7 @@ class LOSAutopilot(TensorDictModuleBase):
         cfg, h = self.cfg, self.h
         y_e, gamma_p, psi_tilde = td["y_e"], td["gamma_p"], td["psi_tilde"]
         obs = td["observation"]
-        r, y_e_dot = td["ship", "r"], obs[..., 1]
+        r, y_e_dot = td.get(("ship", "r"), obs[..., 3]), obs[..., 1]
         gamma_p_dot = r - obs[..., 3]  # psi_tilde_dot = r - gamma_p_dot: exactly 0 on a straight line
         zero = torch.zeros_like(y_e)
         fresh = td.get("is_init", None)
