@@ -88,7 +88,7 @@ def main(cfg_in: DictConfig) -> None:
         seed = train_cfg.eval.seed if cfg.seed is None else cfg.seed
         env = make_env(train_cfg, num_envs=cfg.ships or train_cfg.eval.num_envs, seed=seed)
         actor = TensorDictModule(module, in_keys=["observation"], out_keys=["action"])
-        los = los_policy(control_interval=train_cfg.env.control_interval)
+        los = los_policy(control_interval=train_cfg.env.control_interval, vessel=train_cfg.vessel.name.value)
         rollouts = {name: run_episode(env, actor, seed=seed), "LOS": run_episode(env, los, seed=seed)}
         stem, where = f"{cfg.actor}_seed{seed}", f"starts of seed {seed}"
     else:
@@ -104,7 +104,8 @@ def main(cfg_in: DictConfig) -> None:
     out = run / "play"
     out.mkdir(exist_ok=True)
     ships = env.batch_size[0]
-    record_rollouts(rollouts, out / f"{stem}.rrd", title=stem, ships=ships)
+    vessel = train_cfg.vessel.name.value if cfg.scenario == "eval" else "mariner"
+    record_rollouts(rollouts, out / f"{stem}.rrd", title=stem, ships=ships, vessel=vessel)
     (out / f"{stem}.json").write_text(json.dumps(metrics, indent=2))
     _plot(rollouts, out / f"{stem}.png", f"{run.name}: {where}")
     keys = ("return", "rms_y_e", "steady_abs_y_e", "rudder_total_variation", "terminated_fraction")

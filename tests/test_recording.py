@@ -40,3 +40,30 @@ def test_recording_draws_scale_colours_and_a_track_that_grows_with_time(kind, ar
             for plot in ("y_e", "psi_tilde", "delta", "delta_c", "reward/boundary", "reward/rudder_rate"):
                 series = cols[f"/plots/{plot}/{controller}/ship_{i}"]
                 assert series["SeriesLines:colors"] and series["SeriesLines:names"]  # one colour per ship
+
+
+def test_hull_and_path_follow_the_vessel_and_the_path_kind():
+    """The container's hull is 175 m long (the Mariner's 160.9 m); a curved path is drawn along its arcs."""
+    import math
+
+    import numpy as np
+    import torch
+
+    from vessel_env import PathConfig
+    from vessel_env.study.recording import hull_outline, path_polyline
+    from vessel_env.task.path import fillet_pieces
+
+    for vessel, length in (("mariner", 160.93), ("container", 175.0), ("tanker", 304.8)):
+        hull = hull_outline(0.0, 0.0, 0.0, vessel)
+        assert np.ptp(-hull[:, 1]) == pytest.approx(length)  # along North (view y is -north)
+    waypoints = np.array([[0.0, 0.0], [3000.0, 0.0], [3000.0, 3000.0]])
+    PathConfig(kind="waypoints", waypoints=waypoints.tolist(), turn_radius=1000.0)  # a valid path
+    pieces = fillet_pieces(torch.tensor(waypoints)[None], 1000.0)[0].numpy()
+    line = path_polyline(waypoints, pieces)
+    assert len(line) > 20
+    # every drawn point of the arc lies on the 1 km circle around (2000, 1000)
+    on_arc = (line[:, 0] > 2000.0 + 1e-6) & (line[:, 1] < 1000.0 - 1e-6)
+    radius = np.hypot(line[on_arc, 0] - 2000.0, line[on_arc, 1] - 1000.0)
+    np.testing.assert_allclose(radius, 1000.0, rtol=1e-9)
+    assert on_arc.sum() >= math.floor(500 * math.pi / 50) - 1
+    assert path_polyline(waypoints, None) is waypoints  # straight legs: the waypoints themselves

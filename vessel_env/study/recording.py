@@ -15,20 +15,18 @@ import rerun as rr
 import rerun.blueprint as rrb
 from tensordict import TensorDictBase
 
-from vessel_env.ships.mariner import L_PP
+from vessel_env.ships.vessels import VESSELS
 
-BEAM = 23.17  # m, Mariner beam (Chislett & Strom-Tejsen 1965); used only to draw the hull
-# hull outline in BODY axes (x forward, y starboard), m: a pointed bow over the last 15 % of L
-_HULL = np.array(
-    [
-        [L_PP / 2, 0.0],
-        [0.35 * L_PP, BEAM / 2],
-        [-L_PP / 2, BEAM / 2],
-        [-L_PP / 2, -BEAM / 2],
-        [0.35 * L_PP, -BEAM / 2],
-        [L_PP / 2, 0.0],
-    ]
-)
+
+def hull_shape(vessel: str = "mariner") -> np.ndarray:
+    """The vessel's hull outline in BODY axes (x forward, y starboard), m: its length and beam, with a
+    pointed bow over the last 15 % of L."""
+    L, B = VESSELS[vessel].length, VESSELS[vessel].beam
+    return np.array(
+        [[L / 2, 0.0], [0.35 * L, B / 2], [-L / 2, B / 2], [-L / 2, -B / 2], [0.35 * L, -B / 2], [L / 2, 0.0]]
+    )
+
+
 PLOTS = {  # entity name -> view title, with its unit
     "y_e": "cross-track error y_e (m)",
     "psi_tilde": "heading error ψ̃ (deg)",
@@ -62,12 +60,31 @@ def _to_view(north: np.ndarray, east: np.ndarray) -> np.ndarray:
     return np.stack([east, -north], axis=-1)
 
 
-def hull_outline(x: float, y: float, psi: float) -> np.ndarray:
-    """The hull polygon at NED position (x, y) m and heading psi rad, in view coordinates."""
+def hull_outline(x: float, y: float, psi: float, vessel: str = "mariner") -> np.ndarray:
+    """The vessel's hull polygon at NED position (x, y) m and heading psi rad, in view coordinates."""
+    hull = hull_shape(vessel)
     c, s = math.cos(psi), math.sin(psi)
-    north = x + c * _HULL[:, 0] - s * _HULL[:, 1]
-    east = y + s * _HULL[:, 0] + c * _HULL[:, 1]
+    north = x + c * hull[:, 0] - s * hull[:, 1]
+    east = y + s * hull[:, 0] + c * hull[:, 1]
     return _to_view(north, east)
+
+
+def path_polyline(waypoints: np.ndarray, pieces: np.ndarray | None, spacing: float = 50.0) -> np.ndarray:
+    """(n, 2) NED points along a path: the waypoints of straight legs, or points every `spacing` m
+    along each line and arc of a curved path (`vessel_env.task.path` pieces)."""
+    if pieces is None:
+        return waypoints
+    points = []
+    for x0, y0, gamma0, kappa, length in pieces:  # PIECE_FIELDS
+        s = np.linspace(0.0, max(length, 0.0), max(2, int(length // spacing) + 2))
+        if kappa == 0:
+            points.append(np.stack([x0 + s * math.cos(gamma0), y0 + s * math.sin(gamma0)], -1))
+        else:
+            sign, radius = math.copysign(1.0, kappa), 1.0 / abs(kappa)
+            cx, cy = x0 - sign * radius * math.sin(gamma0), y0 + sign * radius * math.cos(gamma0)
+            theta = gamma0 + kappa * s
+            points.append(np.stack([cx + sign * radius * np.sin(theta), cy - sign * radius * np.cos(theta)], -1))
+    return np.concatenate(points)
 
 
 def blueprint() -> rrb.Blueprint:
@@ -91,16 +108,29 @@ def blueprint() -> rrb.Blueprint:
 
 
 def record_episode(
-    rollout: TensorDictBase, path: str | Path, *, title: str, ships: int = 4, hull_every: int = 10
+    rollout: TensorDictBase,
+    path: str | Path,
+    *,
+    title: str,
+    ships: int = 4,
+    hull_every: int = 10,
+    vessel: str = "mariner",
 ) -> Path:
     """Write the first `ships` ships of a (B, T) rollout to a `.rrd` file and return its path."""
-    return record_rollouts({"": rollout}, path, title=title, ships=ships, hull_every=hull_every)
+    return record_rollouts({"": rollout}, path, title=title, ships=ships, hull_every=hull_every, vessel=vessel)
 
 
 def record_rollouts(
-    rollouts: dict[str, TensorDictBase], path: str | Path, *, title: str, ships: int = 4, hull_every: int = 10
+    rollouts: dict[str, TensorDictBase],
+    path: str | Path,
+    *,
+    title: str,
+    ships: int = 4,
+    hull_every: int = 10,
+    vessel: str = "mariner",
 ) -> Path:
-    """Several rollouts (e.g. one per controller on one scenario) in one `.rrd`, each under its label."""
+    """Several rollouts (e.g. one per controller on one scenario) in one `.rrd`, each under its label;
+    `vessel` gives the hull drawn (its length and beam) and the sign of its rudder angle."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("vessel_env", recording_id=title)
@@ -109,7 +139,7 @@ def record_rollouts(
     _log_scenery(rec, first, ships)
     n = 0
     for label, rollout in rollouts.items():
-        n = _log_rollout(rec, rollout, label, ships, hull_every, n)
+        n = _log_rollout(rec, rollout, label, ships, hull_every, n, vessel)
     rec.flush()
     rec.disconnect()
     return path
@@ -124,6 +154,7 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -
     data = rollout.detach().to("cpu")
     seen_paths, seen_currents = set(), set()
     corners = []
+    curved = "path_pieces" in data.keys()  # noqa: SIM118 (a TensorDict has no __contains__)
     for i in range(min(ships, data.shape[0])):
         wps = data["waypoints"][i, 0].double().numpy()
         corners.append(wps)
@@ -131,8 +162,10 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -
         if key not in seen_paths:
             seen_paths.add(key)
             k = len(seen_paths) - 1
-            view = _to_view(wps[:, 0], wps[:, 1])
+            line = path_polyline(wps, data["path_pieces"][i, 0].double().numpy() if curved else None)
+            view = _to_view(line[:, 0], line[:, 1])
             rec.log(f"map/path/{k}", rr.LineStrips2D([view], colors=[128, 128, 128]), static=True)
+            view = _to_view(wps[:, 0], wps[:, 1])
             rec.log(
                 f"map/waypoints/{k}",
                 rr.Points2D(view, radii=rr.Radius.ui_points(5.0), colors=[90, 90, 90]),
@@ -160,7 +193,7 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -
 
 
 def _log_rollout(
-    rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int, n: int
+    rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int, n: int, vessel: str
 ) -> int:
     """Track (drawn up to the current time), hull and plots of the first `ships` ships; the k-th ship
     drawn in the recording (counting from `n`) has the k-th PALETTE colour everywhere. Returns n + ships."""
@@ -171,7 +204,7 @@ def _log_rollout(
         "y_e": nxt["y_e"].double().numpy(),
         "psi_tilde": np.degrees(nxt["psi_tilde"].double().numpy()),
         # the actual rudder in the command's sign (positive turns to starboard), deg
-        "delta": -np.degrees(nxt["ship", "delta"].double().numpy()),
+        "delta": VESSELS[vessel].rudder_sign * np.degrees(nxt["ship", "delta"].double().numpy()),
         "delta_c": np.degrees(data["action"][..., 0].double().numpy()),
     }
     rewards = {name: value.double().numpy() for name, value in nxt["reward_terms"].items()}
@@ -187,7 +220,8 @@ def _log_rollout(
         for k in range(0, len(t[i]), hull_every):
             rec.set_time("sim_time", duration=float(t[i, k]))
             rec.log(
-                f"map/hull/{ship}", rr.LineStrips2D([hull_outline(north[k + 1], east[k + 1], psi[k])], colors=[color])
+                f"map/hull/{ship}",
+                rr.LineStrips2D([hull_outline(north[k + 1], east[k + 1], psi[k], vessel)], colors=[color]),
             )
             rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color], labels=[name]))
         times = rr.TimeColumn("sim_time", duration=t[i])

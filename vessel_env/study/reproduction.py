@@ -412,7 +412,7 @@ def sse_policy(cfg: EvaluateConfig, policy) -> SSECompensatedPolicy:
 
 def evaluate_groups(cfg: EvaluateConfig, groups: dict[str, Group], out_dir: str | Path) -> dict:
     """Every controller on scenarios A and B; metrics per seed, Table 1, the claims, figures, recordings."""
-    from vessel_env import report
+    from vessel_env.study import report
 
     t0 = time.perf_counter()
     out = Path(out_dir)
@@ -589,7 +589,7 @@ def settings_lines(cfg: EvaluateConfig) -> list[str]:
 
 def write_report_for(cfg: EvaluateConfig, result: dict, out_dir: str | Path, timings: list[str] = ()) -> Path:
     """report.md for the result of `evaluate_groups` / `evaluate_runs`."""
-    from vessel_env import report
+    from vessel_env.study import report
 
     groups = result["groups"]
     trained = [
@@ -713,7 +713,7 @@ def evaluate_study(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], out:
         result = evaluate_groups(cfg.evaluate, groups, out)
         return write_report_for(cfg.evaluate, result, out, timings)
     result = evaluate_rudder(cfg.evaluate, groups, out)
-    from vessel_env import report
+    from vessel_env.study import report
 
     settings = [*settings_lines(cfg.evaluate)[:3], *settings_lines(cfg.evaluate)[-2:], *timings]
     return report.write_rudder_report(out / "report.md", result, settings, RUDDER_METRICS)
@@ -736,7 +736,7 @@ def evaluate_rudder(cfg: EvaluateConfig, groups: dict[str, Group], out: Path) ->
     settled actual rudder total variation, and against c = 0 without the pre-tanh penalty (whose own
     smoothing could hide the rudder penalty's effect).
     """
-    from vessel_env import report
+    from vessel_env.study import report
 
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)

@@ -28,8 +28,7 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from vessel_env.ships.mariner import DELTA_MAX
-from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig
+from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig, VesselConfig
 from vessel_env.task.env import REWARD_TERMS, MarinerPathEnv, observation_names
 
 ENV_ID = "MarinerPath-v0"
@@ -63,6 +62,7 @@ class MarinerGymEnv(gym.Env):
         reward: RewardConfig | dict | None = None,
         current: CurrentConfig | dict | None = None,
         sse: SSEConfig | dict | None = None,
+        vessel: VesselConfig | dict | None = None,
         compile: bool = False,
         device: str = "cpu",
         render_mode: str | None = None,
@@ -77,11 +77,13 @@ class MarinerGymEnv(gym.Env):
             _typed(RewardConfig, reward),
             _typed(CurrentConfig, current),
             _typed(SSEConfig, sse),
+            vessel=_typed(VesselConfig, vessel),
             device=device,
         )
         n_obs = len(observation_names(env_cfg.observe_rudder))
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
-        self.action_space = spaces.Box(-DELTA_MAX, DELTA_MAX, shape=(1,), dtype=np.float32)
+        delta_max = self.task.vessel.delta_max
+        self.action_space = spaces.Box(-delta_max, delta_max, shape=(1,), dtype=np.float32)
         self._td = None
         self._ended = False
         self._track: list[tuple[float, float]] = []
@@ -105,7 +107,7 @@ class MarinerGymEnv(gym.Env):
             raise ValueError(f"action must hold one rudder command (rad), got shape {np.shape(action)}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {a.tolist()}")
-        a = np.clip(a, -DELTA_MAX, DELTA_MAX)
+        a = np.clip(a, self.action_space.low, self.action_space.high)
         self._td["action"] = torch.as_tensor(a, dtype=self.task.dtype, device=self.task.device).reshape(1, 1)
         out = self.task.step(self._td)
         nxt = out["next"]
@@ -143,7 +145,7 @@ class MarinerGymEnv(gym.Env):
         ax = fig.add_subplot()
         ax.plot(wps[:, 1], wps[:, 0], "k--", lw=1)
         ax.plot(east, north, color="tab:blue", lw=1.2)
-        hull = hull_outline(north[-1], east[-1], float(td["ship", "psi"].reshape(())))
+        hull = hull_outline(north[-1], east[-1], float(td["ship", "psi"].reshape(())), self.task.vessel.name)
         ax.plot(hull[:, 0], -hull[:, 1], color="tab:red", lw=1.5)  # hull_outline draws (east, -north)
         span = max(1000.0, 2 * float(np.abs(td["y_e"]).max()) + 400.0)
         ax.set(xlim=(east[-1] - span / 2, east[-1] + span / 2), ylim=(north[-1] - span / 2, north[-1] + span / 2))

@@ -551,6 +551,7 @@ def evaluate(actor, eval_env, cfg: Config, run_dir: Path, iteration: int) -> dic
             title=f"eval_{iteration:05d}",
             ships=cfg.logger.rerun_ships,
             hull_every=cfg.logger.hull_every,
+            vessel=cfg.vessel.name.value,
         )
     return result
 
