@@ -147,6 +147,8 @@ def transfer_study(cfg: TransferConfig, out_dir: Path) -> dict:
             if cfg.finetune and target != source:
                 tuned, tuned_config = actor_policy(finetune(run, target, cfg, Path(cfg.finetune_root)))
                 results["fine_tuned"].setdefault(run.name, {})[target] = evaluate_on(tuned, target, tuned_config, cfg)
+            # what is done so far survives an interruption
+            (out_dir / "transfer.json").write_text(json.dumps(results, indent=2))
     (out_dir / "transfer.json").write_text(json.dumps(results, indent=2))
     write_table(cfg, results, out_dir)
     plot_transfer(cfg, results, out_dir)
