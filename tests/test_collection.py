@@ -174,3 +174,34 @@ def test_warm_up_changes_no_random_stream():
         batches.append(collector.collect())
     for key in COLLECTED_KEYS:
         assert torch.equal(batches[0][key], batches[1][key]), key
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("vessel", ["container", "tanker"])
+def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vessel):
+    """The compiled control step of the container / tanker through arcs, piece switches and resets."""
+    from vessel_env.task.config import VesselConfig
+
+    path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [800.0, 0.0], [800.0, 1500.0]], turn_radius=300.0)
+    rolls = []
+    for compile_step in (False, True):
+        env = MarinerPathEnv(
+            EnvConfig(num_envs=4, path=path, corridor=60.0, episode_length=120.0, compile=compile_step),
+            current=CurrentConfig(kind="random"),
+            vessel=VesselConfig(name=vessel),
+            seed=5,
+        )
+        action = torch.tensor([0.17, -0.17, 0.05, 0.0]).unsqueeze(-1)
+        td = env.reset()
+        out = []
+        for _ in range(120):
+            td, td_next = env.step_and_maybe_reset(td.set("action", action.clone()))
+            out.append(td.clone())
+            td = td_next
+        rolls.append(torch.stack(out, 1))
+    eager, compiled = rolls
+    assert (eager["next", "wp_index"] >= 1).any()  # some ship reached the arc
+    for key in ("terminated", "truncated", "done", "wp_index"):
+        assert torch.equal(eager["next", key], compiled["next", key]), key
+    for key in ("observation", "reward", "y_e", "t", ("ship", "delta"), ("ship", "n")):
+        torch.testing.assert_close(eager["next", key], compiled["next", key], rtol=1e-5, atol=1e-3)
