@@ -1,23 +1,28 @@
-"""Batched, TensorDict-native TorchRL environment: the Mariner following a straight-line path.
+"""Batched, TensorDict-native TorchRL environment: an MSS ship following a path under current.
 
 One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
 
-    action (B, 1)  commanded rudder angle ui in rad, MSS convention: positive ui turns the ship to
-                   starboard (psi increases). Bounded by the action spec to +-40 deg; the model
-                   itself saturates the command at 40 deg and rate-limits the rudder at 5 deg/s.
-    physics        `dynamics.ship_derivatives` (mariner.m in a NED current), integrated with RK4
-                   (or Euler) at `env.sub_step`, command held over `env.control_interval`.
-    path           switch the active segment if due (MSS rule), then y_e, gamma_p, psi_tilde.
-    observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot = r, u, v] (eqs. 10, 18),
-                   and with `env.observe_rudder` the actual rudder angle (command sign) appended.
+    action (B, 1)  commanded rudder angle ui in rad: positive ui turns the ship to starboard (psi
+                   increases) on every vessel. Bounded by the action spec to the vessel's limit
+                   (Mariner 40 deg, container and tanker 10 deg); the model itself saturates the
+                   command and rate-limits the rudder (5, 5, 2.33 deg/s); the tanker gets -ui.
+    physics        the vessel's MSS model in a NED current (`vessel_env.task.dynamics`), integrated
+                   with RK4 (or Euler) at `env.sub_step`, command held over `env.control_interval`.
+    path           switch the active segment (MSS rule) or arc/line piece (curved paths) if due,
+                   then y_e, gamma_p, psi_tilde.
+    observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10, 18): u is
+                   the surge deviation from the nominal speed, psi_tilde_dot = r on lines; with
+                   `env.observe_rudder` the actual rudder angle (command sign) appended.
     reward         per control step: the configured tracking term (boundary or Gaussian) plus the
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
 All episode state lives in the TensorDict (state keys below), never on `self`:
-    ("ship", u|v|r|x|y|psi|delta)  mariner's state, MSS layout and signs (see `vessel_env.ships.mariner`;
-                                   note delta is the *hydrodynamic* rudder sign, delta = -ui at rest)
+    ("ship", name)                 the vessel's state in MSS layout, units and signs (`env.ship_keys`;
+                                   the Mariner's u|v|r|x|y|psi|delta with delta = -ui at rest, see
+                                   `vessel_env.ships`)
     ("current", V_c|beta_c)        current speed (m/s) and direction it flows towards (rad)
-    waypoints (B, N, 2), wp_index  each ship's path and active segment
+    waypoints (B, N, 2), wp_index  each ship's path and active segment (or piece)
+    path_pieces (B, P, 5)          curved paths only: the lines and arcs (`vessel_env.task.path`)
     t                              simulation time (s) since reset
     y_ss                           SSE integrator state (m); stays 0 when SSE is off
 """
