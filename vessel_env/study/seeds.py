@@ -1,0 +1,85 @@
+"""A multirun over `train.seed` summarised per setting: mean and 95 % bootstrap CI over seeds, and
+whether DRL beats LOS by the project's rule (`vessel_env.study.stats.RULE`).
+
+    python pipelines/train.py -m vessel=container,tanker path=line,curved train.seed=0,1,2
+    python -m vessel_env.study.seeds <sweep dir> [--out DIR]
+
+Writes seeds.md (one row per setting) and seeds.json (the per-seed values behind every interval).
+LOS is deterministic and evaluated on the same starts for every seed (eval.seed), so it is a point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from omegaconf import OmegaConf
+
+from vessel_env.study.stats import RULE, compare, mean_ci
+
+METRICS = ("return", "steady_abs_y_e", "mean_abs_delta_dot", "beats_los_wall_time_s", "wall_time_s")
+
+
+def _overrides(job: Path) -> dict[str, str]:
+    items = OmegaConf.to_container(OmegaConf.load(job / ".hydra" / "overrides.yaml"))
+    return dict(item.split("=", 1) for item in items if "=" in item)
+
+
+def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
+    """Group the sweep's finished jobs by their overrides other than train.seed; one row per group."""
+    out_dir = sweep_dir if out_dir is None else out_dir
+    groups: dict[tuple, list[dict]] = {}
+    for final_path in sorted(sweep_dir.glob("*/final_metrics.json")):
+        overrides = _overrides(final_path.parent)
+        seed = overrides.pop("train.seed", "0")
+        setting = tuple(sorted(overrides.items()))
+        groups.setdefault(setting, []).append({"seed": int(seed)} | json.loads(final_path.read_text()))
+    rows = []
+    for setting, runs in groups.items():
+        runs.sort(key=lambda r: r["seed"])
+        row = {"setting": " ".join(f"{k}={v}" for k, v in setting) or "(defaults)", "seeds": [r["seed"] for r in runs]}
+        for key in METRICS:
+            row[key] = mean_ci([float(r.get(key) if r.get(key) is not None else float("nan")) for r in runs])
+        los = sorted({round(float(r["los_return"]), 6) for r in runs})
+        row["los_return"] = los[0] if len(los) == 1 else float("nan")
+        point = {"mean": row["los_return"], "lo": row["los_return"], "hi": row["los_return"]}
+        row["beats_los"] = compare(row["return"], point, "above")
+        row["seeds_beating_los"] = sum(float(r["return"]) > row["los_return"] for r in runs)
+        rows.append(row)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "seeds.json").write_text(json.dumps(rows, indent=2))
+    lines = [
+        f"# {sweep_dir.name}: per setting over seeds",
+        "",
+        "Mean [95 % bootstrap CI] over the seeds listed; LOS on the same evaluation starts (a point). " + RULE + ".",
+        "",
+        "| setting | seeds | DRL return | LOS return | DRL above LOS | seeds above LOS | settled abs(y_e) (m) "
+        "| rudder rate (deg/s) | wall time (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+
+    def ci(x: dict, digits: int = 1) -> str:
+        return f"{x['mean']:.{digits}f} [{x['lo']:.{digits}f}, {x['hi']:.{digits}f}]"
+
+    for r in rows:
+        lines.append(
+            f"| {r['setting']} | {len(r['seeds'])} | {ci(r['return'])} | {r['los_return']:.1f} | {r['beats_los']} "
+            f"| {r['seeds_beating_los']}/{len(r['seeds'])} | {ci(r['steady_abs_y_e'], 2)} "
+            f"| {ci(r['mean_abs_delta_dot'], 3)} | {ci(r['wall_time_s'], 0)} |"
+        )
+    (out_dir / "seeds.md").write_text("\n".join(lines) + "\n")
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("sweep_dir", type=Path)
+    parser.add_argument("--out", type=Path, default=None)
+    args = parser.parse_args()
+    seed_table(args.sweep_dir, args.out)
+    print(f"wrote {(args.out or args.sweep_dir) / 'seeds.md'}")
+
+
+if __name__ == "__main__":
+    main()
