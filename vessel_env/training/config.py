@@ -255,6 +255,12 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
         if unknown:
             raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
     mariner = obj.vessel.name == VesselName.mariner
+    _require(
+        mariner or obj.env.U0 == EnvConfig().U0,
+        "env.U0",
+        f"is the Mariner's speed; the {obj.vessel.name.value}'s follows vessel.shaft_rpm (leave env.U0 unset)",
+        obj.env.U0,
+    )
     check_current_below_ship_speed(obj.env, obj.current, None if mariner else obj.vessel.nominal_speed(obj.env.U0))
     return obj
 
