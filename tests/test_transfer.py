@@ -55,7 +55,11 @@ def test_a_run_started_from_another_trains_on_its_own_vessel(mariner_run, tmp_pa
 
 def test_transfer_study_zero_shot_tables(mariner_run, tmp_path):
     cfg = TransferConfig(
-        runs=[str(mariner_run)], targets=["mariner:line", "tanker:curved"], finetune=False, eval_num_envs=2
+        runs=[str(mariner_run)],
+        targets=["mariner:line", "tanker:curved"],
+        finetune=False,
+        eval_num_envs=2,
+        compile=False,
     )
     results = transfer_study(cfg, tmp_path)
     assert results["trained_on"][mariner_run.name] == "mariner:line"

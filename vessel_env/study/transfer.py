@@ -47,6 +47,8 @@ class TransferConfig:
     finetune_iterations: int = 5  # iterations of the default run (16 ships x 1000 s each) per target
     eval_num_envs: int = 16
     eval_seed: int = 2018
+    # compile the evaluation envs' control step: ~30 s once per vessel x path, then ~10x faster episodes
+    compile: bool = True
     # where the fine-tuning runs go (finished ones are skipped, so an interrupted study resumes)
     finetune_root: str = "outputs/transfer/finetune"
 
@@ -72,7 +74,7 @@ def run_target(config: dict) -> str:
     return f"{vessel}:{'curved' if float(config['env']['path'].get('turn_radius', 0.0)) > 0 else 'line'}"
 
 
-def target_env(target: str, config: dict, num_envs: int, seed: int):
+def target_env(target: str, config: dict, num_envs: int, seed: int, compile: bool = False):
     """The evaluation env of a target for a run: the target's vessel and path, the run's reward,
     current and observation layout."""
     from torchrl.envs import InitTracker, TransformedEnv
@@ -84,6 +86,7 @@ def target_env(target: str, config: dict, num_envs: int, seed: int):
     env_cfg = EnvConfig(
         num_envs=num_envs,
         observe_rudder=bool(config["env"].get("observe_rudder", False)),
+        compile=compile,
         path=curved_path() if path == "curved" else EnvConfig().path,
     )
     reward = RewardConfig(**{k: v for k, v in config["reward"].items()})
@@ -99,7 +102,7 @@ def actor_policy(run: Path):
 
 
 def evaluate_on(policy, target: str, config: dict, cfg: TransferConfig) -> dict[str, float]:
-    env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed)
+    env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed, cfg.compile)
     return episode_metrics(run_episode(env, policy, seed=cfg.eval_seed))
 
 
