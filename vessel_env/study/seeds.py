@@ -29,12 +29,15 @@ def _overrides(job: Path) -> dict[str, str]:
 def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
     """Group the sweep's finished jobs by their overrides other than train.seed; one row per group."""
     out_dir = sweep_dir if out_dir is None else out_dir
+    jobs = {path.parent: _overrides(path.parent) for path in sorted(sweep_dir.glob("*/final_metrics.json"))}
+    keys = {k for o in jobs.values() for k in o} - {"train.seed"}
+    varying = sorted(k for k in keys if len({o.get(k) for o in jobs.values()}) > 1)
+    shared = sorted(f"{k}={v}" for k, v in next(iter(jobs.values()), {}).items() if k in keys - set(varying))
     groups: dict[tuple, list[dict]] = {}
-    for final_path in sorted(sweep_dir.glob("*/final_metrics.json")):
-        overrides = _overrides(final_path.parent)
-        seed = overrides.pop("train.seed", "0")
-        setting = tuple(sorted(overrides.items()))
-        groups.setdefault(setting, []).append({"seed": int(seed)} | json.loads(final_path.read_text()))
+    for job, overrides in jobs.items():
+        setting = tuple((k, overrides.get(k, "")) for k in varying)
+        seed = int(overrides.get("train.seed", 0))
+        groups.setdefault(setting, []).append({"seed": seed} | json.loads((job / "final_metrics.json").read_text()))
     rows = []
     for setting, runs in groups.items():
         runs.sort(key=lambda r: r["seed"])
@@ -52,7 +55,11 @@ def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
     lines = [
         f"# {sweep_dir.name}: per setting over seeds",
         "",
-        "Mean [95 % bootstrap CI] over the seeds listed; LOS on the same evaluation starts (a point). " + RULE + ".",
+        f"Overrides of every job: {' '.join(shared) or 'none'}.",
+        "",
+        "Mean [95 % bootstrap CI] over the seeds listed; LOS on the same evaluation starts (a point). Rule: "
+        + RULE
+        + ".",
         "",
         "| setting | seeds | DRL return | LOS return | DRL above LOS | seeds above LOS | settled abs(y_e) (m) "
         "| rudder rate (deg/s) | wall time (s) |",
