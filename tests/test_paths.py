@@ -119,3 +119,16 @@ def test_vessel_and_path_groups_compose(tmp_path):
     with initialize_config_dir(config_dir=conf, version_base=None):
         plain = to_config(compose("config"))
     assert plain.vessel.name.value == "mariner" and plain.env.path.turn_radius == 0.0
+
+
+def test_the_standard_curved_test_path_composes_and_is_followed():
+    register_configs()
+    conf = str(__import__("pathlib").Path(__file__).resolve().parents[1] / "conf")
+    with initialize_config_dir(config_dir=conf, version_base=None):
+        cfg = to_config(compose("config", overrides=["path=curved_test", "vessel=container"]))
+    path = cfg.env.path
+    assert path.kind == PathKind.waypoints and path.turn_radius == 2000.0 and len(path.waypoints) == 5
+    pieces = fillet_pieces(torch.tensor([path.waypoints], dtype=torch.float64), path.turn_radius)[0]
+    assert (pieces[:, 4] > 0).all()  # every leg holds its arcs
+    turns = [math.degrees(float(p[3] * p[4])) for p in pieces[1::2]]
+    np.testing.assert_allclose(turns, [45.0, -90.0, 45.0], atol=1e-9)

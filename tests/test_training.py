@@ -67,7 +67,7 @@ GROUPS = {
     "eval": ["default"],
     "logger": ["default", "none"],
     "vessel": ["mariner", "container", "tanker"],
-    "path": ["line", "curved"],
+    "path": ["line", "curved", "curved_test"],
 }
 
 register_configs()
