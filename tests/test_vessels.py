@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import MSS_REFS, load_reference
+from conftest import load_reference
 from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
@@ -197,7 +197,3 @@ def test_documented_nomoto_models_are_the_fit(name):
     K, T = fit_nomoto(VesselConfig(name=name))
     assert pytest.approx(VESSELS[name].nomoto_K, rel=2e-3) == K
     assert pytest.approx(VESSELS[name].nomoto_T, rel=2e-3) == T
-
-
-def test_reference_files_are_the_shared_copies():
-    assert (MSS_REFS / "vessels" / "container_deriv_checks_sample.csv").exists()

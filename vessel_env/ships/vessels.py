@@ -44,7 +44,6 @@ class VesselModel:
     beam: float  # m, for drawing the hull
     delta_max: float  # rad, rudder command saturation
     delta_dot_max: float  # rad/s, rudder rate limit
-    state_names: tuple[str, ...]  # MSS state layout
     command_sign: float  # model rudder input = command_sign * action
     rudder_sign: float  # actual rudder in the action's sign = rudder_sign * state delta
     absolute_surge: bool  # u is the absolute surge speed (else a perturbation about U0, mariner.m)
@@ -61,13 +60,12 @@ MARINER = VesselModel(
     beam=23.17,
     delta_max=mariner.DELTA_MAX,
     delta_dot_max=mariner.DELTA_DOT_MAX,
-    state_names=("u", "v", "r", "x", "y", "psi", "delta"),
     command_sign=1.0,
     rudder_sign=-1.0,
     absolute_surge=False,
     shaft_rpm=None,
     shaft_rpm_max=None,
-    nomoto_K=0.185,
+    nomoto_K=0.185,  # MSS SIMmariner.m (MODEL.md §1.9)
     nomoto_T=107.3,
 )
 CONTAINER = VesselModel(
@@ -77,7 +75,6 @@ CONTAINER = VesselModel(
     beam=container.BEAM,
     delta_max=container.DELTA_MAX,
     delta_dot_max=container.DELTA_DOT_MAX,
-    state_names=("u", "v", "r", "x", "y", "psi", "p", "phi", "delta", "n"),
     command_sign=1.0,
     rudder_sign=1.0,
     absolute_surge=True,
@@ -93,7 +90,6 @@ TANKER = VesselModel(
     beam=tanker.BEAM,
     delta_max=tanker.DELTA_MAX,
     delta_dot_max=tanker.DELTA_DOT_MAX,
-    state_names=("u", "v", "r", "x", "y", "psi", "delta", "n"),
     command_sign=-1.0,
     rudder_sign=-1.0,
     absolute_surge=True,

@@ -89,7 +89,7 @@ def target_env(target: str, config: dict, num_envs: int, seed: int, compile: boo
         compile=compile,
         path=curved_path() if path == "curved" else EnvConfig().path,
     )
-    reward = RewardConfig(**{k: v for k, v in config["reward"].items()})
+    reward = RewardConfig(**config["reward"])
     current = CurrentConfig(**config["current"])
     base = MarinerPathEnv(env_cfg, reward, current, vessel=VesselConfig(name=vessel), seed=seed)
     return TransformedEnv(base, InitTracker())

@@ -33,11 +33,11 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from vessel_env.ships.mariner import DELTA_MAX, L_PP
-from vessel_env.ships.vessels import VESSELS
+from vessel_env.ships.vessels import MARINER, VESSELS
 from vessel_env.task.path import wrap_to_pi
 
-NOMOTO_K = 0.185  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
-NOMOTO_T = 107.3  # s, SIMmariner's Nomoto time constant
+NOMOTO_K = MARINER.nomoto_K  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
+NOMOTO_T = MARINER.nomoto_T  # s, SIMmariner's Nomoto time constant
 
 
 @dataclass
