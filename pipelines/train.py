@@ -11,6 +11,7 @@ train.resume continues (exit status 130 / 143); a second one stops at once.
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from pathlib import Path
@@ -37,6 +38,8 @@ def main(cfg: DictConfig) -> float:
     except TrainingInterrupted as stop:
         run_dir = stop.checkpoint.parent.parent
         print(f"{stop}\ncontinue with: .venv/bin/python pipelines/train.py train.resume={run_dir} <same overrides>")
+        if os.environ.get("SLURM_JOB_ID"):
+            print("(a requeued SLURM job continues from that checkpoint by itself)")
         sys.exit(128 + stop.signum)
     beat = final["beats_los_wall_time_s"]
     recordings = sorted(Path(final["run_dir"]).glob("recordings/*.rrd"))

@@ -7,7 +7,7 @@ from rerun.chunk import RrdReader
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
-from vessel_env.study.evaluation import run_episode
+from vessel_env.study.evaluation import alive_mask, run_episode
 from vessel_env.study.recording import record_rollouts
 from vessel_env.task.guidance import los_policy
 
@@ -67,3 +67,38 @@ def test_hull_and_path_follow_the_vessel_and_the_path_kind():
     np.testing.assert_allclose(radius, 1000.0, rtol=1e-9)
     assert on_arc.sum() >= math.floor(500 * math.pi / 50) - 1
     assert path_polyline(waypoints, None) is waypoints  # straight legs: the waypoints themselves
+
+
+def _blueprint_values(path, component: str) -> list:
+    """Every logged value of a blueprint component (e.g. "TimeAxis:view_range"), one per view."""
+    reader = RrdReader(path)
+    values = []
+    for chunk in reader.store(store=reader.blueprints()[0]).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if component in batch.schema.names:
+            values += [v[0] for v in batch.column(component).to_pylist()]
+    return values
+
+
+def _rows(path, entity: str) -> int:
+    """Time-indexed rows of an entity (its static style row not counted)."""
+    chunks = RrdReader(path).store().stream().to_chunks()
+    return sum(c.num_rows for c in chunks if str(c.entity_path) == entity and not c.is_static)
+
+
+def test_recording_opens_on_the_whole_episode_and_stops_a_ship_where_it_left(tmp_path):
+    """The plots open on 0..episode end; a ship that left the corridor is drawn up to there, not
+    through the void steps after it; one legend (the first plot's); hulls named for one controller."""
+    env = MarinerPathEnv(EnvConfig(num_envs=3, episode_length=30, sub_step=0.5, corridor=95.0))
+    roll = run_episode(TransformedEnv(env, InitTracker()), los_policy(), seed=5)
+    alive = alive_mask(roll).sum(-1).tolist()
+    assert min(alive) < roll.shape[1] == max(alive)  # with this seed ship 0 stays, ships 1 and 2 leave
+    path = record_rollouts({"": roll}, tmp_path / "x.rrd", title="x", ships=3, hull_every=5)
+    end_ns = round(float(roll["next", "t"].max()) * 1e9)
+    assert _blueprint_values(path, "TimeAxis:view_range") == [{"start": 0, "end": end_ns}] * 7  # every plot
+    assert sorted(_blueprint_values(path, "PlotLegend:visible")) == [False] * 6 + [True]
+    for i, steps in enumerate(alive):
+        assert _rows(path, f"/plots/y_e/ship_{i}") == steps
+    assert "LineStrips2D:labels" in _columns(path)["/map/hull/ship_0"]
+    two = record_rollouts({"LOS": roll, "ILOS": roll}, tmp_path / "y.rrd", title="y", ships=3)
+    assert "LineStrips2D:labels" not in _columns(two)["/map/hull/LOS/ship_0"]  # they sail on top of each other

@@ -7,6 +7,7 @@ import io
 import itertools
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -38,7 +39,7 @@ from vessel_env.training.builders import (
 from vessel_env.training.checkpoint import load_actor, save_atomic
 from vessel_env.training.config import register_configs, to_config
 from vessel_env.training.sweep import summarize_sweep
-from vessel_env.training.trainer import train
+from vessel_env.training.trainer import _resume_source, train
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -249,7 +250,7 @@ def test_exported_actor_loads_standalone_and_matches(tmp_path):
     assert float(value) == pytest.approx(float(expected), abs=1e-6)
 
 
-def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
+def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path, monkeypatch):
     # a fixed annealing length: by default the noise anneals over the run's own frames, so a run
     # stopped at 2 iterations would have annealed twice as fast as the 4-iteration one
     overrides = [
@@ -263,12 +264,30 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path):
     train(compose_cfg(overrides), output_dir=tmp_path / "full")
     first = [o if not o.startswith("train.iterations") else "train.iterations=2" for o in overrides]
     train(compose_cfg(first), output_dir=tmp_path / "half")
+    shutil.copytree(tmp_path / "half", tmp_path / "requeued")
     train(compose_cfg([*overrides, f"train.resume={tmp_path / 'half'}"]), output_dir=tmp_path / "resumed")
-    full, resumed = read_metrics(tmp_path / "full"), read_metrics(tmp_path / "resumed")
-    assert len(full) == len(resumed) == 7  # los, 4 x train, 2 x eval
-    for a, b in zip(full, resumed, strict=True):
-        a.pop("wall_time_s"), b.pop("wall_time_s")
-        assert a == b
+    # train.resume=auto continues the run's own directory; a requeued SLURM job does so unasked
+    train(compose_cfg([*overrides, "train.resume=auto"]), output_dir=tmp_path / "half")
+    monkeypatch.setenv("SLURM_RESTART_COUNT", "1")
+    train(compose_cfg(overrides), output_dir=tmp_path / "requeued")
+    full = read_metrics(tmp_path / "full")
+    assert len(full) == 7  # los, 4 x train, 2 x eval
+    for name in ("resumed", "half", "requeued"):
+        resumed = read_metrics(tmp_path / name)
+        assert len(resumed) == len(full), name
+        for a, b in zip(full, resumed, strict=True):
+            assert {**a, "wall_time_s": 0} == {**b, "wall_time_s": 0}, name
+
+
+def test_resume_auto_starts_a_run_without_a_checkpoint(tmp_path, monkeypatch):
+    monkeypatch.delenv("SLURM_RESTART_COUNT", raising=False)
+    assert _resume_source("auto", tmp_path) is None and _resume_source(None, tmp_path) is None
+    (tmp_path / "checkpoints").mkdir()
+    (tmp_path / "checkpoints" / "last.pt").write_bytes(b"")
+    assert _resume_source("auto", tmp_path) == str(tmp_path) and _resume_source(None, tmp_path) is None
+    monkeypatch.setenv("SLURM_RESTART_COUNT", "2")  # a requeued job continues its own directory
+    assert _resume_source(None, tmp_path) == str(tmp_path)
+    assert _resume_source("elsewhere", tmp_path) == "elsewhere"
 
 
 def test_update_draws_a_fresh_replay_batch_for_every_update():

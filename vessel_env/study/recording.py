@@ -16,6 +16,7 @@ import rerun.blueprint as rrb
 from tensordict import TensorDictBase
 
 from vessel_env.ships.vessels import VESSELS
+from vessel_env.study.evaluation import alive_mask
 
 
 def hull_shape(vessel: str = "mariner") -> np.ndarray:
@@ -54,6 +55,8 @@ PALETTE = [
 WHOLE_EPISODE = rrb.VisibleTimeRange(
     "sim_time", start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.infinite()
 )
+LABELLED_SHIPS = 8  # ships of a recording named on the map; more names overlap
+SCALE_BARS_KM = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)  # the map's scale bar: the one nearest 1/5 of its extent
 
 
 def _to_view(north: np.ndarray, east: np.ndarray) -> np.ndarray:
@@ -87,19 +90,39 @@ def path_polyline(waypoints: np.ndarray, pieces: np.ndarray | None, spacing: flo
     return np.concatenate(points)
 
 
-def blueprint() -> rrb.Blueprint:
-    """The map beside one plot per signal and per reward term, each showing the whole episode."""
+def blueprint(duration: float = 1000.0, bounds: np.ndarray | None = None) -> rrb.Blueprint:
+    """The map beside one plot per signal and per reward term, each opening on the whole episode
+    (0 to `duration` s). The map opens on `bounds` ((2, 2) view coordinates, min and max: where the
+    ships sail, not the far ends of the paths). Only the first plot has a legend: the colours are the
+    ships' on the map, and legends in the other, short plots hid their curves."""
+    whole = rrb.archetypes.TimeAxis(
+        view_range=rr.encodings.TimeRange(
+            start=rr.encodings.TimeRangeBoundary.absolute(seconds=0.0),
+            end=rr.encodings.TimeRangeBoundary.absolute(seconds=float(duration)),
+        ),
+        zoom_lock=False,
+    )
+    origins = {f"plots/{name}": title for name, title in PLOTS.items()}
+    origins |= {f"plots/reward/{term}": title for term, title in REWARD_VIEWS.items()}
     plots = [
-        rrb.TimeSeriesView(origin=f"plots/{name}", name=title, time_ranges=WHOLE_EPISODE)
-        for name, title in PLOTS.items()
-    ]
-    plots += [
-        rrb.TimeSeriesView(origin=f"plots/reward/{term}", name=title, time_ranges=WHOLE_EPISODE)
-        for term, title in REWARD_VIEWS.items()
+        rrb.TimeSeriesView(
+            origin=origin,
+            name=title,
+            time_ranges=WHOLE_EPISODE,
+            axis_x=whole,
+            plot_legend=rrb.PlotLegend(corner=rrb.components.Corner2D.RightTop, visible=k == 0),
+        )
+        for k, (origin, title) in enumerate(origins.items())
     ]
     return rrb.Blueprint(
         rrb.Horizontal(
-            rrb.Spatial2DView(origin="map", name="map, m (East right, North up; 1 km scale bar)"),
+            rrb.Spatial2DView(
+                origin="map",
+                name="map, m (East right, North up; scale bar bottom left)",
+                visual_bounds=None
+                if bounds is None
+                else rrb.VisualBounds2D(x_range=bounds[:, 0].tolist(), y_range=bounds[:, 1].tolist()),
+            ),
             rrb.Vertical(*plots),
             column_shares=[3, 2],
         ),
@@ -134,30 +157,46 @@ def record_rollouts(
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("vessel_env", recording_id=title)
-    rec.save(path, default_blueprint=blueprint())
     first = next(iter(rollouts.values()))
-    _log_scenery(rec, first, ships)
+    duration = float(first["next", "t"].max()) if first.numel() else 0.0
+    bounds = _track_bounds(rollouts.values(), ships)
+    rec.save(path, default_blueprint=blueprint(duration, bounds))
+    _log_scenery(rec, first, ships, bounds)
+    # hulls are named on the map when the ships are apart: one controller, few ships (controllers on
+    # one scenario sail on top of each other; the first plot's legend names every colour)
+    labelled = len(rollouts) == 1 and min(ships, first.shape[0]) <= LABELLED_SHIPS
     n = 0
     for label, rollout in rollouts.items():
-        n = _log_rollout(rec, rollout, label, ships, hull_every, n, vessel)
+        n = _log_rollout(rec, rollout, label, ships, hull_every, n, vessel, labelled=labelled)
     rec.flush()
     rec.disconnect()
     return path
+
+
+def _track_bounds(rollouts, ships: int, margin: float = 0.15) -> np.ndarray:
+    """(2, 2) view-coordinate box around the drawn ships' tracks, `margin` of its size on each side."""
+    points = []
+    for rollout in rollouts:
+        ship = rollout["next", "ship"][:ships]
+        points.append(_to_view(ship["x"].double().cpu().numpy().ravel(), ship["y"].double().cpu().numpy().ravel()))
+    points = np.concatenate(points)
+    lo, hi = points.min(0), points.max(0)
+    pad = margin * max(float((hi - lo).max()), 500.0)
+    return np.stack([lo - pad, hi + pad])
 
 
 def _entity_label(label: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in label).strip("_")
 
 
-def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -> None:
-    """Paths, waypoints, a 1 km scale bar and one arrow per distinct current (none when still water)."""
+def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int, bounds: np.ndarray) -> None:
+    """Paths, waypoints, a scale bar (0.5-50 km, ~1/5 of the map) and one arrow per distinct current
+    (none in still water)."""
     data = rollout.detach().to("cpu")
     seen_paths, seen_currents = set(), set()
-    corners = []
     curved = "path_pieces" in data.keys()  # noqa: SIM118 (a TensorDict has no __contains__)
     for i in range(min(ships, data.shape[0])):
         wps = data["waypoints"][i, 0].double().numpy()
-        corners.append(wps)
         key = wps.round(3).tobytes()
         if key not in seen_paths:
             seen_paths.add(key)
@@ -186,17 +225,31 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int) -
                 ),
                 static=True,
             )
-    pts = np.concatenate(corners)
-    south, west = pts[:, 0].min() - 300.0, pts[:, 1].min()
-    bar = _to_view(np.array([south, south]), np.array([west, west + 1000.0]))
-    rec.log("map/scale", rr.LineStrips2D([bar], colors=[0, 0, 0], labels=["1 km"]), static=True)
+    # the bar in the bottom-left margin of the map's opening view (bounds: view coordinates, y down)
+    extent = float((bounds[1] - bounds[0]).max())
+    km = min(SCALE_BARS_KM, key=lambda length: abs(math.log(1000.0 * length / max(extent / 5, 1.0))))
+    left, bottom = bounds[0, 0] + 0.04 * extent, bounds[1, 1] - 0.04 * extent
+    bar = np.array([[left, bottom], [left + 1000.0 * km, bottom]])
+    rec.log(
+        "map/scale",
+        rr.LineStrips2D([bar], colors=[0, 0, 0], radii=rr.Radius.ui_points(2.0), labels=[f"{km:g} km"]),
+        static=True,
+    )
 
 
 def _log_rollout(
-    rec: rr.RecordingStream, rollout: TensorDictBase, label: str, ships: int, hull_every: int, n: int, vessel: str
+    rec: rr.RecordingStream,
+    rollout: TensorDictBase,
+    label: str,
+    ships: int,
+    hull_every: int,
+    n: int,
+    vessel: str,
+    labelled: bool = True,
 ) -> int:
     """Track (drawn up to the current time), hull and plots of the first `ships` ships; the k-th ship
-    drawn in the recording (counting from `n`) has the k-th PALETTE colour everywhere. Returns n + ships."""
+    drawn in the recording (counting from `n`) has the k-th PALETTE colour everywhere. The hull carries
+    the ship's name when `labelled` (names of many ships overlap; hovering names any). Returns n + ships."""
     data = rollout.detach().to("cpu")
     nxt = data["next"]
     t = nxt["t"].double().numpy()
@@ -209,7 +262,10 @@ def _log_rollout(
     }
     rewards = {name: value.double().numpy() for name, value in nxt["reward_terms"].items()}
     drawn = min(ships, data.shape[0])
+    # a ship's steps after its first `done` (left the corridor, non-finite) are void: not drawn
+    alive_steps = alive_mask(data).sum(-1).tolist()
     for i in range(drawn):
+        steps = alive_steps[i]
         ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
         name = f"{label} ship {i}" if label else f"ship {i}"
         color = PALETTE[(n + i) % len(PALETTE)]
@@ -217,20 +273,20 @@ def _log_rollout(
         east = np.concatenate([data["ship", "y"][i, :1].double().numpy(), nxt["ship", "y"][i].double().numpy()])
         track = _to_view(north, east)
         psi = nxt["ship", "psi"][i].double().numpy()
-        for k in range(0, len(t[i]), hull_every):
+        for k in sorted({*range(0, steps, hull_every), steps - 1} - {-1}):  # and the last step drawn
             rec.set_time("sim_time", duration=float(t[i, k]))
-            rec.log(
-                f"map/hull/{ship}",
-                rr.LineStrips2D([hull_outline(north[k + 1], east[k + 1], psi[k], vessel)], colors=[color]),
-            )
-            rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color], labels=[name]))
-        times = rr.TimeColumn("sim_time", duration=t[i])
+            hull = hull_outline(north[k + 1], east[k + 1], psi[k], vessel)
+            rec.log(f"map/hull/{ship}", rr.LineStrips2D([hull], colors=[color], labels=[name] if labelled else None))
+            rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color]))
+        times = rr.TimeColumn("sim_time", duration=t[i, :steps])
         for key, values in series.items():
             rec.log(f"plots/{key}/{ship}", rr.SeriesLines(colors=[color], names=[name]), static=True)
-            rec.send_columns(f"plots/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i]))
+            rec.send_columns(
+                f"plots/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i, :steps])
+            )
         for key, values in rewards.items():
             rec.log(f"plots/reward/{key}/{ship}", rr.SeriesLines(colors=[color], names=[name]), static=True)
             rec.send_columns(
-                f"plots/reward/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i])
+                f"plots/reward/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i, :steps])
             )
     return n + drawn

@@ -126,7 +126,10 @@ class TrainConfig:
     # it on for training runs
     compile_update: bool = False
     progress: bool = True
-    resume: str | None = None  # a run directory to continue
+    # a run directory to continue, or "auto": continue this run's own directory if it holds a
+    # checkpoint, else start (a restarted script, a requeued SLURM job; a requeued job, one with
+    # SLURM_RESTART_COUNT > 0, does this without being asked)
+    resume: str | None = None
     # a run directory whose final actor and critic (and their targets) start this run: transfer to
     # another vessel, path or current. Optimisers, replay buffer and counters start afresh; the action
     # bounds are this run's vessel's. The observation layout and network sizes must match.
@@ -140,7 +143,7 @@ class TrainConfig:
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
         _require(0 <= self.seed < 2**63, "train.seed", "must be in [0, 2**63)", self.seed)
         _require(
-            not (self.resume and self.init_from),
+            not (self.resume and self.resume != "auto" and self.init_from),
             "train.init_from",
             "cannot be combined with train.resume (a resumed run already has its weights)",
             self.init_from,

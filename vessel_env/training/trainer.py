@@ -177,6 +177,18 @@ def _run_dir(cfg: Config, output_dir: str | Path | None) -> Path:
     return Path(HydraConfig.get().runtime.output_dir)
 
 
+RESUME_AUTO = "auto"
+
+
+def _resume_source(resume: str | None, run_dir: Path) -> str | None:
+    """The run directory to continue: `train.resume`, or with "auto" (implied for a requeued SLURM
+    job, SLURM_RESTART_COUNT > 0) this run's own directory when it holds a checkpoint."""
+    requeued = int(os.environ.get("SLURM_RESTART_COUNT") or 0) > 0
+    if resume == RESUME_AUTO or (not resume and requeued):
+        return str(run_dir) if (run_dir / "checkpoints" / "last.pt").is_file() else None
+    return resume
+
+
 def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> dict:
     """Train, evaluate and export; returns the final evaluation metrics."""
     # nothing but the bar and the status lines on the terminal: TorchRL's INFO line at the first
@@ -184,10 +196,11 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     logging.getLogger("torchrl").setLevel(logging.WARNING)
     warnings.filterwarnings("ignore", message=".*inline_inbuilt_nn_modules is deprecated.*", category=FutureWarning)
     cfg = to_config(cfg_in)  # validates every value before anything runs
-    resume = load_checkpoint(cfg.train.resume) if cfg.train.resume else None
-    if resume is not None:
-        check_resume_config(resume["config"], cfg, cfg.train.resume)
     run_dir = _run_dir(cfg, output_dir)
+    resume_from = _resume_source(cfg.train.resume, run_dir)
+    resume = load_checkpoint(resume_from) if resume_from else None
+    if resume is not None:
+        check_resume_config(resume["config"], cfg, resume_from)
     run_dir.mkdir(parents=True, exist_ok=True)
     lock = RunDirLock(run_dir)  # released when the process ends, however it ends
     (run_dir / "config_resolved.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(cfg)))
@@ -256,6 +269,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     say = _status_printer(cfg.train.progress, run_dir / "train.log")
     if cfg.train.init_from and not resume:
         say(init_message)
+    if resume:
+        say(f"resuming {resume_from} at iteration {start_iteration} of {cfg.train.iterations}")
     latest_eval: dict = {}
     t_start = time.perf_counter() - state["wall_time_s"]
     bar = None

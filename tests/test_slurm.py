@@ -1,0 +1,129 @@
+"""The SLURM path for real: a sweep through `hydra/launcher=submitit_slurm`, and a preempted job.
+
+Needs a running SLURM (`bash tests/slurm_localhost.sh start`: a one-node cluster on localhost from
+Debian's packages; `.ci/run` starts it where it can). Without one the tests are skipped, saying so.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = [  # tests/test_training.py's tiny training
+    "env.num_envs=2",
+    "env.episode_length=6",
+    "env.compile=false",
+    "train.compile_update=false",
+    "agent.updates_per_frame=0.34",
+    "train.progress=false",
+    "train.buffer_size=1000",
+    "eval.num_envs=2",
+    "logger.hull_every=2",
+]
+LAUNCHER = ["hydra/launcher=submitit_slurm", "hydra.launcher.timeout_min=10", "hydra.launcher.cpus_per_task=1"]
+
+
+def _slurm_down_reason() -> str | None:
+    if shutil.which("sinfo") is None:
+        return "no SLURM here (sinfo not found); start one with: bash tests/slurm_localhost.sh start"
+    try:
+        out = subprocess.run(["sinfo", "--noheader", "-o", "%T"], capture_output=True, text=True, timeout=20)
+    except subprocess.TimeoutExpired:
+        return "sinfo did not answer in 20 s (slurmctld not running?)"
+    states = out.stdout.split()
+    if out.returncode != 0 or not any(s.rstrip("*") in ("idle", "mixed", "allocated") for s in states):
+        said = out.stdout.strip() or out.stderr.strip()
+        return f"SLURM has no usable node (sinfo: {said!r}); see tests/slurm_localhost.sh"
+    return None
+
+
+DOWN = _slurm_down_reason()
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(DOWN is not None, reason=str(DOWN))]
+
+
+def _train_cli(args: list[str]) -> list[str]:
+    return [sys.executable, str(ROOT / "pipelines" / "train.py"), "-m", *TINY, *LAUNCHER, *args]
+
+
+def _train_rows(run: Path) -> list[dict]:
+    with (run / "metrics.csv").open() as f:
+        return [row for row in csv.DictReader(f) if row["kind"] == "train"]
+
+
+def _jobs_of(sweep: Path) -> list[str]:
+    """SLURM job ids of a sweep's jobs (array tasks as <array>_<task>): submitit keeps each job's
+    pickled call in a folder named by its id."""
+    return sorted(p.parent.name for p in (sweep / ".submitit").glob("*/*_submitted.pkl"))
+
+
+def test_sweep_through_submitit_slurm(tmp_path):
+    sweep = tmp_path / "sweep"
+    args = ["train.iterations=2", "train.eval_interval=1", "reward=gaussian", "reward.sigma=5,10"]
+    result = subprocess.run(
+        _train_cli([*args, f"hydra.sweep.dir={sweep}"]), cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert len(_jobs_of(sweep)) == 2  # two SLURM jobs, not local processes
+    for job, sigma in (("0", 5.0), ("1", 10.0)):
+        run = sweep / job
+        final = json.loads((run / "final_metrics.json").read_text())
+        assert final["iteration"] == 2 and final["los_return"] > 0
+        assert [int(r["iteration"]) for r in _train_rows(run)] == [1, 2]
+        assert (run / "actor" / "actor.pt2").is_file() and (run / "checkpoints" / "last.pt").is_file()
+        assert f"sigma: {sigma}" in (run / "config_resolved.yaml").read_text()
+    with (sweep / "summary.csv").open() as f:
+        assert [(r["job"], r["reward.sigma"]) for r in csv.DictReader(f)] == [("0", "5"), ("1", "10")]
+
+
+def test_a_preempted_job_checkpoints_and_its_requeue_resumes(tmp_path):
+    """`scontrol requeue` is what preemption with PreemptMode=REQUEUE does: SIGTERM, then the job
+    runs again from its batch script. The training stops at an iteration boundary with a checkpoint
+    (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory."""
+    sweep, iterations = tmp_path / "sweep", 150
+    args = [f"train.iterations={iterations}", "train.eval_interval=1000", "train.checkpoint_interval=1", "logger=none"]
+    proc = subprocess.Popen(
+        _train_cli([*args, f"hydra.sweep.dir={sweep}"]),
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    run = sweep / "0"
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and not ((run / "metrics.csv").is_file() and len(_train_rows(run)) >= 3):
+            time.sleep(0.2)
+        (job,) = _jobs_of(sweep)
+        subprocess.run(["scontrol", "requeue", job], check=True, timeout=30)
+        # SLURM holds a requeued job for a while (Reason=BeginTime): let it start now
+        for _ in range(300):
+            state = subprocess.run(["scontrol", "show", "job", job], capture_output=True, text=True).stdout
+            if "JobState=PENDING" in state:
+                subprocess.run(["scontrol", "update", f"JobId={job}", "StartTime=now"], check=True, timeout=30)
+                break
+            time.sleep(0.2)
+        out, _ = proc.communicate(timeout=600)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for job in _jobs_of(sweep):
+            subprocess.run(["scancel", job], capture_output=True)
+    assert proc.returncode == 0, out[-3000:]
+    log = (run / "train.log").read_text()
+    stopped = [line for line in log.splitlines() if "resuming" in line]
+    assert len(stopped) == 1 and f"of {iterations}" in stopped[0], log[-2000:]
+    at = int(stopped[0].split("at iteration ")[1].split()[0])
+    assert 3 <= at < iterations
+    job_log = "".join(p.read_text() for p in (sweep / ".submitit").rglob("*_log.*"))
+    assert f"SIGTERM: stopped after iteration {at}" in job_log and "DUE TO JOB REQUEUE" in job_log
+    # every iteration once: the requeued job continued the checkpoint, it did not start over
+    assert [int(r["iteration"]) for r in _train_rows(run)] == list(range(1, iterations + 1))
+    assert json.loads((run / "final_metrics.json").read_text())["iteration"] == iterations
