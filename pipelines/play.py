@@ -7,7 +7,8 @@ python pipelines/play.py run=outputs/train/<run> scenario=A      # the paper's s
 
 Prints return, cross-track and rudder metrics of the actor and of LOS on the same starts, and writes
 <run>/play/<actor>_<scenario>.rrd (open it with `.venv/bin/rerun <file>`), a PNG of y_e and the
-rudder, and a metrics JSON beside them. scenario=eval is the run's own env (config_resolved.yaml:
+rudder, and a metrics JSON beside them (animation=gif: also a GIF of the map; mp4 with ffmpeg).
+scenario=eval is the run's own env (config_resolved.yaml:
 reward, current, observation) with the starts of `seed` (default: the run's eval.seed, the
 scenarios its evaluations used); A and B are the reproduction's fixed one-ship scenarios.
 """
@@ -22,11 +23,13 @@ import hydra
 import numpy as np
 import yaml
 from hydra.core.config_store import ConfigStore
+from matplotlib.animation import writers
 from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule
 
+from vessel_env.ships.vessels import VESSELS
 from vessel_env.study.evaluation import episode_metrics, run_episode
-from vessel_env.study.recording import record_rollouts
+from vessel_env.study.recording import ANIMATION_WRITERS, animate_rollouts, record_rollouts
 from vessel_env.study.reproduction import (
     EvaluateConfig,
     SeedActors,
@@ -52,11 +55,20 @@ class PlayConfig:
     ships: int | None = None  # default: the run's eval.num_envs
     seed: int | None = None  # default: the run's eval.seed
     compile: bool = True  # compile the env step (~10 s once; 1000 s episodes then take ~1 s)
+    animation: str = "none"  # none | gif | mp4 (mp4 needs ffmpeg): the map, one frame per 10 s
 
     def __post_init__(self) -> None:
         _require(self.actor in ACTORS, "actor", f"must be one of {list(ACTORS)}", self.actor)
         _require(self.scenario in ("eval", "A", "B"), "scenario", "must be one of ['eval', 'A', 'B']", self.scenario)
         _require(self.ships is None or self.ships >= 1, "ships", "must be >= 1", self.ships)
+        _require(
+            self.animation in ("none", *ANIMATION_WRITERS), "animation", "must be one of none, gif, mp4", self.animation
+        )
+        if self.animation != "none" and not writers.is_available(ANIMATION_WRITERS[self.animation]):
+            raise ValueError(
+                f"animation={self.animation} needs matplotlib's {ANIMATION_WRITERS[self.animation]!r} "
+                "writer, which is not available here (mp4: install ffmpeg)"
+            )
 
 
 ConfigStore.instance().store(name="play_schema", node=PlayConfig)
@@ -107,7 +119,11 @@ def main(cfg_in: DictConfig) -> None:
     vessel = train_cfg.vessel.name.value if cfg.scenario == "eval" else "mariner"
     record_rollouts(rollouts, out / f"{stem}.rrd", title=stem, ships=ships, vessel=vessel)
     (out / f"{stem}.json").write_text(json.dumps(metrics, indent=2))
-    _plot(rollouts, out / f"{stem}.png", f"{run.name}: {where}")
+    _plot(rollouts, out / f"{stem}.png", f"{run.name}: {where}", VESSELS[vessel].rudder_sign)
+    animation = None
+    if cfg.animation != "none":
+        animation = out / f"{stem}.{cfg.animation}"
+        animate_rollouts(rollouts, animation, title=f"{run.name}: {where}", ships=min(ships, 4), vessel=vessel)
     keys = ("return", "rms_y_e", "steady_abs_y_e", "rudder_total_variation", "terminated_fraction")
     task = f"{train_cfg.reward.kind} reward, {train_cfg.current.kind} current (trained)"
     print(f"{ships} ship(s), {where}, actor trained with {task}")
@@ -115,10 +131,13 @@ def main(cfg_in: DictConfig) -> None:
     for n, m in metrics.items():
         print(f"{n:<17}" + "".join(f"{m[k]:>24.2f}" for k in keys))
     print(f"recording: {out / (stem + '.rrd')}  (open with .venv/bin/rerun), plot: {out / (stem + '.png')}")
+    if animation is not None:
+        print(f"animation: {animation}")
 
 
-def _plot(rollouts: dict, path: Path, title: str) -> None:
-    """y_e and the actual rudder of every ship against time, one colour per controller."""
+def _plot(rollouts: dict, path: Path, title: str, rudder_sign: float) -> None:
+    """y_e and the actual rudder (in the command's sign) of every ship against time, one colour per
+    controller."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -130,7 +149,8 @@ def _plot(rollouts: dict, path: Path, title: str) -> None:
         for i in range(roll.shape[0]):
             label = n if i == 0 else None
             axes[0].plot(t, roll["next", "y_e"][i].numpy(), color=c, lw=0.8, alpha=0.7, label=label)
-            axes[1].plot(t, -np.degrees(roll["next", "ship", "delta"][i].numpy()), color=c, lw=0.8, alpha=0.7)
+            delta = rudder_sign * np.degrees(roll["next", "ship", "delta"][i].numpy())
+            axes[1].plot(t, delta, color=c, lw=0.8, alpha=0.7)
     axes[0].set(ylabel="y_e (m)", title=title)
     axes[1].set(ylabel="actual rudder δ (deg)", xlabel="time (s)")
     for ax in axes:

@@ -102,3 +102,16 @@ def test_recording_opens_on_the_whole_episode_and_stops_a_ship_where_it_left(tmp
     assert "LineStrips2D:labels" in _columns(path)["/map/hull/ship_0"]
     two = record_rollouts({"LOS": roll, "ILOS": roll}, tmp_path / "y.rrd", title="y", ships=3)
     assert "LineStrips2D:labels" not in _columns(two)["/map/hull/LOS/ship_0"]  # they sail on top of each other
+
+
+def test_animation_has_a_frame_per_interval(tmp_path):
+    from PIL import Image
+
+    from vessel_env.study.recording import animate_rollouts
+
+    roll = _rollout("fixed")  # 20 control steps of 1 s
+    gif = animate_rollouts({"LOS": roll}, tmp_path / "a.gif", title="a", ships=2, every=5.0)
+    with Image.open(gif) as image:
+        assert image.n_frames == 20 // 5 + 1
+    with pytest.raises(ValueError, match=r"a\.avi: an animation is a \.gif or an \.mp4 file"):
+        animate_rollouts({"LOS": roll}, tmp_path / "a.avi", title="a")

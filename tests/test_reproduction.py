@@ -350,14 +350,20 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
 def test_play_runs_a_saved_actor_beside_los(tiny_runs):
     run = tiny_runs[0]
     cmd = [sys.executable, str(ROOT / "pipelines" / "play.py"), f"run={run}", "actor=best", "ships=2", "compile=false"]
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, check=False)
+    done = subprocess.run([*cmd, "animation=gif"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert done.returncode == 0, done.stderr[-2000:]
     assert "DRL (best)" in done.stdout and "LOS" in done.stdout
     metrics = json.loads((run / "play" / "best_seed2018.json").read_text())
     assert set(metrics) == {"DRL (best)", "LOS"} and (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
     assert (run / "play" / "best_seed2018.png").stat().st_size > 5_000
+    from PIL import Image
+
+    with Image.open(run / "play" / "best_seed2018.gif") as gif:  # one frame per 10 s: t = 0 of the 5 s episode
+        assert gif.n_frames == 1 and gif.size[0] >= 400
     bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
+    avi = subprocess.run([*cmd[:3], "animation=avi"], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert avi.returncode != 0 and "animation must be one of none, gif, mp4, got 'avi'" in avi.stderr
 
 
 def test_damaged_run_files_are_named(tiny_runs, tmp_path):

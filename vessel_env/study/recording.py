@@ -290,3 +290,78 @@ def _log_rollout(
                 f"plots/reward/{key}/{ship}", indexes=[times], columns=rr.Scalars.columns(scalars=values[i, :steps])
             )
     return n + drawn
+
+
+ANIMATION_WRITERS = {"gif": "pillow", "mp4": "ffmpeg"}  # matplotlib writer of each format
+
+
+def animate_rollouts(
+    rollouts: dict[str, TensorDictBase],
+    path: str | Path,
+    *,
+    title: str,
+    ships: int = 4,
+    vessel: str = "mariner",
+    every: float = 10.0,
+    fps: int = 15,
+) -> Path:
+    """A map animation (GIF, or MP4 where ffmpeg is installed) of the first `ships` ships of each
+    rollout: paths, tracks up to the frame's time and hulls (drawn 4x their size to be seen at map
+    scale), one frame per `every` s of simulation time, one colour per ship as in the recordings."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.animation import FuncAnimation, writers
+
+    path = Path(path)
+    if path.suffix.lstrip(".") not in ANIMATION_WRITERS:
+        raise ValueError(f"{path.name}: an animation is a .gif or an .mp4 file")
+    writer = ANIMATION_WRITERS[path.suffix.lstrip(".")]
+    if not writers.is_available(writer):
+        raise RuntimeError(f"{path.name}: matplotlib's {writer!r} writer is not available (install ffmpeg for mp4)")
+    first = next(iter(rollouts.values())).detach().to("cpu")
+    t = first["next", "t"][0].double().numpy()
+    control = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    stride = max(1, round(every / control))
+    bounds = _track_bounds(rollouts.values(), ships)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    ax.set(xlim=bounds[:, 0], ylim=(-bounds[1, 1], -bounds[0, 1]), aspect="equal", xlabel="East (m)")
+    ax.set_ylabel("North (m)")
+    ax.grid(alpha=0.3)
+    for i in range(min(ships, first.shape[0])):
+        wps = first["waypoints"][i, 0].double().numpy()
+        pieces = first["path_pieces"][i, 0].double().numpy() if "path_pieces" in first.keys() else None  # noqa: SIM118
+        line = path_polyline(wps, pieces)
+        ax.plot(line[:, 1], line[:, 0], color="0.6", lw=1)
+    drawn = []  # (track line, hull line, north, east, psi, steps) per ship
+    n = 0
+    for label, rollout in rollouts.items():
+        data = rollout.detach().to("cpu")
+        steps = alive_mask(data).sum(-1).tolist()
+        for i in range(min(ships, data.shape[0])):
+            color = np.array(PALETTE[n % len(PALETTE)]) / 255
+            north = np.concatenate([data["ship", "x"][i, :1].double().numpy(), data["next", "ship", "x"][i].numpy()])
+            east = np.concatenate([data["ship", "y"][i, :1].double().numpy(), data["next", "ship", "y"][i].numpy()])
+            psi = np.concatenate([data["ship", "psi"][i, :1].double().numpy(), data["next", "ship", "psi"][i].numpy()])
+            (track,) = ax.plot([], [], color=color, lw=1.2, label=f"{label} ship {i}".strip())
+            (hull,) = ax.plot([], [], color=color, lw=1.5)
+            drawn.append((track, hull, north, east, psi, steps[i]))
+            n += 1
+    ax.legend(fontsize=7, loc="upper right")
+    stamp = ax.set_title(title)
+    big = hull_shape(vessel) * 4.0
+
+    def frame(k: int):
+        for track, hull, north, east, psi, steps in drawn:
+            j = min(k * stride, steps)  # a ship that left the corridor stays where it left
+            track.set_data(east[: j + 1], north[: j + 1])
+            c, s = math.cos(psi[j]), math.sin(psi[j])
+            hull.set_data(east[j] + s * big[:, 0] + c * big[:, 1], north[j] + c * big[:, 0] - s * big[:, 1])
+        stamp.set_text(f"{title}, t = {min(k * stride, len(t)) * control:.0f} s")
+        return [artist for row in drawn for artist in row[:2]]
+
+    frames = len(t) // stride + 1
+    FuncAnimation(fig, frame, frames=frames, blit=False).save(path, writer=writer, fps=fps, dpi=80)
+    plt.close(fig)
+    return path
