@@ -29,7 +29,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig, OmegaConf
 
 from vessel_env.study.reproduction import ReproduceConfig, evaluate_study
-from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.config import register_configs, to_config, updates_per_iteration
 
 ROOT = Path(__file__).resolve().parents[1]
 ConfigStore.instance().store(name="reproduce_schema", node=ReproduceConfig)
@@ -42,21 +42,25 @@ def training_overrides(cfg: ReproduceConfig, name: str, seed: int) -> list[str]:
     return [*cfg.variants[name], *cfg.train_overrides, f"train.seed={seed}"]
 
 
-def check_overrides(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> None:
+def check_overrides(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> dict[tuple[str, int], int]:
     """Compose and validate every training's config, so a bad override fails before any training;
-    refuse a training directory that holds a run started with other overrides."""
+    refuse a training directory that holds a run started with other overrides. Returns each
+    training's DDPG updates (the bulk of its cost)."""
+    updates = {}
     for (name, seed), run_dir in runs.items():
         overrides = training_overrides(cfg, name, seed)
         try:  # compose works inside this Hydra app: same conf/ directory
-            to_config(compose(config_name="config", overrides=overrides))
+            train_cfg = to_config(compose(config_name="config", overrides=overrides))
         except Exception as err:
             raise SystemExit(f"variant {name!r}: {err}") from err
+        updates[name, seed] = train_cfg.train.iterations * updates_per_iteration(train_cfg)
         recorded = run_dir / OVERRIDES_FILE
         if recorded.is_file() and json.loads(recorded.read_text()) != overrides:
             raise SystemExit(
                 f"{run_dir} holds a training started with {json.loads(recorded.read_text())}, not {overrides}; "
                 "pass another train_root (or delete that directory) to train these settings"
             )
+    return updates
 
 
 def run_training(overrides: list[str], run_dir: Path) -> str:
@@ -109,11 +113,14 @@ def train_all(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path]) -> float:
 def main(cfg_in: DictConfig) -> None:
     cfg: ReproduceConfig = OmegaConf.to_object(cfg_in)
     root = Path(cfg.train_root)
-    # seed-major: an interrupted study has every variant at its first seeds
+    # seed-major (the report's order; among trainings of equal cost also the schedule's)
     runs = {(name, seed): root / name / f"seed_{seed}" for seed in cfg.seeds for name in cfg.variants}
-    check_overrides(cfg, runs)
+    updates = check_overrides(cfg, runs)
+    # longest first (agent=paper's 80k updates against 20k): no long training runs alone at the end
+    # while the other cores idle; the sort is stable, so equal trainings stay seed-major
+    schedule = dict(sorted(runs.items(), key=lambda item: -updates[item[0]]))
     out = Path(HydraConfig.get().runtime.output_dir)
-    t_train = train_all(cfg, runs)
+    t_train = train_all(cfg, schedule)
     if cfg.train_only:
         return
     report = evaluate_study(cfg, runs, out, training_times(cfg, runs, t_train))
