@@ -544,6 +544,26 @@ def test_compiled_update_trains_like_the_eager_one(tmp_path):
             assert float(b["loss_value"]) == pytest.approx(float(a["loss_value"]), rel=1e-3, abs=1e-6)
 
 
+@pytest.mark.slow
+def test_the_compiled_loss_compiles_once(tmp_path):
+    """A training as `make train` runs it (env and update compiled) compiles the loss in its warm-up
+    only: with the warm-up's batch drawn another way than the updates' batches, tensordict memoised a
+    new type during the first update and the loss recompiled there (dynamo guards that memo's size).
+    A fresh process: an earlier training in this one would have filled the memo already."""
+    args = [*TINY, "train.compile_update=true", "env.compile=true", "logger=none", f"hydra.run.dir={tmp_path}"]
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), *args],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=600,
+        env={**os.environ, "TORCH_LOGS": "recompiles"},
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    recompiled = [line for line in done.stderr.splitlines() if "Recompiling function" in line]
+    assert not [line for line in recompiled if "torchrl/objectives" in line], recompiled
+
+
 def test_resume_refuses_a_checkpoint_that_would_run_code(tmp_path):
     """Checkpoints load with weights_only=True: a pickled callable is refused, naming the file."""
     (tmp_path / "checkpoints").mkdir()

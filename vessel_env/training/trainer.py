@@ -313,7 +313,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
             if not update_warm:  # after the first collection (a resumed run: its first here), the buffer has data
                 say("compiling the DDPG update (loss forward and backward), once per process ...", bar)
                 with clock("compile"):
-                    _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size)
+                    _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size, cfg.train.device)
                 update_warm = True
                 say(f"  done: {clock.seconds['compile']:.0f} s of compiling in all", bar)
             with clock("updates"):
@@ -493,10 +493,16 @@ def _warm_up_env(env) -> None:
     base.rng.set_state(rng)
 
 
-def _warm_up_update(agent, buffer, buffer_rng: torch.Generator, batch_size: int) -> None:
-    """The compiled loss forward and backward once (compiles both), without changing the run's state."""
+def _warm_up_update(agent, buffer, buffer_rng: torch.Generator, batch_size: int, device: str) -> None:
+    """The compiled loss forward and backward once (compiles both), without changing the run's state.
+
+    The batch comes the way `_update`'s do (a draw of two batches, moved and split): a batch of
+    another provenance let tensordict memoise another type during the first real update, and
+    dynamo guards the length of that memo (`_TENSORCLASS_MEMO`), so the loss recompiled there (~3 s).
+    """
     rng = buffer_rng.get_state()
-    ddpg_objective(agent.loss_fn(buffer.sample(batch_size))).backward()
+    batch = buffer.sample(batch_size=2 * batch_size).to(device).split(batch_size)[0]
+    ddpg_objective(agent.loss_fn(batch)).backward()
     for opt in (agent.opt_actor, agent.opt_critic):
         opt.zero_grad(set_to_none=True)
     buffer_rng.set_state(rng)
