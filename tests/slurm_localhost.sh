@@ -30,7 +30,9 @@ install() {
         return
     fi
     command -v apt-get >/dev/null || { echo "slurm_localhost: no apt-get (Debian's slurm-wlm needed)" >&2; exit 1; }
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -q slurm-wlm munge >/dev/null
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get install -y -q slurm-wlm munge >/dev/null 2>&1 \
+        || { apt-get update -q >/dev/null && apt-get install -y -q slurm-wlm munge >/dev/null; }
 }
 
 write_conf() {
@@ -94,6 +96,14 @@ start() {
     pgrep -x slurmd >/dev/null || slurmd
     scontrol update nodename=localhost state=resume >/dev/null 2>&1 || true
     wait_idle
+    # a cluster that lists a node but cannot run a job there would fail the tests instead of skipping
+    # them: run one, and stop everything if it does not come back
+    if ! timeout 120 srun --quiet -N1 -n1 true; then
+        echo "slurm_localhost: a test job did not run; stopping SLURM" >&2
+        stop
+        exit 1
+    fi
+    echo "slurm_localhost: a test job ran"
 }
 
 stop() {
