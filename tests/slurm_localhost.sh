@@ -93,7 +93,7 @@ start() {
         su -s /bin/sh munge -c /usr/sbin/munged 2>/dev/null || /usr/sbin/munged --force
     fi
     pgrep -x slurmctld >/dev/null || slurmctld
-    pgrep -x slurmd >/dev/null || slurmd
+    pgrep -x slurmd >/dev/null || slurmd -N localhost  # the node name in slurm.conf, whatever the hostname
     scontrol update nodename=localhost state=resume >/dev/null 2>&1 || true
     wait_idle
     # a cluster that lists a node but cannot run a job there would fail the tests instead of skipping
