@@ -92,7 +92,9 @@ start() {
         [ -s /etc/munge/munge.key ] || mungekey --create >/dev/null 2>&1 || /usr/sbin/create-munge-key -f
         su -s /bin/sh munge -c /usr/sbin/munged 2>/dev/null || /usr/sbin/munged --force
     fi
-    pgrep -x slurmctld >/dev/null || slurmctld
+    # is it answering (pgrep would also see a defunct slurmctld and start none)
+    scontrol ping 2>/dev/null | grep -q UP || slurmctld
+    for _ in $(seq 30); do scontrol ping 2>/dev/null | grep -q UP && break; sleep 1; done
     pgrep -x slurmd >/dev/null || slurmd -N localhost  # the node name in slurm.conf, whatever the hostname
     scontrol update nodename=localhost state=resume >/dev/null 2>&1 || true
     wait_idle
@@ -111,6 +113,10 @@ stop() {
     pkill -x slurmd || true
     pkill -x slurmctld || true
     pkill -x munged || true
+    for _ in $(seq 30); do  # until the ports are free for a new start
+        pgrep -x slurmd >/dev/null || pgrep -x slurmctld >/dev/null || pgrep -x munged >/dev/null || break
+        sleep 1
+    done
     echo "slurm_localhost: stopped"
 }
 
