@@ -122,6 +122,11 @@ class TrainConfig:
     # torch intra-op threads; 0 keeps torch's default (one per core). One thread measured ~2.4x faster
     # than two on the 2-core CPU (26 s vs 11 s per default iteration): the ops are too small to share
     num_threads: int = 1
+    # flush denormal floats to zero on the CPU (torch.set_flush_denormal, process-wide, from the start
+    # of training): values below 1.2e-38 appear in the update as training goes on and x86 computes with
+    # them ~100x slower; without this the update rate fell from ~300 to ~234 /s over the first 4
+    # iterations (~200 /s by iteration 20), with it it stayed ~305 /s (README, Performance)
+    flush_denormal: bool = True
     # torch.compile the DDPG loss, forward and backward (README, Performance); conf/config.yaml turns
     # it on for training runs
     compile_update: bool = False

@@ -209,6 +209,8 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
         raise RuntimeError(f"train.device={cfg.train.device} but CUDA is not available")
     if cfg.train.num_threads:
         torch.set_num_threads(cfg.train.num_threads)
+    if cfg.train.flush_denormal:
+        torch.set_flush_denormal(True)  # process-wide; a no-op where the CPU cannot (returns False)
     torch.manual_seed(cfg.train.seed)
 
     env = make_env(cfg)
@@ -397,6 +399,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
 RESUME_MAY_CHANGE = (
     "train.iterations",
     "train.resume",
+    "train.flush_denormal",
     "train.progress",
     "train.eval_interval",
     "train.checkpoint_interval",
