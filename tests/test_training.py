@@ -564,6 +564,15 @@ def test_the_compiled_loss_compiles_once(tmp_path):
     assert not [line for line in recompiled if "torchrl/objectives" in line], recompiled
 
 
+def test_training_flushes_denormals(tmp_path):
+    """train.flush_denormal (default) sets torch's flush-to-zero for the process: denormal floats,
+    which slowed the update as training went on, become 0."""
+    torch.set_flush_denormal(False)
+    assert float(torch.tensor([1e-39]) * 1.0) != 0.0  # a denormal survives without it
+    train(compose_cfg(TINY), output_dir=tmp_path)
+    assert float(torch.tensor([1e-39]) * 1.0) == 0.0
+
+
 def test_resume_refuses_a_checkpoint_that_would_run_code(tmp_path):
     """Checkpoints load with weights_only=True: a pickled callable is refused, naming the file."""
     (tmp_path / "checkpoints").mkdir()

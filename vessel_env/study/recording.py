@@ -63,9 +63,10 @@ def _to_view(north: np.ndarray, east: np.ndarray) -> np.ndarray:
     return np.stack([east, -north], axis=-1)
 
 
-def hull_outline(x: float, y: float, psi: float, vessel: str = "mariner") -> np.ndarray:
-    """The vessel's hull polygon at NED position (x, y) m and heading psi rad, in view coordinates."""
-    hull = hull_shape(vessel)
+def hull_outline(x: float, y: float, psi: float, vessel: str = "mariner", scale: float = 1.0) -> np.ndarray:
+    """The vessel's hull polygon at NED position (x, y) m and heading psi rad, in view coordinates
+    (`scale` times its size: an animation draws it larger to be seen at map scale)."""
+    hull = scale * hull_shape(vessel)
     c, s = math.cos(psi), math.sin(psi)
     north = x + c * hull[:, 0] - s * hull[:, 1]
     east = y + s * hull[:, 0] + c * hull[:, 1]
@@ -185,6 +186,15 @@ def _track_bounds(rollouts, ships: int, margin: float = 0.15) -> np.ndarray:
     return np.stack([lo - pad, hi + pad])
 
 
+def _ship_course(data: TensorDictBase, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """North, east (m) and heading (rad) of ship `i` of a (B, T) rollout at its start and after every
+    step: T + 1 values each."""
+    return tuple(
+        np.concatenate([data["ship", key][i, :1].double().numpy(), data["next", "ship", key][i].double().numpy()])
+        for key in ("x", "y", "psi")
+    )
+
+
 def _entity_label(label: str) -> str:
     return "".join(c if c.isalnum() or c in "-_" else "_" for c in label).strip("_")
 
@@ -269,13 +279,11 @@ def _log_rollout(
         ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
         name = f"{label} ship {i}" if label else f"ship {i}"
         color = PALETTE[(n + i) % len(PALETTE)]
-        north = np.concatenate([data["ship", "x"][i, :1].double().numpy(), nxt["ship", "x"][i].double().numpy()])
-        east = np.concatenate([data["ship", "y"][i, :1].double().numpy(), nxt["ship", "y"][i].double().numpy()])
+        north, east, psi = _ship_course(data, i)
         track = _to_view(north, east)
-        psi = nxt["ship", "psi"][i].double().numpy()
         for k in sorted({*range(0, steps, hull_every), steps - 1} - {-1}):  # and the last step drawn
             rec.set_time("sim_time", duration=float(t[i, k]))
-            hull = hull_outline(north[k + 1], east[k + 1], psi[k], vessel)
+            hull = hull_outline(north[k + 1], east[k + 1], psi[k + 1], vessel)
             rec.log(f"map/hull/{ship}", rr.LineStrips2D([hull], colors=[color], labels=[name] if labelled else None))
             rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color]))
         times = rr.TimeColumn("sim_time", duration=t[i, :steps])
@@ -341,23 +349,20 @@ def animate_rollouts(
         steps = alive_mask(data).sum(-1).tolist()
         for i in range(min(ships, data.shape[0])):
             color = np.array(PALETTE[n % len(PALETTE)]) / 255
-            north = np.concatenate([data["ship", "x"][i, :1].double().numpy(), data["next", "ship", "x"][i].numpy()])
-            east = np.concatenate([data["ship", "y"][i, :1].double().numpy(), data["next", "ship", "y"][i].numpy()])
-            psi = np.concatenate([data["ship", "psi"][i, :1].double().numpy(), data["next", "ship", "psi"][i].numpy()])
+            north, east, psi = _ship_course(data, i)
             (track,) = ax.plot([], [], color=color, lw=1.2, label=f"{label} ship {i}".strip())
             (hull,) = ax.plot([], [], color=color, lw=1.5)
             drawn.append((track, hull, north, east, psi, steps[i]))
             n += 1
     ax.legend(fontsize=7, loc="upper right")
     stamp = ax.set_title(title)
-    big = hull_shape(vessel) * 4.0
 
     def frame(k: int):
         for track, hull, north, east, psi, steps in drawn:
             j = min(k * stride, steps)  # a ship that left the corridor stays where it left
             track.set_data(east[: j + 1], north[: j + 1])
-            c, s = math.cos(psi[j]), math.sin(psi[j])
-            hull.set_data(east[j] + s * big[:, 0] + c * big[:, 1], north[j] + c * big[:, 0] - s * big[:, 1])
+            outline = hull_outline(north[j], east[j], psi[j], vessel, scale=4.0)  # view: (east, -north)
+            hull.set_data(outline[:, 0], -outline[:, 1])
         stamp.set_text(f"{title}, t = {min(k * stride, len(t)) * control:.0f} s")
         return [artist for row in drawn for artist in row[:2]]
 
