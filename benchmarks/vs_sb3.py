@@ -1,12 +1,17 @@
 """Side by side: Stable-Baselines3 DDPG on the Gymnasium adapter vs this project's trainer.
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
-    python benchmarks/vs_sb3.py [--frames 96000] [--seeds 0 1] [--sb3-train-freq 1]
+    python benchmarks/vs_sb3.py [--frames 96000] [--ours-frames N ...] [--seeds 0 1] [--sb3-train-freq 1]
         [--learners sb3 ours] [--out DIR]
 
 With `--out`, each (learner, seed) result is written to DIR/<learner>_<seed>.json and a result
 already there is not redone: the learners can run in separate invocations (SB3's ~10-20 min per
-seed in the background, ours later) and the table is printed from all results present.
+seed in the background, ours later) and the table is printed from all results present. In one
+process SB3 runs first: a training of ours turns on flush-to-zero for the whole process
+(`train.flush_denormal`), which would speed up an SB3 run after it.
+
+`--ours-frames` trains ours for other budgets as well (each its own row, e.g. the default run's
+320,000 frames, or the least that reaches SB3's evaluation); the time ratio is printed per budget.
 
 Both learn the same task (the default EnvConfig, boundary reward, no current; SB3 on one ship
 through `vessel_env.task.gym_env`, ours on the default 16 ships), for the same number of environment
@@ -137,7 +142,10 @@ def score(policy: torch.nn.Module, eval_env, seed: int) -> dict:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--frames", type=int, default=96_000, help="environment steps per learner")
+    parser.add_argument("--frames", type=int, default=96_000, help="environment steps of SB3 (and ours)")
+    parser.add_argument(
+        "--ours-frames", type=int, nargs="+", default=None, help="environment steps of ours (default: --frames)"
+    )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
@@ -149,41 +157,52 @@ def main() -> None:
     cfg = to_config(compose_cfg([]))
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     los = episode_metrics(run_episode(eval_env, los_policy(), seed=cfg.eval.seed))
-    print(f"{args.frames} env steps per learner; eval: {cfg.eval.num_envs} fixed scenarios (seed {cfg.eval.seed})")
+    ours_frames = args.ours_frames or [args.frames]
+    print(
+        f"env steps: SB3 {args.frames}, ours {ours_frames}; "
+        f"eval: {cfg.eval.num_envs} fixed scenarios (seed {cfg.eval.seed})"
+    )
     print(f"LOS on the same scenarios: return {los['return']:.1f}, RMS y_e {los['rms_y_e']:.1f} m\n")
-    print(f"{'learner':>8} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
+    print(f"{'learner':>12} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
+    runs = [("sb3", args.frames), *(("ours", frames) for frames in ours_frames)]
     rows = []
-    for seed in args.seeds:
-        for name in ("sb3", "ours"):
-            saved = args.out / f"{name}_{seed}.json" if args.out else None
+    # SB3 first: a training of ours turns on flush-to-zero for the whole process (train.flush_denormal),
+    # which would otherwise speed up an SB3 run after it
+    for name, frames in runs:
+        for seed in args.seeds:
+            label = name if frames == args.frames else f"{name}_{frames}"
+            saved = args.out / f"{label}_{seed}.json" if args.out else None
             if saved is not None and saved.exists():
                 row = tuple(json.loads(saved.read_text()))
             elif name in args.learners:
                 if name == "ours":
-                    wall, policy = run_ours(args.frames, seed)
+                    wall, policy = run_ours(frames, seed)
                 else:
-                    wall, policy = run_sb3(args.frames, seed, args.sb3_train_freq)
+                    wall, policy = run_sb3(frames, seed, args.sb3_train_freq)
                 with torch.no_grad():
                     m = score(policy, eval_env, cfg.eval.seed)
-                row = (name, seed, wall, m["return"], m["rms_y_e"])
+                row = (label, seed, wall, m["return"], m["rms_y_e"])
                 if saved is not None:
                     saved.parent.mkdir(parents=True, exist_ok=True)
                     saved.write_text(json.dumps(row))
             else:
                 continue
             rows.append(row)
-            print(f"{name:>8} {seed:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}", flush=True)
+            print(f"{row[0]:>12} {seed:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}", flush=True)
     print()
-    for name in sorted({r[0] for r in rows}, reverse=True):
-        sel = [r for r in rows if r[0] == name]
+    labels = list(dict.fromkeys(r[0] for r in rows))
+    for label in labels:
+        sel = [r for r in rows if r[0] == label]
         print(
-            f"{name:>8} mean: wall {np.mean([r[2] for r in sel]):.0f} s, return {np.mean([r[3] for r in sel]):.1f}, "
+            f"{label:>12} mean: wall {np.mean([r[2] for r in sel]):.0f} s, return {np.mean([r[3] for r in sel]):.1f}, "
             f"RMS y_e {np.mean([r[4] for r in sel]):.1f} m"
         )
-    if {r[0] for r in rows} == {"sb3", "ours"}:
+    if "sb3" in labels:
         sb3_wall = np.mean([r[2] for r in rows if r[0] == "sb3"])
-        ours_wall = np.mean([r[2] for r in rows if r[0] == "ours"])
-        print(f"time ratio SB3 / ours: {sb3_wall / ours_wall:.1f}x")
+        for label in labels:
+            if label != "sb3":
+                ours_wall = np.mean([r[2] for r in rows if r[0] == label])
+                print(f"time ratio SB3 / {label}: {sb3_wall / ours_wall:.1f}x")
 
 
 if __name__ == "__main__":

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import math
+import os
+import subprocess
+import sys
 import warnings
+from pathlib import Path
 
 import pytest
 import torch
@@ -19,6 +23,7 @@ from vessel_env.training.builders import AnnealedOU, actor_backbone, make_actor,
 from vessel_env.training.collection import COLLECTED_KEYS, FusedCollector
 from vessel_env.training.config import annealing_frames, register_configs, to_config
 
+ROOT = Path(__file__).resolve().parents[1]
 # short episodes, a narrow corridor (terminations, so partial resets), random current and paths
 SHORT = ["env.num_envs=4", "env.episode_length=40", "env.corridor=30", "current=random"]
 
@@ -144,6 +149,42 @@ def test_graph_break_is_a_compile_failure_not_a_silent_split():
     fn = compile_or_eager(with_break, "a function with a graph break")
     with pytest.warns(CompileFallbackWarning, match="graph break"):
         assert fn(torch.zeros(2)).tolist() == [1.0, 1.0]
+
+
+WHILE_LOOP_GRAPH = """
+import sys
+import torch
+from torch._dynamo.utils import counters
+from torch._higher_order_ops.while_loop import while_loop
+from vessel_env.compiling import INDUCTOR_OPTIONS
+
+x = torch.ones(4)
+for c in map(float, sys.argv[1:]):
+    def f(x, c=c):  # three steps of x -> c x + 1: the constant lives in the loop's body graph
+        i = torch.zeros((), dtype=torch.int64)
+        return while_loop(lambda i, x: i < 3, lambda i, x: (i + 1, x * c + 1.0), (i, x.clone()))[1]
+    torch._dynamo.reset()
+    print(torch.compile(f, fullgraph=True, dynamic=False, options=INDUCTOR_OPTIONS)(x)[0].item())
+print(counters["inductor"]["fxgraph_cache_hit"], counters["inductor"]["fxgraph_cache_miss"])
+"""
+
+
+def test_a_while_loop_graph_is_cached_on_disk_by_its_body(tmp_path):
+    """The control step's `while_loop` is kept in Inductor's on-disk cache (INDUCTOR_OPTIONS): graphs
+    whose loop bodies differ only by a constant are two entries (no false hit), and a new process
+    finds both, with the same results."""
+    env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "inductor"), "PYTHONPATH": str(ROOT)}
+
+    def run(*constants: str) -> list[str]:
+        done = subprocess.run(
+            [sys.executable, "-c", WHILE_LOOP_GRAPH, *constants], capture_output=True, text=True, env=env, timeout=300
+        )
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stdout.split()
+
+    # 1 -> 3 -> 7 -> 15 with c = 2; 1 -> 4 -> 13 -> 40 with c = 3
+    assert run("2", "3") == ["15.0", "40.0", "0", "2"]  # two misses: the bodies' constants are in the key
+    assert run("3", "2") == ["40.0", "15.0", "2", "0"]  # two hits in a new process
 
 
 def test_training_reports_where_the_time_went(tmp_path):

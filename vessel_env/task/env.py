@@ -74,9 +74,9 @@ PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and 
 def compiled_control_step(params: StepParams) -> Callable:
     """`control_step` for these constants, compiled once per process and shared by every env with them.
 
-    The training env's collector and the evaluation env then run one compiled graph: its
-    `while_loop` makes it uncacheable on disk (Inductor bypasses its FX graph cache for
-    higher-order ops), so every compile of it costs ~10 s in every process.
+    The training env's collector and the evaluation env then run one compiled graph. Its
+    `while_loop` is named cacheable in INDUCTOR_OPTIONS, so a later process loads it from
+    Inductor's on-disk cache (~4 s) instead of compiling it again (~11 s warm otherwise).
     """
     return compile_or_eager(
         partial(control_step, params), "the env's control step", dynamic=False, options=INDUCTOR_OPTIONS

@@ -19,8 +19,8 @@ Why not TorchRL's Collector: at 16 ships one step of the Collector with the poli
 copies and device casts). Here two compiled calls per step (the exploration policy; the env's
 control step, the same compiled graph the evaluation env runs) read and return plain tensors, and
 the (ships, steps) TensorDict is assembled once per iteration (README, Performance). Actor, noise
-and env in one graph ran as fast, but made a second uncacheable `while_loop` graph to compile in
-every process (~10 s).
+and env in one graph ran ~1.4x faster, but made a second `while_loop` graph to compile (~10 s,
+more than it saves in a default run).
 """
 
 from __future__ import annotations
