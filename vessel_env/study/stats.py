@@ -11,7 +11,6 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.stats import bootstrap
 
 CONFIDENCE = 0.95
 RULE = (
@@ -38,6 +37,8 @@ def mean_ci(values: Sequence[float], confidence: float = CONFIDENCE, seed: int =
     if x.size == 1 or np.ptp(x) == 0:
         lo = hi = mean
     else:
+        from scipy.stats import bootstrap  # here, not at import: scipy.stats costs ~0.6 s per training process
+
         res = bootstrap((x,), np.mean, confidence_level=confidence, method="percentile", n_resamples=10_000, rng=seed)
         lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
     return {"mean": mean, "lo": lo, "hi": hi, "n": int(x.size), "values": given}
@@ -87,6 +88,8 @@ def band(x: np.ndarray, confidence: float = CONFIDENCE, seed: int = 0) -> tuple[
     mean = x.mean(0)
     if x.shape[0] < 2:
         return mean, mean, mean
+    from scipy.stats import bootstrap
+
     res = bootstrap(
         (x,),
         np.mean,
