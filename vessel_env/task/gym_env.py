@@ -50,7 +50,8 @@ class MarinerGymEnv(gym.Env):
     Args:
         env, reward, current, sse: `vessel_env.task.config` dataclasses or dicts of their fields
             (`env.num_envs` is forced to 1).
-        compile: compile the integrator sub-step (~20 s once, then ~10x faster steps).
+        compile: compile the control step (~20 s the first time on a machine, ~4 s once Inductor's
+            on-disk cache holds it; then ~10x faster steps).
         device: where the ship is simulated.
     """
 
