@@ -2,16 +2,17 @@
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
     python benchmarks/vs_sb3.py [--frames 96000] [--ours-frames N ...] [--seeds 0 1] [--sb3-train-freq 1]
-        [--learners sb3 ours] [--out DIR]
+        [--learners sb3 ours] [--jobs 1] [--out DIR]
 
-With `--out`, each (learner, seed) result is written to DIR/<learner>_<seed>.json and a result
-already there is not redone: the learners can run in separate invocations (SB3's ~10-20 min per
-seed in the background, ours later) and the table is printed from all results present. In one
-process SB3 runs first: a training of ours turns on flush-to-zero for the whole process
-(`train.flush_denormal`), which would speed up an SB3 run after it.
-
-`--ours-frames` trains ours for other budgets as well (each its own row, e.g. the default run's
-320,000 frames, or the least that reaches SB3's evaluation); the time ratio is printed per budget.
+Every (learner, budget, seed) trains in a process of its own, so each pays its own compiling (a
+second training in one process would reuse the first's compiled graphs) and no process setting
+leaks from one to the next (a training of ours turns on flush-to-zero, `train.flush_denormal`);
+`--jobs 2` runs two at a time, in the order given (each learner's seeds side by side). With
+`--out`, each result is written to DIR/<label>_<seed>.json and a result already there is not
+redone: the learners can run in separate invocations, and the table is printed from all results
+present. `--ours-frames` trains ours for other budgets as well (each its own row, e.g. the default
+run's 320,000 frames, or the least that reaches SB3's evaluation); the time ratio is printed per
+budget.
 
 Both learn the same task (the default EnvConfig, boundary reward, no current; SB3 on one ship
 through `vessel_env.task.gym_env`, ours on the default 16 ships), for the same number of environment
@@ -29,7 +30,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from tempfile import TemporaryDirectory
 
@@ -140,6 +144,22 @@ def score(policy: torch.nn.Module, eval_env, seed: int) -> dict:
     return episode_metrics(run_episode(eval_env, module, seed=seed))
 
 
+def run_one(name: str, frames: int, seed: int, sb3_train_freq: int, threads: int, saved: Path) -> None:
+    """Train and score one learner in this process; the row goes to `saved`."""
+    register_configs()
+    torch.set_num_threads(threads)
+    cfg = to_config(compose_cfg([]))
+    eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
+    if name == "ours":
+        wall, policy = run_ours(frames, seed)
+    else:
+        wall, policy = run_sb3(frames, seed, sb3_train_freq)
+    with torch.no_grad():
+        m = score(policy, eval_env, cfg.eval.seed)
+    saved.parent.mkdir(parents=True, exist_ok=True)
+    saved.write_text(json.dumps((saved.stem.rsplit("_", 1)[0], seed, wall, m["return"], m["rms_y_e"])))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=96_000, help="environment steps of SB3 (and ours)")
@@ -150,8 +170,19 @@ def main() -> None:
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
     parser.add_argument("--learners", nargs="+", default=["sb3", "ours"], choices=["sb3", "ours"])
+    parser.add_argument("--jobs", type=int, default=1, help="trainings at once (one process each)")
     parser.add_argument("--out", type=Path, default=None, help="keep per-run results here (resumable)")
+    parser.add_argument("--one", nargs=3, metavar=("LEARNER", "FRAMES", "SEED"), help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.one:  # a child process: one training
+        name, frames, seed = args.one
+        run_one(name, int(frames), int(seed), args.sb3_train_freq, args.threads, args.out)
+        return
+    with TemporaryDirectory() as tmp:
+        race(args, args.out or Path(tmp))
+
+
+def race(args: argparse.Namespace, out: Path) -> None:
     register_configs()
     torch.set_num_threads(args.threads)
     cfg = to_config(compose_cfg([]))
@@ -163,32 +194,27 @@ def main() -> None:
         f"eval: {cfg.eval.num_envs} fixed scenarios (seed {cfg.eval.seed})"
     )
     print(f"LOS on the same scenarios: return {los['return']:.1f}, RMS y_e {los['rms_y_e']:.1f} m\n")
-    print(f"{'learner':>12} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
     runs = [("sb3", args.frames), *(("ours", frames) for frames in ours_frames)]
-    rows = []
-    # SB3 first: a training of ours turns on flush-to-zero for the whole process (train.flush_denormal),
-    # which would otherwise speed up an SB3 run after it
+    jobs = []  # (label, seed, result file), in the order of the table
     for name, frames in runs:
         for seed in args.seeds:
             label = name if frames == args.frames else f"{name}_{frames}"
-            saved = args.out / f"{label}_{seed}.json" if args.out else None
-            if saved is not None and saved.exists():
-                row = tuple(json.loads(saved.read_text()))
-            elif name in args.learners:
-                if name == "ours":
-                    wall, policy = run_ours(frames, seed)
-                else:
-                    wall, policy = run_sb3(frames, seed, args.sb3_train_freq)
-                with torch.no_grad():
-                    m = score(policy, eval_env, cfg.eval.seed)
-                row = (label, seed, wall, m["return"], m["rms_y_e"])
-                if saved is not None:
-                    saved.parent.mkdir(parents=True, exist_ok=True)
-                    saved.write_text(json.dumps(row))
-            else:
-                continue
-            rows.append(row)
-            print(f"{row[0]:>12} {seed:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}", flush=True)
+            jobs.append((name, frames, seed, out / f"{label}_{seed}.json"))
+
+    def launch(job) -> None:
+        name, frames, seed, saved = job
+        cmd = [sys.executable, __file__, "--one", name, str(frames), str(seed), "--out", str(saved)]
+        cmd += ["--sb3-train-freq", str(args.sb3_train_freq), "--threads", str(args.threads)]
+        subprocess.run(cmd, check=True)
+
+    todo = [job for job in jobs if job[0] in args.learners and not job[3].exists()]
+    with ThreadPoolExecutor(args.jobs) as pool:
+        list(pool.map(launch, todo))
+
+    print(f"{'learner':>12} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
+    rows = [tuple(json.loads(job[3].read_text())) for job in jobs if job[3].exists()]
+    for row in rows:
+        print(f"{row[0]:>12} {row[1]:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}")
     print()
     labels = list(dict.fromkeys(r[0] for r in rows))
     for label in labels:
