@@ -1,7 +1,7 @@
 """The reproduction in one command: train every variant over several seeds, evaluate, write the report.
 
 python pipelines/reproduce.py                    # study=main: Table 1, claims 1, 3, 4, figures (~36 min, 2 cores)
-python pipelines/reproduce.py study=rudder       # claim 2: the rudder-penalty sweep (~78 min before the speed-ups)
+python pipelines/reproduce.py study=rudder       # claim 2: the rudder-penalty sweep (~40 min, 2 cores)
 python pipelines/reproduce.py 'seeds=[0,1]' 'train_overrides=[train.iterations=10]' train_root=outputs/quick
 
 Every training is `pipelines/train.py` with the variant's overrides and `train.seed=<seed>` (see
