@@ -195,7 +195,7 @@ def race(args: argparse.Namespace, out: Path) -> None:
     )
     print(f"LOS on the same scenarios: return {los['return']:.1f}, RMS y_e {los['rms_y_e']:.1f} m\n")
     runs = [("sb3", args.frames), *(("ours", frames) for frames in ours_frames)]
-    jobs = []  # (label, seed, result file), in the order of the table
+    jobs = []  # (learner, frames, seed, result file), in the order of the table
     for name, frames in runs:
         for seed in args.seeds:
             label = name if frames == args.frames else f"{name}_{frames}"

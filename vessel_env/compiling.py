@@ -27,10 +27,10 @@ COMPILE_ERRORS = (TorchDynamoException, InductorError)
 # off for a kernel with many strided loads (the (B, N, 2) waypoints), which made the fused path and
 # reward kernel a scalar loop, ~4x slower at 16k ships (README, Performance). And Inductor keeps no
 # graph with a higher-order op in its on-disk FX graph cache unless the op is named here: the
-# control step's sub-steps are a `while_loop`, ~8 s of compiling in every process without the
+# control step's sub-steps are a `while_loop`, ~7 s more compiling in every process without the
 # cache. Bypassing is Inductor's default because some higher-order ops (user Triton kernels) carry
 # state outside the graph; a `while_loop`'s condition and body are traced graphs, and the cache key
-# holds their code and constants (tests/test_compiling.py: a changed body constant misses, a
+# holds their code and constants (tests/test_collection.py: a changed body constant misses, a
 # repeated one hits with the same result).
 INDUCTOR_OPTIONS = {
     "cpp.enable_tiling_heuristics": False,
