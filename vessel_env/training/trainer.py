@@ -242,7 +242,7 @@ def train(cfg_in: DictConfig | Config, output_dir: str | Path | None = None) -> 
     if resume:
         for name, module in modules.items():
             module.load_state_dict(resume[name])
-        buffer.load_state_dict(resume["replay_buffer"])
+        load_replay_buffer(buffer, resume["replay_buffer"], buffer_rng)
         state.update(resume["counters"], metrics=resume["metrics"])
         _set_rng_state(resume["rng"], env, buffer_rng)
     clock = PhaseClock(resume.get("time_split_s") if resume else None)
@@ -578,6 +578,19 @@ def evaluate(actor, eval_env, cfg: Config, run_dir: Path, iteration: int) -> dic
             vessel=cfg.vessel.name.value,
         )
     return result
+
+
+def load_replay_buffer(buffer, state: dict, generator: torch.Generator) -> None:
+    """The buffer's saved contents, sampled from `generator` as before the save.
+
+    TorchRL's `ReplayBuffer.load_state_dict` hands the buffer a new `torch.Generator` holding the
+    saved state, so the run's own generator (whose state the checkpoint restores, and which the
+    update warm-up saves and puts back around its draw) would no longer be the one that samples: a
+    resumed run with a compiled update drew its batches one warm-up draw later than the
+    uninterrupted one. The run's generator is handed back to the buffer.
+    """
+    buffer.load_state_dict(state)
+    buffer.set_rng(generator)
 
 
 def _rng_state(env, buffer_rng: torch.Generator) -> dict:
