@@ -28,6 +28,7 @@ TINY = [  # tests/test_training.py's tiny training
     "eval.num_envs=2",
     "logger.hull_every=2",
 ]
+COMPILED = ["env.compile=true", "train.compile_update=true"]  # what conf/config.yaml gives the CLI
 LAUNCHER = ["hydra/launcher=submitit_slurm", "hydra.launcher.timeout_min=10", "hydra.launcher.cpus_per_task=1"]
 
 
@@ -53,9 +54,17 @@ def _train_cli(args: list[str]) -> list[str]:
     return [sys.executable, str(ROOT / "pipelines" / "train.py"), "-m", *TINY, *LAUNCHER, *args]
 
 
-def _train_rows(run: Path) -> list[dict]:
+def _rows(run: Path) -> list[dict]:
     with (run / "metrics.csv").open() as f:
-        return [row for row in csv.DictReader(f) if row["kind"] == "train"]
+        return list(csv.DictReader(f))
+
+
+def _train_rows(run: Path) -> list[dict]:
+    return [row for row in _rows(run) if row["kind"] == "train"]
+
+
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{**row, "wall_time_s": None} for row in rows]
 
 
 def _jobs_of(sweep: Path) -> list[str]:
@@ -83,12 +92,25 @@ def test_sweep_through_submitit_slurm(tmp_path):
         assert [(r["job"], r["reward.sigma"]) for r in csv.DictReader(f)] == [("0", "5"), ("1", "10")]
 
 
-def test_a_preempted_job_checkpoints_and_its_requeue_resumes(tmp_path):
+def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     """`scontrol requeue` is what preemption with PreemptMode=REQUEUE does: SIGTERM, then the job
     runs again from its batch script. The training stops at an iteration boundary with a checkpoint
-    (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory."""
+    (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory, on
+    the compiled path the CLI runs, to the metrics of the same training left alone (trained beside it)."""
     sweep, iterations = tmp_path / "sweep", 150
-    args = [f"train.iterations={iterations}", "train.eval_interval=1000", "train.checkpoint_interval=1", "logger=none"]
+    args = [
+        f"train.iterations={iterations}",
+        "train.eval_interval=50",
+        "train.checkpoint_interval=1",
+        "logger=none",
+        *COMPILED,
+    ]
+    alone = subprocess.Popen(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), *TINY, *args, f"hydra.run.dir={tmp_path / 'alone'}"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     proc = subprocess.Popen(
         _train_cli([*args, f"hydra.sweep.dir={sweep}"]),
         cwd=ROOT,
@@ -127,3 +149,5 @@ def test_a_preempted_job_checkpoints_and_its_requeue_resumes(tmp_path):
     # every iteration once: the requeued job continued the checkpoint, it did not start over
     assert [int(r["iteration"]) for r in _train_rows(run)] == list(range(1, iterations + 1))
     assert json.loads((run / "final_metrics.json").read_text())["iteration"] == iterations
+    assert alone.wait(timeout=600) == 0
+    assert _without_timing(_rows(run)) == _without_timing(_rows(tmp_path / "alone"))

@@ -1,0 +1,116 @@
+"""Exact resume on the path `pipelines/train.py` runs: compiled env step, fused compiled collection
+step and compiled update. After kill -9, Ctrl-C or SIGTERM at any moment of an iteration,
+`train.resume` ends with the uninterrupted run's metrics, bit for bit (timing aside).
+
+The compiled update is warmed up in every process (one forward and backward on a replay batch, the
+replay generator put back afterwards), so a resumed process runs code the uninterrupted one ran at
+another moment: what these tests check.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from interrupting import signal_at
+from test_training import TINY, compose_cfg, read_metrics
+
+from vessel_env.training.trainer import TrainingInterrupted, train
+
+ROOT = Path(__file__).resolve().parents[1]
+COMPILED = ["env.compile=true", "train.compile_update=true"]  # what conf/config.yaml gives the CLI
+# 10 iterations of 12 frames and 60 updates; checkpoints every 3 iterations, so a kill -9 loses the
+# iterations after the last one, which the resumed run must redo exactly as the first run did them
+RUN = [
+    *[o for o in TINY if not o.startswith(("env.compile", "train.compile_update", "train.iterations"))],
+    *COMPILED,
+    "train.iterations=10",
+    "agent.updates_per_frame=5",
+    "train.eval_interval=2",
+    "train.checkpoint_interval=3",
+    "current=random",
+    "logger=none",
+]
+
+
+def _without_timing(rows: list[dict]) -> list[dict]:
+    return [{**row, "wall_time_s": None} for row in rows]
+
+
+def _cli(args: list[str], **kwargs) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600, **kwargs)
+
+
+@pytest.mark.slow
+def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_metrics(tmp_path):
+    """One run interrupted five times, each process by one signal at one moment, each resumed with
+    `train.resume`: kill -9 at the start of a collection, of the updates and of an evaluation,
+    Ctrl-C during the updates, SIGTERM during an evaluation. The uninterrupted run trains beside it."""
+    full = subprocess.Popen(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), *RUN, f"hydra.run.dir={tmp_path / 'full'}"],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    run = tmp_path / "cut"
+    # (signal, moment, n-th of that moment in the process): where each process is stopped, and the
+    # iteration its resumed successor starts from
+    chain = [
+        ("SIGKILL", "collection", 5),  # iteration 5; checkpoint of 3 -> 3
+        ("SIGINT", "updates", 2),  # iteration 5, which ends with a checkpoint -> 5
+        ("SIGTERM", "evaluation", 1),  # iteration 6's evaluation -> 6
+        ("SIGKILL", "updates", 2),  # iteration 8; checkpoint of 6 -> 6
+        ("SIGKILL", "evaluation", 2),  # iteration 10's evaluation; checkpoint of 9 -> 9
+    ]
+    starts = []
+    for i, (sig, moment, nth) in enumerate(chain):
+        resume = [f"train.resume={run}"] if i else []
+        done = _cli(
+            [str(ROOT / "tests" / "interrupting.py"), sig, moment, str(nth), *RUN, *resume, f"hydra.run.dir={run}"]
+        )
+        signum = signal.Signals[sig]
+        if signum == signal.SIGKILL:
+            assert done.returncode == -signal.SIGKILL, done.stdout[-2000:] + done.stderr[-2000:]
+        else:  # stopped at the iteration's end, with a checkpoint, saying how to continue
+            assert done.returncode == 128 + signum, done.stdout[-2000:] + done.stderr[-2000:]
+            assert f"{signum.name}: stopped after iteration" in done.stdout and "train.resume=" in done.stdout
+            assert "Traceback" not in done.stderr
+        checkpoint = torch.load(run / "checkpoints" / "last.pt", weights_only=True)["counters"]
+        assert checkpoint["updates"] == 60 * checkpoint["iteration"]  # every counted iteration made its updates
+        starts.append(checkpoint["iteration"])
+    assert starts == [3, 5, 6, 6, 9]
+    done = _cli([str(ROOT / "pipelines" / "train.py"), *RUN, f"train.resume={run}", f"hydra.run.dir={run}"])
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert full.wait(timeout=600) == 0
+    resumed, uninterrupted = read_metrics(run), read_metrics(tmp_path / "full")
+    assert len(uninterrupted) == 1 + 10 + 5  # los, train rows, eval rows
+    assert _without_timing(resumed) == _without_timing(uninterrupted)
+    log = (run / "train.log").read_text()
+    resumed_at = [int(line.split("at iteration ")[1].split()[0]) for line in log.splitlines() if "resuming" in line]
+    assert resumed_at == starts
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, tmp_path, monkeypatch):
+    """In one process (the compiled graphs are shared by its trainings): the signal at the start of
+    a collection, of the updates and of an evaluation, each run resumed from its checkpoint."""
+    train(compose_cfg(RUN), output_dir=tmp_path / "full")
+    run = tmp_path / "cut"
+    stopped = []
+    for i, (moment, nth) in enumerate((("collection", 2), ("updates", 3), ("evaluation", 1))):
+        cfg = compose_cfg([*RUN, *([f"train.resume={run}"] if i else [])])
+        with monkeypatch.context() as patch:
+            signal_at(patch.setattr, sig, moment, nth)
+            with pytest.raises(TrainingInterrupted) as stop:
+                train(cfg, output_dir=run)
+        assert stop.value.signum == sig
+        stopped.append(stop.value.iteration)
+        assert signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL)  # the handler is gone
+    assert stopped == [2, 5, 6]  # evaluations come at even iterations
+    train(compose_cfg([*RUN, f"train.resume={run}"]), output_dir=run)
+    assert _without_timing(read_metrics(run)) == _without_timing(read_metrics(tmp_path / "full"))
