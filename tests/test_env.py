@@ -314,6 +314,64 @@ class TestBadInput:
         with pytest.raises(KeyError, match="unknown scenario key 'speed'"):
             env.scenario(speed=1.0)
 
+    @pytest.mark.parametrize(
+        ("values", "match"),
+        [
+            ({"V_c": -5.0}, r"'V_c'\) = -5 \(ships \[0, 1\]\) is outside the allowed range: \[0, inf\) m/s"),
+            ({"V_c": float("inf")}, r"'V_c'\) = inf .*finite values"),
+            ({"beta_c": float("nan")}, r"'beta_c'\) = nan .*finite values"),
+            ({"wp_index": 5}, r"'wp_index' = 5 .*allowed range: 0\.\.0 \(the path's 1 segment"),
+            ({"wp_index": -1}, r"'wp_index' = -1 .*allowed range: 0\.\.0"),
+            ({"waypoints": [1.0, 2.0, 3.0]}, r"scenario waypoints must have shape \(2, 2\) or \(2, 2, 2\), got \(3,\)"),
+            (
+                {"waypoints": [[5.0, 5.0], [5.0, 5.0]]},
+                r"all the point \(5\.0, 5\.0\): a path needs at least 2 distinct",
+            ),
+            ({"waypoints": [[0.0, 0.0], [float("nan"), 0.0]]}, r"'waypoints' = nan .*finite values"),
+            ({"x": float("nan")}, r"\('ship', 'x'\) = nan .*finite values"),
+            ({"r": float("-inf")}, r"\('ship', 'r'\) = -inf .*finite values"),
+        ],
+    )
+    def test_bad_scenario_is_refused_naming_key_value_and_range(self, values, match):
+        env = make_env(num_envs=2)
+        with pytest.raises(ValueError, match=match):
+            env.scenario(**values)
+        ((name, value),) = values.items()
+        key = next(k for k in env.scenario_keys if (k[-1] if isinstance(k, tuple) else k) == name)
+        td = env.reset()  # the same value in a reset's own tensordict, not built by scenario()
+        given = torch.as_tensor(value, dtype=td.get(key).dtype)
+        if given.ndim == td.get(key).ndim - 1:
+            td.set(key, given.expand_as(td.get(key)).clone())
+            with pytest.raises(ValueError, match=match):
+                env.reset(td, set_state=True)
+        else:  # a wrong shape
+            td.set(key, given.expand(2, *given.shape).clone())
+            with pytest.raises(ValueError, match=r"scenario 'waypoints' must have shape \(2, 2, 2\), got \(2, 3\)"):
+                env.reset(td, set_state=True)
+
+    def test_a_bad_value_in_one_row_names_that_row(self):
+        env = make_env(num_envs=4)
+        td = env.reset()
+        td["current", "V_c"][2] = -0.5
+        with pytest.raises(ValueError, match=r"'V_c'\) = -0.5 \(ships \[2\]\)"):
+            env.reset(td, set_state=True)
+
+    def test_curved_path_index_range_is_its_pieces(self):
+        env = make_env(
+            num_envs=1,
+            path=PathConfig(
+                kind="random_waypoints", legs=3, turn_radius=2000.0, leg_length_min=4500.0, leg_length_max=5500.0
+            ),
+        )
+        assert env.reset(env.scenario(wp_index=4), set_state=True)["wp_index"].item() == 4
+        with pytest.raises(ValueError, match=r"'wp_index' = 5 .*0\.\.4 \(the path's 5 lines and arcs\)"):
+            env.scenario(wp_index=5)
+
+    def test_step_before_reset_says_so(self):
+        env = make_env(num_envs=2)
+        with pytest.raises(RuntimeError, match=r"call reset\(\) before step\(\)"):
+            env.step(env.rand_action())
+
 
 @pytest.mark.gpu
 def test_env_runs_on_cuda():

@@ -121,6 +121,8 @@ def test_group_options_carry_their_values():
         ("exploration.annealing_frames=0", ValueError, "exploration.annealing_frames must be >= 1"),
         ("logger.backend=visdom", ValueError, "logger.backend must be one of"),
         ("train.seed=-1", ValueError, r"train.seed must be in \[0, 2\*\*63\), got -1"),
+        ("train.device=cuda:abc", ValueError, r"train.device must be cpu, cuda or cuda:<index>, got 'cuda:abc'"),
+        ("train.device=tpu", ValueError, r"train.device must be cpu, cuda or cuda:<index>, got 'tpu'"),
         ("current=fixed current.speed=50", ValueError, "current.speed must be below the ship's speed env.U0"),
         ("current=random current.speed_max=8", ValueError, "current.speed_max must be below the ship's speed"),
         ("vessel=tanker env.U0=9", ValueError, "env.U0 is the Mariner's speed"),

@@ -344,20 +344,45 @@ class MarinerPathEnv(EnvBase):
         )
 
     def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
+        """`value` for scenario `key` on the env's device and dtype, or a ValueError naming the key,
+        the offending value and what is allowed (for `reset(td, set_state=True)` and `scenario`)."""
         expected = self.state_spec[key]
-        if value.shape != expected.shape:
+        if tuple(value.shape) != tuple(expected.shape):
             raise ValueError(f"scenario {key!r} must have shape {tuple(expected.shape)}, got {tuple(value.shape)}")
         value = value.to(device=self.device, dtype=expected.dtype)
+        if key == "wp_index":
+            last = expected.space.high.max().item()
+            _refuse_outside(key, value, (value < 0) | (value > last), f"0..{last} (the path's {self._pieces_name})")
+            return value
+        _refuse_outside(key, value, ~torch.isfinite(value), "finite values")
+        if key == ("current", "V_c"):
+            _refuse_outside(key, value, value < 0, "[0, inf) m/s (beta_c gives the direction)")
+        if key == "waypoints":
+            self._check_waypoints(value)
+        return value
+
+    @property
+    def _pieces_name(self) -> str:
+        return f"{self.n_pieces} lines and arcs" if self.curved else f"{self.n_waypoints - 1} segment(s)"
+
+    def _check_waypoints(self, waypoints: torch.Tensor) -> None:
         radius = self.env_cfg.path.switch_radius
-        if key == "waypoints" and self.curved:
+        same = ~(waypoints[:, 1:] != waypoints[:, :1]).any(-1).any(-1)
+        if bool(same.any()):
+            rows = same.nonzero().flatten().tolist()
+            point = tuple(waypoints[rows[0], 0].tolist())
+            raise ValueError(
+                f"scenario 'waypoints' of ships {rows[:10]} are all the point {point}: a path needs at least 2 "
+                "distinct points"
+            )
+        if self.curved:
             turn_radius = self.env_cfg.path.turn_radius
-            if (fillet_pieces(value, turn_radius)[..., 4] < -1e-6).any():
+            if (fillet_pieces(waypoints, turn_radius)[..., 4] < -1e-6).any():
                 raise ValueError(
                     f"scenario waypoints: a leg is too short for arcs of path.turn_radius = {turn_radius} m"
                 )
-        elif key == "waypoints" and (segment_lengths(value) < radius).any():
+        elif (segment_lengths(waypoints) < radius).any():
             raise ValueError(f"scenario waypoints: a segment is shorter than path.switch_radius = {radius} m")
-        return value
 
     def scenario(self, **values: float | torch.Tensor) -> TensorDict:
         """Explicit initial conditions for `reset(td, set_state=True)`, broadcast to all ships.
@@ -378,14 +403,27 @@ class MarinerPathEnv(EnvBase):
                 raise KeyError(f"unknown scenario key {name!r}; expected one of {sorted(names)}")
             spec = self.state_spec[names[name]]
             value = torch.as_tensor(value, dtype=spec.dtype, device=self.device)
-            td.set(names[name], value.expand(spec.shape).clone())
+            per_ship = tuple(spec.shape[1:])
+            if tuple(value.shape) not in (per_ship, tuple(spec.shape)) and value.ndim > len(per_ship):
+                raise ValueError(
+                    f"scenario {name} must have shape {per_ship} or {tuple(spec.shape)}, got {tuple(value.shape)}"
+                )
+            try:
+                value = value.expand(spec.shape).clone()
+            except RuntimeError:
+                raise ValueError(
+                    f"scenario {name} must have shape {per_ship} or {tuple(spec.shape)}, got {tuple(value.shape)}"
+                ) from None
+            td.set(names[name], self._checked_scenario_value(names[name], value))
         return td
 
     # --- step --------------------------------------------------------------------------------
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = self._checked_action(tensordict.get("action"))
         ui = action.squeeze(-1)
-        ship0 = self.state_type(*(tensordict.get(k) for k in self.ship_keys))
+        ship0 = self.state_type(*(tensordict.get(k, None) for k in self.ship_keys))
+        if ship0.x is None:
+            raise RuntimeError("step() needs the ships' state that reset() returns: call reset() before step()")
         V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
         waypoints = tensordict.get("waypoints")
         geometry = tensordict.get(PIECES_KEY) if self.curved else waypoints
@@ -464,3 +502,11 @@ class MarinerPathEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
+
+
+def _refuse_outside(key, value: torch.Tensor, bad: torch.Tensor, allowed: str) -> None:
+    """A ValueError naming `key`, its first value where `bad` holds, the rows, and what is allowed."""
+    if bool(bad.any()):
+        rows = bad.reshape(bad.shape[0], -1).any(-1).nonzero().flatten().tolist()
+        first = value[bad.expand_as(value)].flatten()[0].item()
+        raise ValueError(f"scenario {key!r} = {first:g} (ships {rows[:10]}) is outside the allowed range: {allowed}")

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
@@ -142,7 +143,7 @@ class TrainConfig:
 
     def __post_init__(self) -> None:
         _require_finite(self, "train")
-        _require(self.device.split(":")[0] in ("cpu", "cuda"), "train.device", "must be cpu or cuda[:n]", self.device)
+        _require(_is_device(self.device), "train.device", "must be cpu, cuda or cuda:<index>", self.device)
         for key in ("iterations", "eval_interval", "checkpoint_interval", "buffer_size"):
             _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
@@ -288,6 +289,14 @@ def annealing_frames(cfg: Config) -> int:
     """Frames over which the exploration noise anneals (by default the run's own frames)."""
     given = cfg.exploration.annealing_frames
     return given if given is not None else cfg.train.iterations * frames_per_iteration(cfg)
+
+
+def _is_device(name: str) -> bool:
+    """Whether torch reads `name` as a CPU or CUDA device (cpu, cuda, cuda:1; not cuda:abc)."""
+    try:
+        return torch.device(name).type in ("cpu", "cuda")
+    except (RuntimeError, ValueError):
+        return False
 
 
 def _leaf_keys(node: Any, prefix: str = "") -> set[str]:
