@@ -42,6 +42,7 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.config import annealing_frames, register_configs, to_config
+from vessel_env.training.run import Progress
 from vessel_env.training.trainer import SAMPLE_CHUNK, _update, train
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
@@ -163,10 +164,10 @@ def project_update(cfg, buffer_data, compiled: bool):
     agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())  # as train() builds it
     buffer = make_replay_buffer(100_000, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(buffer_data)
-    state = {"updates": 0, "iteration": 0}
+    progress = Progress()
 
     def run(k: int) -> None:
-        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, k, cfg, state)
+        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, k, cfg, progress)
 
     if compiled:
         t0 = time.perf_counter()

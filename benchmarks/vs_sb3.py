@@ -42,8 +42,8 @@ import torch
 from hydra import compose, initialize_config_dir
 from tensordict.nn import TensorDictModule
 
-from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import load_actor
 from vessel_env.training.config import register_configs, to_config

@@ -28,7 +28,6 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict.nn import TensorDictModule
 
 from vessel_env.ships.vessels import VESSELS
-from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.study.recording import ANIMATION_WRITERS, animate_rollouts, record_rollouts
 from vessel_env.study.reproduction import (
     EvaluateConfig,
@@ -40,6 +39,7 @@ from vessel_env.study.reproduction import (
 )
 from vessel_env.task.config import _require
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import actor_file, load_actor
 from vessel_env.training.config import Config, to_config

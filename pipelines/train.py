@@ -20,8 +20,10 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
+from vessel_env.study.recording import evaluation_recorder
 from vessel_env.training.config import register_configs, to_config
-from vessel_env.training.trainer import TrainingInterrupted, train
+from vessel_env.training.run import TrainingInterrupted
+from vessel_env.training.trainer import train
 
 register_configs()
 
@@ -29,12 +31,12 @@ register_configs()
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     try:
-        to_config(cfg)  # every value checked before anything is written
+        checked = to_config(cfg)  # every value checked before anything is written
     except (ValueError, KeyError, TypeError):
         _remove_if_untouched(Path(HydraConfig.get().runtime.output_dir))
         raise
     try:
-        final = train(cfg)
+        final = train(checked, on_evaluate=evaluation_recorder(checked))
     except TrainingInterrupted as stop:
         run_dir = stop.checkpoint.parent.parent
         print(f"{stop}\ncontinue with: .venv/bin/python pipelines/train.py train.resume={run_dir} <same overrides>")

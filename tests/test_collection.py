@@ -188,7 +188,8 @@ def test_a_while_loop_graph_is_cached_on_disk_by_its_body(tmp_path):
 
 
 def test_training_reports_where_the_time_went(tmp_path):
-    from vessel_env.training.trainer import PHASES, train
+    from vessel_env.training.run import PHASES
+    from vessel_env.training.trainer import train
 
     final = train(_cfg([]), output_dir=tmp_path)
     split = final["time_split_s"]

@@ -8,7 +8,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from vessel_env.study.evaluation import alive_mask, episode_metrics
+from vessel_env.task.rollout import alive_mask, episode_metrics
 
 
 def _rollout(y_e: torch.Tensor, delta_deg: torch.Tensor, done: torch.Tensor) -> TensorDict:

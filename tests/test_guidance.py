@@ -10,8 +10,8 @@ from tensordict import TensorDict
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig
-from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.task.guidance import LOSConfig, los_heading, los_policy
+from vessel_env.task.rollout import episode_metrics, run_episode
 
 
 def test_los_steers_back_towards_the_path():

@@ -13,10 +13,10 @@ from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.envs.utils import check_env_specs
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig
-from vessel_env.study.evaluation import run_episode
 from vessel_env.task.config import PathKind
 from vessel_env.task.guidance import los_policy
 from vessel_env.task.path import fillet_pieces, next_piece_index, piece_errors
+from vessel_env.task.rollout import run_episode
 from vessel_env.training.config import curved_path, register_configs, to_config
 
 WAYPOINTS = [[0.0, 0.0], [3000.0, 0.0], [3000.0, 3000.0], [6000.0, 6000.0]]

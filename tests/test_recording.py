@@ -7,9 +7,9 @@ from rerun.chunk import RrdReader
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv
-from vessel_env.study.evaluation import alive_mask, run_episode
 from vessel_env.study.recording import record_rollouts
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import alive_mask, run_episode
 
 
 def _columns(path) -> dict[str, dict[str, bool]]:
@@ -50,7 +50,8 @@ def test_hull_and_path_follow_the_vessel_and_the_path_kind():
     import torch
 
     from vessel_env import PathConfig
-    from vessel_env.study.recording import hull_outline, path_polyline
+    from vessel_env.ships.hull import hull_outline
+    from vessel_env.study.recording import path_polyline
     from vessel_env.task.path import fillet_pieces
 
     for vessel, length in (("mariner", 160.93), ("container", 175.0), ("tanker", 304.8)):

@@ -16,7 +16,6 @@ from tensordict.nn import TensorDictModule
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, SSEConfig
-from vessel_env.study.evaluation import run_episode
 from vessel_env.study.reproduction import (
     EvaluateConfig,
     ScenarioConfig,
@@ -33,6 +32,7 @@ from vessel_env.study.reproduction import (
 )
 from vessel_env.study.stats import combine, compare, mean_ci
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import run_episode
 from vessel_env.task.sse import SSECompensatedPolicy, integrate_steady_state_error
 from vessel_env.training.config import register_configs
 from vessel_env.training.trainer import train

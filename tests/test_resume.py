@@ -19,7 +19,8 @@ import torch
 from interrupting import signal_at
 from test_training import TINY, compose_cfg, read_metrics
 
-from vessel_env.training.trainer import TrainingInterrupted, train
+from vessel_env.training.run import TrainingInterrupted
+from vessel_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPILED = ["env.compile=true", "train.compile_update=true"]  # what conf/config.yaml gives the CLI

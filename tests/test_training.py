@@ -22,6 +22,7 @@ from hydra.errors import ConfigCompositionException
 from tensordict import TensorDict
 from torchrl.objectives import SoftUpdate
 
+from vessel_env.study.recording import evaluation_recorder
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
     REPLAY_KEYS,
@@ -38,8 +39,9 @@ from vessel_env.training.builders import (
 )
 from vessel_env.training.checkpoint import load_actor, save_atomic
 from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.run import Progress, RunDirLock, TrainingInterrupted, resume_source
 from vessel_env.training.sweep import summarize_sweep
-from vessel_env.training.trainer import _resume_source, train
+from vessel_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
@@ -203,7 +205,8 @@ COMBOS = list(itertools.product(GROUPS["reward"], GROUPS["current"], GROUPS["sse
 
 @pytest.mark.parametrize(("reward", "current", "sse"), COMBOS)
 def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
-    final = train(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}"]), output_dir=tmp_path)
+    cfg = to_config(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}"]))
+    final = train(cfg, output_dir=tmp_path, on_evaluate=evaluation_recorder(cfg))  # as pipelines/train.py
     assert (tmp_path / "checkpoints" / "last.pt").is_file()
     assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1
     rows = read_metrics(tmp_path)
@@ -221,7 +224,9 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
 
 
 def test_logging_can_be_switched_off(tmp_path):
-    train(compose_cfg([*TINY, "logger=none"]), output_dir=tmp_path)
+    cfg = to_config(compose_cfg([*TINY, "logger=none"]))
+    assert evaluation_recorder(cfg) is None
+    train(cfg, output_dir=tmp_path, on_evaluate=evaluation_recorder(cfg))
     assert not (tmp_path / "recordings").exists()
 
 
@@ -283,13 +288,13 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path, monkeypatch):
 
 def test_resume_auto_starts_a_run_without_a_checkpoint(tmp_path, monkeypatch):
     monkeypatch.delenv("SLURM_RESTART_COUNT", raising=False)
-    assert _resume_source("auto", tmp_path) is None and _resume_source(None, tmp_path) is None
+    assert resume_source("auto", tmp_path) is None and resume_source(None, tmp_path) is None
     (tmp_path / "checkpoints").mkdir()
     (tmp_path / "checkpoints" / "last.pt").write_bytes(b"")
-    assert _resume_source("auto", tmp_path) == str(tmp_path) and _resume_source(None, tmp_path) is None
+    assert resume_source("auto", tmp_path) == str(tmp_path) and resume_source(None, tmp_path) is None
     monkeypatch.setenv("SLURM_RESTART_COUNT", "2")  # a requeued job continues its own directory
-    assert _resume_source(None, tmp_path) == str(tmp_path)
-    assert _resume_source("elsewhere", tmp_path) == "elsewhere"
+    assert resume_source(None, tmp_path) == str(tmp_path)
+    assert resume_source("elsewhere", tmp_path) == "elsewhere"
 
 
 def test_update_draws_a_fresh_replay_batch_for_every_update():
@@ -304,10 +309,10 @@ def test_update_draws_a_fresh_replay_batch_for_every_update():
         return agent.loss(batch)
 
     n = 2 * trainer_module.SAMPLE_CHUNK + 3
-    state = {"updates": 0, "iteration": 1}
+    progress = Progress(iteration=1)
     updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
-    out = trainer_module._update(recording_loss, *updaters, buffer, n, cfg, state)
-    assert state["updates"] == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
+    out = trainer_module._update(recording_loss, *updaters, buffer, n, cfg, progress)
+    assert progress.updates == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
     assert all(b.shape == (8, 6) for b in seen)
     stacked = torch.stack(seen)
     assert all(not torch.equal(stacked[i], stacked[i + 1]) for i in range(n - 1))
@@ -626,7 +631,7 @@ def test_resume_refuses_changed_settings_and_names_them(tmp_path):
 
 
 def test_a_second_training_in_the_same_run_dir_is_refused(tmp_path):
-    holder = trainer_module.RunDirLock(tmp_path)
+    holder = RunDirLock(tmp_path)
     with pytest.raises(RuntimeError, match=f"in use by another training \\(pid {os.getpid()}\\)"):
         train(compose_cfg(TINY), output_dir=tmp_path)
     holder.release()
@@ -689,7 +694,7 @@ def test_an_interrupt_inside_the_update_loop_resumes_to_the_uninterrupted_run(tm
         return real_update(*args, **kwargs)
 
     monkeypatch.setattr(trainer_module, "_update", update_then_sigterm)
-    with pytest.raises(trainer_module.TrainingInterrupted, match="SIGTERM: stopped after iteration 2"):
+    with pytest.raises(TrainingInterrupted, match="SIGTERM: stopped after iteration 2"):
         train(compose_cfg(overrides), output_dir=tmp_path / "cut")
     monkeypatch.setattr(trainer_module, "_update", real_update)
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # the handler is removed again

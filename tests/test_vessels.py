@@ -14,11 +14,11 @@ from torchrl.envs.utils import check_env_specs
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, container, tanker
 from vessel_env.ships.vessels import VESSELS, steady_speed
-from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.task.config import VesselConfig
 from vessel_env.task.guidance import los_policy
 from vessel_env.task.integrators import rk4_step
 from vessel_env.task.nomoto import fit_nomoto
+from vessel_env.task.rollout import episode_metrics, run_episode
 
 STATES = {
     "container": ("u", "v", "r", "x", "y", "psi", "p", "phi", "delta", "n"),

@@ -8,6 +8,7 @@ Timeline "sim_time" is simulation time in seconds.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,18 +16,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 from tensordict import TensorDictBase
 
+from vessel_env.ships.hull import hull_outline, to_view
 from vessel_env.ships.vessels import VESSELS
-from vessel_env.study.evaluation import alive_mask
-
-
-def hull_shape(vessel: str = "mariner") -> np.ndarray:
-    """The vessel's hull outline in BODY axes (x forward, y starboard), m: its length and beam, with a
-    pointed bow over the last 15 % of L."""
-    L, B = VESSELS[vessel].length, VESSELS[vessel].beam
-    return np.array(
-        [[L / 2, 0.0], [0.35 * L, B / 2], [-L / 2, B / 2], [-L / 2, -B / 2], [0.35 * L, -B / 2], [L / 2, 0.0]]
-    )
-
+from vessel_env.task.rollout import alive_mask
+from vessel_env.training.config import Config
 
 PLOTS = {  # entity name -> view title, with its unit
     "y_e": "cross-track error y_e (m)",
@@ -57,20 +50,6 @@ WHOLE_EPISODE = rrb.VisibleTimeRange(
 )
 LABELLED_SHIPS = 8  # ships of a recording named on the map; more names overlap
 SCALE_BARS_KM = (0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0)  # the map's scale bar: the one nearest 1/5 of its extent
-
-
-def _to_view(north: np.ndarray, east: np.ndarray) -> np.ndarray:
-    return np.stack([east, -north], axis=-1)
-
-
-def hull_outline(x: float, y: float, psi: float, vessel: str = "mariner", scale: float = 1.0) -> np.ndarray:
-    """The vessel's hull polygon at NED position (x, y) m and heading psi rad, in view coordinates
-    (`scale` times its size: an animation draws it larger to be seen at map scale)."""
-    hull = scale * hull_shape(vessel)
-    c, s = math.cos(psi), math.sin(psi)
-    north = x + c * hull[:, 0] - s * hull[:, 1]
-    east = y + s * hull[:, 0] + c * hull[:, 1]
-    return _to_view(north, east)
 
 
 def path_polyline(waypoints: np.ndarray, pieces: np.ndarray | None, spacing: float = 50.0) -> np.ndarray:
@@ -144,6 +123,25 @@ def record_episode(
     return record_rollouts({"": rollout}, path, title=title, ships=ships, hull_every=hull_every, vessel=vessel)
 
 
+def evaluation_recorder(cfg: Config) -> Callable[[TensorDictBase, int, Path], None] | None:
+    """`train()`'s `on_evaluate` hook for `logger.rerun`: each evaluation's first `logger.rerun_ships`
+    ships as <run>/recordings/eval_<iteration>.rrd; None when recordings are off."""
+    if not cfg.logger.rerun:
+        return None
+
+    def record(rollout: TensorDictBase, iteration: int, run_dir: Path) -> None:
+        record_episode(
+            rollout,
+            Path(run_dir) / "recordings" / f"eval_{iteration:05d}.rrd",
+            title=f"eval_{iteration:05d}",
+            ships=cfg.logger.rerun_ships,
+            hull_every=cfg.logger.hull_every,
+            vessel=cfg.vessel.name.value,
+        )
+
+    return record
+
+
 def record_rollouts(
     rollouts: dict[str, TensorDictBase],
     path: str | Path,
@@ -179,7 +177,7 @@ def _track_bounds(rollouts, ships: int, margin: float = 0.15) -> np.ndarray:
     points = []
     for rollout in rollouts:
         ship = rollout["next", "ship"][:ships]
-        points.append(_to_view(ship["x"].double().cpu().numpy().ravel(), ship["y"].double().cpu().numpy().ravel()))
+        points.append(to_view(ship["x"].double().cpu().numpy().ravel(), ship["y"].double().cpu().numpy().ravel()))
     points = np.concatenate(points)
     lo, hi = points.min(0), points.max(0)
     pad = margin * max(float((hi - lo).max()), 500.0)
@@ -212,9 +210,9 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int, b
             seen_paths.add(key)
             k = len(seen_paths) - 1
             line = path_polyline(wps, data["path_pieces"][i, 0].double().numpy() if curved else None)
-            view = _to_view(line[:, 0], line[:, 1])
+            view = to_view(line[:, 0], line[:, 1])
             rec.log(f"map/path/{k}", rr.LineStrips2D([view], colors=[128, 128, 128]), static=True)
-            view = _to_view(wps[:, 0], wps[:, 1])
+            view = to_view(wps[:, 0], wps[:, 1])
             rec.log(
                 f"map/waypoints/{k}",
                 rr.Points2D(view, radii=rr.Radius.ui_points(5.0), colors=[90, 90, 90]),
@@ -224,7 +222,7 @@ def _log_scenery(rec: rr.RecordingStream, rollout: TensorDictBase, ships: int, b
         if V_c > 0 and (round(V_c, 3), round(beta_c, 3)) not in seen_currents:
             seen_currents.add((round(V_c, 3), round(beta_c, 3)))
             arrow = 200.0 * V_c * np.array([math.sin(beta_c), -math.cos(beta_c)])  # 200 m per m/s
-            origin = _to_view(data["ship", "x"][i, :1].double().numpy(), data["ship", "y"][i, :1].double().numpy())
+            origin = to_view(data["ship", "x"][i, :1].double().numpy(), data["ship", "y"][i, :1].double().numpy())
             rec.log(
                 f"map/current/{len(seen_currents) - 1}",
                 rr.Arrows2D(
@@ -280,7 +278,7 @@ def _log_rollout(
         name = f"{label} ship {i}" if label else f"ship {i}"
         color = PALETTE[(n + i) % len(PALETTE)]
         north, east, psi = _ship_course(data, i)
-        track = _to_view(north, east)
+        track = to_view(north, east)
         for k in sorted({*range(0, steps, hull_every), steps - 1} - {-1}):  # and the last step drawn
             rec.set_time("sim_time", duration=float(t[i, k]))
             hull = hull_outline(north[k + 1], east[k + 1], psi[k + 1], vessel)

@@ -117,48 +117,6 @@ def plot_signals(
     return _save(fig, path)
 
 
-def plot_learning_curve(rows: list[dict], path: Path) -> Path:
-    """A training run's learning curve from its metrics rows: evaluation return against frames (and
-    wall time), the collection episodes' return, and LOS's return on the same evaluation scenarios."""
-    evals = [r for r in rows if r["kind"] == "eval"]
-    train = [r for r in rows if r["kind"] == "train"]
-    los = next((float(r["return"]) for r in rows if r["kind"] == "los"), None)
-    fig, ax = plt.subplots(figsize=(7, 4))
-    if train:
-        ax.plot(
-            [int(r["frames"]) for r in train],
-            [float(r["train_return"]) for r in train],
-            color="0.6",
-            lw=1,
-            label="collection episodes (with exploration noise)",
-        )
-    ax.plot(
-        [int(r["frames"]) for r in evals],
-        [float(r["return"]) for r in evals],
-        "o-",
-        color="tab:blue",
-        label="evaluation (deterministic, fixed scenarios)",
-    )
-    if los is not None:
-        ax.axhline(los, color="black", ls="--", lw=1, label=f"LOS on the same scenarios ({los:.1f})")
-    ax.set(xlabel="frames (control steps of all ships)", ylabel="return per ship", title="learning curve")
-    if evals:
-        top = ax.secondary_xaxis("top", functions=_frames_to_time(evals))
-        top.set_xlabel("training wall time (s)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
-
-
-def _frames_to_time(evals: list[dict]):
-    frames = np.array([0.0, *[float(r["frames"]) for r in evals]])
-    wall = np.array([0.0, *[float(r["wall_time_s"]) for r in evals]])
-    return (lambda f: np.interp(f, frames, wall)), (lambda w: np.interp(w, wall, frames))
-
-
 def _along_track(s: dict, i: int, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Ship i's along-track distance (km) and cross-track error (m) while on leg k."""
     on = s["wp_index"][i] == k

@@ -33,7 +33,6 @@ from torch import nn
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env.ships.mariner import L_PP
-from vessel_env.study.evaluation import alive_mask, run_episode
 from vessel_env.study.recording import record_rollouts
 from vessel_env.study.stats import RULE, combine, compare, mean_ci
 from vessel_env.task.config import (
@@ -49,6 +48,7 @@ from vessel_env.task.config import (
 )
 from vessel_env.task.env import MarinerPathEnv
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import alive_mask, run_episode
 from vessel_env.task.sse import SSECompensatedPolicy
 from vessel_env.training.checkpoint import ACTOR_FILE, actor_file, load_actor
 

@@ -22,10 +22,10 @@ from pathlib import Path
 
 from tensordict.nn import TensorDictModule
 
-from vessel_env.study.evaluation import episode_metrics, run_episode
 from vessel_env.study.reproduction import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
 from vessel_env.task.guidance import los_policy
+from vessel_env.task.rollout import episode_metrics, run_episode
 
 PATHS = ("line", "curved")
 DEFAULT_TARGETS = [f"{v.value}:{p}" for p in PATHS for v in VesselName]

@@ -136,7 +136,7 @@ class MarinerGymEnv(gym.Env):
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
 
-        from vessel_env.study.recording import hull_outline
+        from vessel_env.ships.hull import hull_outline
 
         td = self._td
         wps = td["waypoints"][0].to("cpu", torch.float64).numpy()
