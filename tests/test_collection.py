@@ -19,9 +19,10 @@ from torchrl.modules import OrnsteinUhlenbeckProcessModule
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig
 from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
 from vessel_env.task.path import active_segment
-from vessel_env.training.builders import AnnealedOU, actor_backbone, make_actor, make_env, make_exploration
+from vessel_env.training.builders import actor_backbone, make_actor, make_env, make_exploration
 from vessel_env.training.collection import COLLECTED_KEYS, FusedCollector
 from vessel_env.training.config import annealing_frames, register_configs, to_config
+from vessel_env.training.overrides import AnnealedOU
 
 ROOT = Path(__file__).resolve().parents[1]
 # short episodes, a narrow corridor (terminations, so partial resets), random current and paths

@@ -26,9 +26,6 @@ from vessel_env.study.recording import evaluation_recorder
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
     REPLAY_KEYS,
-    CompiledReLU,
-    FusedSoftUpdate,
-    NStepTargets,
     activation_class,
     actor_backbone,
     ddpg_objective,
@@ -39,6 +36,7 @@ from vessel_env.training.builders import (
 )
 from vessel_env.training.checkpoint import load_actor, save_atomic
 from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.overrides import CompiledReLU, FusedSoftUpdate, NStepTargets
 from vessel_env.training.run import Progress, RunDirLock, TrainingInterrupted, resume_source
 from vessel_env.training.sweep import summarize_sweep
 from vessel_env.training.trainer import train

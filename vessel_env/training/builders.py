@@ -24,7 +24,6 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.data.postprocs import MultiStep
 from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.modules.models.models import ddpg_init_last_layer
@@ -35,6 +34,7 @@ from vessel_env.ships.mariner import DELTA_MAX
 from vessel_env.task.env import MarinerPathEnv
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
+from vessel_env.training.overrides import AnnealedOU, CompiledReLU, FusedSoftUpdate, NStepTargets, PenalisedDDPGLoss
 
 # what the loss reads from a transition; nothing else is stored
 REPLAY_KEYS = (
@@ -58,44 +58,6 @@ class ObservationScale(nn.Module):
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         return observation / self.scale.to(observation.dtype)
-
-
-class _ReLUFromOutput(torch.autograd.Function):
-    """relu, with its backward written on the saved output: grad * sign(out).
-
-    For out = relu(x) >= 0 this is threshold_backward(grad, out, 0), the gradient of nn.ReLU
-    (0 at x <= 0). Written this way, Inductor fuses the mask into the multiply instead of saving
-    a boolean mask in the forward; on the AVX-512 CPU here its kernels that store or load
-    boolean masks ran ~10x slower than eager (README, Training throughput).
-    """
-
-    @staticmethod
-    def forward(x: torch.Tensor) -> torch.Tensor:
-        return torch.relu(x)
-
-    @staticmethod
-    def setup_context(ctx, inputs, output) -> None:
-        ctx.save_for_backward(output)
-
-    @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
-        (out,) = ctx.saved_tensors
-        return grad * out.sign()
-
-
-class CompiledReLU(nn.ReLU):
-    """nn.ReLU for networks trained through torch.compile (`train.compile_update=true`).
-
-    With gradients it goes through `_ReLUFromOutput`; without (collection, evaluation) and under
-    `torch.jit.trace` (the actor export) it is torch.relu. Eagerly the autograd Function's Python
-    overhead made the update ~5 % slower, so eager training keeps nn.ReLU; the two have the same
-    values and gradients and no parameters, so checkpoints load into either.
-    """
-
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if torch.jit.is_tracing() or not (torch.is_grad_enabled() and x.requires_grad):
-            return torch.relu(x)
-        return _ReLUFromOutput.apply(x)
 
 
 def activation_class(compile_update: bool) -> type[nn.ReLU]:
@@ -173,18 +135,6 @@ def make_critic(
     return ValueOperator(ScaledQNet(agent, activation, observe_rudder), in_keys=["observation", "action"]).to(device)
 
 
-class AnnealedOU(OrnsteinUhlenbeckProcessModule):
-    """TorchRL's OU exploration module, with `step(frames)` annealing eps in one operation.
-
-    The parent's `step(frames)` runs one tensor operation per frame (16,000 per iteration of the
-    default run, ~60 ms); this is its closed form, eps <- max(eps_end, eps - frames * decrement).
-    """
-
-    def step(self, frames: int = 1) -> None:
-        decrement = (self.eps_init - self.eps_end) / self.annealing_num_steps
-        self.eps.data.copy_(torch.maximum(self.eps_end, self.eps - frames * decrement))
-
-
 def make_exploration(
     actor: TensorDictSequential, exploration: ExplorationConfig, action_spec, annealing_frames: int | None = None
 ) -> tuple[TensorDictSequential, OrnsteinUhlenbeckProcessModule]:
@@ -209,67 +159,6 @@ def make_exploration(
     return TensorDictSequential(actor, ou), ou
 
 
-class FusedSoftUpdate(SoftUpdate):
-    """TorchRL's SoftUpdate, target <- (1 - tau) target + tau source, as one `_foreach_lerp_`.
-
-    SoftUpdate.step lerps tensor by tensor through TensorDict indexing (~2 ms per call for the
-    paper's networks on this CPU); the same arithmetic over flat lists of leaves costs ~0.2 ms.
-    """
-
-    _pairs: tuple[list[torch.Tensor], list[torch.Tensor]] | None = None
-
-    def step(self) -> None:
-        if not self.initialized:
-            raise RuntimeError("FusedSoftUpdate must be initialized (init_()) before step()")
-        if self._pairs is None:
-            sources, targets = [], []
-            for key, source in self._sources.items(True, True):
-                key = key if isinstance(key, tuple) else (key,)
-                sources.append(source.data)
-                targets.append(self._targets.get(("target_" + key[0], *key[1:])).data)
-            self._pairs = (sources, targets)
-        sources, targets = self._pairs
-        torch._foreach_lerp_(targets, sources, 1 - self.eps)
-
-
-class PenalisedDDPGLoss(DDPGLoss):
-    """TorchRL's DDPGLoss, plus `loss_preactivation` = c * mean(pre-tanh actor output ** 2).
-
-    The penalty is read from the actor forward that the actor loss already runs (the actor writes
-    its pre-tanh output to `action_param`), so it costs no extra network call; with c = 0 the loss
-    is DDPGLoss exactly and no `loss_preactivation` is written. `loss_actor` below is TorchRL
-    0.14's `DDPGLoss.loss_actor` with the penalty read off its intermediate tensordict.
-    """
-
-    def __init__(self, *args, preactivation_penalty: float = 0.0, preactivation_key: str = "action_param", **kwargs):
-        super().__init__(*args, **kwargs)
-        self.preactivation_penalty = float(preactivation_penalty)
-        self.preactivation_key = preactivation_key
-
-    def loss_actor(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
-        weights = self._maybe_get_priority_weight(tensordict)
-        td_copy = tensordict.select(*self.actor_in_keys, *self.value_exclusive_keys, strict=False).detach()
-        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
-            td_copy = self.actor_network(td_copy)
-        with self._cached_detached_value_params.to_module(self.value_network, preserve_module_state=False):
-            td_copy = self.value_network(td_copy)
-        loss_actor = -td_copy.get(self.tensor_keys.state_action_value).squeeze(-1)
-        loss_actor = self._reduce_loss(loss_actor, tensordict=tensordict, weights=weights)
-        metadata = {}
-        if self.preactivation_penalty > 0:
-            pre_tanh = td_copy.get(self.preactivation_key)
-            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
-        self._clear_weakrefs(
-            tensordict,
-            loss_actor,
-            "value_network_params",
-            "target_value_network_params",
-            "target_actor_network_params",
-            "actor_network_params",
-        )
-        return loss_actor, metadata
-
-
 def make_collector(env, actor: TensorDictSequential, ou: OrnsteinUhlenbeckProcessModule, cfg: Config) -> FusedCollector:
     """One episode of every ship per call, compiled with the env (`env.compile`)."""
     return FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=cfg.env.compile)
@@ -286,28 +175,6 @@ def make_loss(actor, critic, agent: AgentConfig) -> tuple[PenalisedDDPGLoss, Sof
     )
     loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
     return loss, FusedSoftUpdate(loss, tau=agent.tau)
-
-
-class NStepTargets(torch.nn.Module):
-    """TorchRL's `MultiStep` postproc, with the bootstrap step's `terminated` flag carried along.
-
-    MultiStep sums n discounted rewards, moves ("next", observation) n steps ahead (stopping at
-    `done`) and writes `steps_to_next_obs`; it leaves ("next", "terminated") at the first step's
-    value, so a window that ends in a termination would bootstrap from the terminal state. Here the
-    flag is taken from the step the window ends on. Input and output: (ships, time) batches.
-    """
-
-    def __init__(self, gamma: float, n_steps: int) -> None:
-        super().__init__()
-        self.multistep = MultiStep(gamma=gamma, n_steps=n_steps)
-
-    def forward(self, batch: TensorDictBase) -> TensorDictBase:
-        terminated = batch.get(("next", "terminated"))
-        out = self.multistep(batch)
-        time = torch.arange(batch.shape[-1], device=terminated.device).expand(batch.shape)
-        last = (time + out.get("steps_to_next_obs").reshape(batch.shape) - 1).unsqueeze(-1)
-        out.set(("next", "terminated"), terminated.gather(-2, last))
-        return out
 
 
 def make_multistep(agent: AgentConfig) -> NStepTargets | None:

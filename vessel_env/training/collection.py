@@ -36,6 +36,7 @@ from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.task.env import MarinerPathEnv
+from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
 COLLECTED_KEYS = (
@@ -54,12 +55,7 @@ def _explore(
     backbone: nn.Module,
     low: float,
     high: float,
-    theta: float,
-    mu: float,
-    sigma_slope: float,
-    sigma_start: float,
-    sigma_min: float,
-    dt: float,
+    ou: OUConstants,
     observation: Tensor,
     is_init: Tensor,
     prev_noise: Tensor,
@@ -68,13 +64,11 @@ def _explore(
     gaussian: Tensor,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Actor + OU noise with TorchRL's formulas; returns the action, the noise and the step counters."""
-    # TanhModule: tanh onto [low, high]
-    action = low + (high - low) * (backbone(observation).tanh() + 1) / 2
-    # OrnsteinUhlenbeckProcessModule.add_sample (x0 = 0), counters cleared at an episode start
+    action = tanh_module_map(backbone(observation), low, high)
+    # the OU module's noise and step counters, cleared at an episode start
     prev_noise = torch.where(is_init, 0.0, prev_noise)
     noise_steps = torch.where(is_init.squeeze(-1), 0, noise_steps)
-    sigma = (sigma_slope * noise_steps.unsqueeze(-1) + sigma_start).clamp_min(sigma_min)
-    noise = prev_noise + theta * (mu - prev_noise) * dt + sigma * math.sqrt(dt) * gaussian
+    noise = ou_noise(prev_noise, noise_steps, gaussian, ou)
     action = (action + eps * noise).clamp(low, high)  # the safe module's projection onto the spec
     return action, noise, noise_steps + 1
 
@@ -107,22 +101,8 @@ class FusedCollector:
         cfg = base.env_cfg
         self.steps = math.ceil(cfg.episode_length / cfg.control_interval - 1e-9)
         self.ou = ou
-        process = ou.ou
-        if process.x0 != 0:
-            raise ValueError(f"FusedCollector supports an OU process starting at x0 = 0, got {process.x0}")
         low, high = (float(b.reshape(-1)[0]) for b in (action_spec.space.low, action_spec.space.high))
-        explore = partial(
-            _explore,
-            backbone,
-            low,
-            high,
-            float(process.theta),
-            float(process.mu),
-            float(process.m),
-            float(process.c),
-            float(process.sigma_min),
-            float(process.dt),
-        )
+        explore = partial(_explore, backbone, low, high, OUConstants.of(ou))
         # two compiled calls per step: the exploration policy, and the env's own control step (compiled
         # with `env.compile` by `compiled_control_step`, shared with the evaluation env)
         self._explore = compile_or_eager(explore, "the exploration policy", dynamic=False) if compile else explore
