@@ -23,7 +23,7 @@ import time
 
 import torch
 
-from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, VesselConfig
+from vessel_env import CurrentConfig, EnvConfig, PathConfig, ShipPathEnv, VesselConfig
 from vessel_env.ships.mariner import DELTA_DOT_MAX, DELTA_MAX, U0_NOMINAL, hydrodynamic_accelerations
 from vessel_env.task.dynamics import STATE_TYPES, container_derivatives, ship_derivatives, tanker_derivatives
 from vessel_env.task.integrators import rk4_step
@@ -103,7 +103,7 @@ def env_steps_per_s(
     num_envs: int, compile_step: bool, steps: int, vessel: str = "mariner", sub_step: float = 0.1
 ) -> tuple[float, float]:
     """(env steps per second, seconds spent compiling and warming up)."""
-    env = MarinerPathEnv(
+    env = ShipPathEnv(
         EnvConfig(num_envs=num_envs, compile=compile_step, validate_actions=False, sub_step=sub_step),
         current=CurrentConfig(),
         vessel=VesselConfig(name=vessel),
@@ -163,7 +163,7 @@ def sub_step_error(vessel: str, duration: float = 600.0) -> str:
     finals = {}
     for h in (0.1, 0.01):
         cfg = EnvConfig(num_envs=1, dtype="float64", sub_step=h, episode_length=1e4, path=PathConfig(length=1e6))
-        env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=vessel))
+        env = ShipPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=vessel))
         td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, waypoints=[[0.0, 0.0], [1e6, 0.0]]), set_state=True)
         action = torch.full((1, 1), env.vessel.delta_max, dtype=torch.float64)
         for _ in range(round(duration)):

@@ -29,14 +29,8 @@ from tensordict.nn import TensorDictModule
 
 from vessel_env.ships.vessels import VESSELS
 from vessel_env.study.recording import ANIMATION_WRITERS, animate_rollouts, record_rollouts
-from vessel_env.study.reproduction import (
-    EvaluateConfig,
-    SeedActors,
-    baselines,
-    reward_config,
-    run_scenario,
-    scenario_env,
-)
+from vessel_env.study.reproduction import EvaluateConfig, baselines
+from vessel_env.study.scenarios import SeedActors, reward_config, run_scenario, scenario_env
 from vessel_env.task.config import _require
 from vessel_env.task.guidance import los_policy
 from vessel_env.task.rollout import episode_metrics, run_episode

@@ -16,19 +16,15 @@ from tensordict.nn import TensorDictModule
 from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, SSEConfig
-from vessel_env.study.reproduction import (
-    EvaluateConfig,
+from vessel_env.study.metrics import controller_metrics, settled_mask, ship_metrics
+from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs, write_report_for
+from vessel_env.study.scenarios import (
     ScenarioConfig,
     SeedActors,
-    controller_metrics,
-    evaluate_runs,
     load_policy,
     reward_config,
     run_scenario,
     scenario_env,
-    settled_mask,
-    ship_metrics,
-    write_report_for,
 )
 from vessel_env.study.stats import combine, compare, mean_ci
 from vessel_env.task.guidance import los_policy

@@ -1,10 +1,10 @@
-"""Deep-RL straight-path following for the Mariner-class vessel of Fossen's MSS."""
+"""Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current."""
 
 from vessel_env.ships.container import container
 from vessel_env.ships.mariner import mariner
 from vessel_env.ships.tanker import tanker
 from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig, VesselConfig
-from vessel_env.task.env import MarinerPathEnv
+from vessel_env.task.env import MarinerPathEnv, ShipPathEnv
 
 __all__ = [
     "CurrentConfig",
@@ -13,6 +13,7 @@ __all__ = [
     "PathConfig",
     "RewardConfig",
     "SSEConfig",
+    "ShipPathEnv",
     "VesselConfig",
     "container",
     "mariner",

@@ -1,346 +1,47 @@
-"""The paper's evaluation: fixed scenarios, every controller through the same rollout, over seeds.
+"""The reproduction's studies: evaluate trained runs on the paper's scenarios against LOS / ILOS, and
+the seeds x variants studies of `pipelines/reproduce.py` (study=main, study=rudder).
 
-Scenario A (Martinsen & Lekkas 2018, Figs. 5-9): a multi-leg straight-line path with waypoint
-switching, no current, the ship starting off the path. Scenario B (Figs. 10-11): one straight leg
-in a fixed current (0.9 m/s towards 45 deg). Both are 1000 s, deterministic.
+    scenarios.py  the scenarios, loaded policies, seed groups and their envs
+    metrics.py    per-ship metrics of a rollout and their summary over seeds
+    claims.py     Table 1 and the paper's claims, decided by `stats.RULE`
+    report.py     figures and markdown (draws and writes only)
 
-Controllers are TensorDict policies writing "action": trained actors (a run's exported TorchScript
-actor), the same with steady-state-error compensation (`SSECompensatedPolicy`), LOS and ILOS (with
-or without SIMmariner's reference model). A *group* is the actors of one training variant over its
-seeds: they run side by side, one ship per seed (`SeedActors`), through `run_episode` on an
-identical env whose reward terms are computed for every reward function at once, so one rollout
-gives every seed's cumulative reward under each of Table 1's four reward variants. Every metric is
-kept per seed and reported as mean and 95 % bootstrap interval (`vessel_env.study.stats`).
-
-Settled windows: the rudder and steady-error metrics leave out the first `settle_time` (150 s) after
-the start and after each waypoint switch, where every controller is still converging.
+Controllers are TensorDict policies writing "action": trained actors (a run's exported actor), the
+same with steady-state-error compensation (`SSECompensatedPolicy`), LOS and ILOS (with or without
+SIMmariner's reference model); every one runs through the same rollout (`task.rollout.run_episode`).
 """
 
 from __future__ import annotations
 
-import json
-import math
 import time
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 
-import torch
-import yaml
-from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule
-from torch import nn
-from torchrl.envs import InitTracker, TransformedEnv
-
 from vessel_env.ships.mariner import L_PP
+from vessel_env.study.claims import claims, table1
+from vessel_env.study.metrics import MIN_SETTLED, SETTLE_TIME, ship_metrics, summarise, write_json
 from vessel_env.study.recording import record_rollouts
-from vessel_env.study.stats import RULE, combine, compare, mean_ci
+from vessel_env.study.scenarios import (
+    LOS_LOOKAHEAD_PRINTED,
+    EnvCache,
+    Group,
+    LoadedPolicy,
+    ScenarioConfig,
+    load_policy,
+    make_groups,
+    paper_scenario_a,
+    paper_scenario_b,
+    reward_config,
+)
+from vessel_env.study.stats import RULE, combine, compare
 from vessel_env.task.config import (
-    CurrentConfig,
-    CurrentKind,
     EnvConfig,
-    PathConfig,
-    PathKind,
-    RewardConfig,
-    RewardKind,
-    SSEConfig,
     _require,
 )
-from vessel_env.task.env import MarinerPathEnv
 from vessel_env.task.guidance import los_policy
-from vessel_env.task.rollout import alive_mask, run_episode
 from vessel_env.task.sse import SSECompensatedPolicy
-from vessel_env.training.checkpoint import ACTOR_FILE, actor_file, load_actor
-
-# the four reward variants of Table 1, in its row order: (tracking term, rudder penalty on?)
-VARIANTS = {
-    "boundary": ("boundary", False),
-    "boundary + rudder penalty": ("boundary", True),
-    "gaussian": ("gaussian", False),
-    "gaussian + rudder penalty": ("gaussian", True),
-}
-
-
-@dataclass
-class ScenarioConfig:
-    """One fixed evaluation scenario (one ship)."""
-
-    waypoints: list[list[float]]  # (north, east) m
-    start: list[float] = field(default_factory=lambda: [0.0, 100.0, 0.0])  # north m, east m, heading deg
-    current_speed: float = 0.0  # m/s
-    current_direction_deg: float = 0.0  # direction the current flows towards, deg from North
-    duration: float = 1000.0  # s
-
-    def __post_init__(self) -> None:
-        _require(len(self.waypoints) >= 2, "scenario.waypoints", "needs 2 waypoints or more", self.waypoints)
-        _require(len(self.start) == 3, "scenario.start", "must be [north m, east m, heading deg]", self.start)
-        _require(self.current_speed >= 0, "scenario.current_speed", "must be >= 0 m/s", self.current_speed)
-        _require(self.duration > 0, "scenario.duration", "must be > 0 s", self.duration)
-
-
-def _scenario_a() -> ScenarioConfig:
-    # legs of ~3.2 km turning +37, -37 and -42 deg: in 1000 s the ship follows three of them for
-    # 280-360 s each (switching 400 m before a waypoint); it starts 100 m to starboard of the first
-    return ScenarioConfig(
-        waypoints=[[0.0, 0.0], [3200.0, 0.0], [5700.0, 1900.0], [8900.0, 1900.0], [11000.0, 0.0]],
-        start=[0.0, 100.0, 0.0],
-    )
-
-
-def _scenario_b() -> ScenarioConfig:
-    return ScenarioConfig(
-        waypoints=[[0.0, 0.0], [12000.0, 0.0]],
-        start=[0.0, 100.0, 0.0],
-        current_speed=0.9,
-        current_direction_deg=45.0,
-    )
-
-
-@dataclass
-class LoadedPolicy:
-    """A trained actor and what it was trained on."""
-
-    name: str  # e.g. "gaussian + rudder penalty" or "boundary, random current"
-    variant: str  # one of VARIANTS
-    trained_in_current: bool
-    policy: TensorDictModule
-    run_dir: Path
-    module: nn.Module  # the TorchScript actor: observation (..., n_obs) -> rudder command (..., 1)
-    n_obs: int  # 6 (eq. 10), or 7 with the rudder angle observed
-    config: dict  # the run's config_resolved.yaml
-
-
-def load_policy(run_dir: str | Path) -> LoadedPolicy:
-    """The exported actor of a training run (`<run>/actor/actor.pt2`) as a TensorDict policy."""
-    run_dir = Path(run_dir)
-    cfg_path = run_dir / "config_resolved.yaml"
-    if actor_file(run_dir / "actor") is None or not cfg_path.is_file():
-        raise FileNotFoundError(
-            f"{run_dir}: no actor/{ACTOR_FILE} or config_resolved.yaml (is it a finished training run?)"
-        )
-    cfg = yaml.safe_load(cfg_path.read_text())
-    if not isinstance(cfg, dict) or not {"reward", "current", "agent", "env", "train"} <= cfg.keys():
-        raise ValueError(f"{cfg_path} is not a training run's resolved config (empty or damaged)")
-    kind, penalty = cfg["reward"]["kind"], float(cfg["reward"]["c_delta_dot"]) > 0
-    variant = next(name for name, spec in VARIANTS.items() if spec == (kind, penalty))
-    in_current = cfg["current"]["kind"] != CurrentKind.none.value
-    name = variant + (f", {cfg['current']['kind']} current" if in_current else "")
-    module = load_actor(run_dir / "actor")
-    meta_path = run_dir / "actor" / "actor.json"
-    n_obs = json.loads(meta_path.read_text())["input"]["shape"][-1] if meta_path.is_file() else 6
-    actors = SeedActors([module], [n_obs])
-    policy = TensorDictModule(actors, in_keys=["observation"], out_keys=["action"])
-    return LoadedPolicy(name, variant, in_current, policy, run_dir, module, n_obs, cfg)
-
-
-class SeedActors(nn.Module):
-    """Several trained actors side by side: ship i is steered by actor i (the seeds of one variant).
-
-    Each actor reads the first `n_obs[i]` observation entries, so actors trained on eq. 10's six
-    and on seven (rudder observed) run in one env that observes the rudder.
-    """
-
-    def __init__(self, actors: list[nn.Module], n_obs: list[int]) -> None:
-        super().__init__()
-        self.actors = nn.ModuleList(actors)
-        self.n_obs = list(n_obs)
-
-    def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        if observation.shape[0] != len(self.actors):
-            raise ValueError(f"{len(self.actors)} actors but {observation.shape[0]} ships")
-        obs = observation.float()
-        rows = [actor(obs[i : i + 1, :n]) for i, (actor, n) in enumerate(zip(self.actors, self.n_obs, strict=True))]
-        return torch.cat(rows).to(observation.dtype)
-
-
-@dataclass
-class Group:
-    """The trained actors of one variant, one per seed, and their policy (one ship per seed)."""
-
-    name: str  # "DRL (<variant>)"
-    role: str  # the variant's role in the claims: VARIANTS key, "<variant>, random current", "paper_ddpg"
-    loaded: list[LoadedPolicy]
-
-    @property
-    def policy(self) -> TensorDictModule:
-        actors = SeedActors([p.module for p in self.loaded], [p.n_obs for p in self.loaded])
-        return TensorDictModule(actors, in_keys=["observation"], out_keys=["action"])
-
-    @property
-    def seeds(self) -> list[int]:
-        return [int(p.config["train"]["seed"]) for p in self.loaded]
-
-
-def make_groups(runs: dict[str, list[str | Path]]) -> dict[str, Group]:
-    """Groups keyed by controller name, from {label: [run dirs, one per seed]}.
-
-    The label names the controller ("DRL (<label>)"); the role is read from the first run's config.
-    """
-    groups = {}
-    for label, dirs in runs.items():
-        loaded = [load_policy(d) for d in dirs]
-        if not loaded:
-            continue
-        first = loaded[0]
-        paper = first.config["agent"]["updates_per_frame"] >= 1 and first.config["agent"]["n_steps"] == 1
-        role = "paper_ddpg" if paper else first.name
-        groups[f"DRL ({label})"] = Group(f"DRL ({label})", role, loaded)
-    return groups
-
-
-def scenario_env(
-    scenario: ScenarioConfig,
-    reward: RewardConfig,
-    *,
-    num_envs: int = 1,
-    sub_step: float = 0.1,
-    compile: bool = False,
-    device: str = "cpu",
-) -> TransformedEnv:
-    """An env of `num_envs` ships for `scenario`, its corridor wide enough that no controller is stopped.
-
-    It observes the rudder angle (a 7th observation entry): actors trained without it read the first six.
-    """
-    env_cfg = EnvConfig(
-        num_envs=num_envs,
-        sub_step=sub_step,
-        episode_length=scenario.duration,
-        corridor=1e6,
-        compile=compile,
-        observe_rudder=True,
-        path=PathConfig(kind=PathKind.waypoints, waypoints=[list(map(float, wp)) for wp in scenario.waypoints]),
-    )
-    current = CurrentConfig(
-        kind=CurrentKind.fixed if scenario.current_speed > 0 else CurrentKind.none,
-        speed=scenario.current_speed,
-        direction_deg=scenario.current_direction_deg,
-    )
-    base = MarinerPathEnv(env_cfg, reward, current, SSEConfig(), device=device, seed=0)
-    return TransformedEnv(base, InitTracker())
-
-
-def run_scenario(env: TransformedEnv, scenario: ScenarioConfig, policy) -> TensorDictBase:
-    """One deterministic episode of `policy` from the scenario's start, every ship alike (shape (B, T))."""
-    north, east, heading_deg = scenario.start
-    start = env.base_env.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
-    return run_episode(env, policy, scenario=start)
-
-
-class EnvCache:
-    """One scenario env per (scenario, number of ships), built on first use."""
-
-    def __init__(self, reward: RewardConfig, sub_step: float, compile: bool) -> None:
-        self.reward, self.sub_step, self.compile = reward, sub_step, compile
-        self._envs: dict = {}
-
-    def run(self, key: str, scenario: ScenarioConfig, policy, ships: int) -> TensorDictBase:
-        if (key, ships) not in self._envs:
-            self._envs[key, ships] = scenario_env(
-                scenario, self.reward, num_envs=ships, sub_step=self.sub_step, compile=self.compile
-            )
-        return run_scenario(self._envs[key, ships], scenario, policy)
-
-
-# --- metrics ---------------------------------------------------------------------------------
-SETTLE_TIME = 150.0  # s left out after the start and after each waypoint switch
-MIN_SETTLED = 50.0  # s, a leg counts in the steady error when at least this much of it is settled
-
-
-def settled_mask(rollout: TensorDictBase, settle_time: float = SETTLE_TIME) -> torch.Tensor:
-    """(B, T) True where a ship is alive and more than `settle_time` s past the start and its last switch."""
-    nxt = rollout["next"]
-    t, wp = nxt["t"].double(), nxt["wp_index"]
-    h = float(nxt["t"][0, 0] - rollout["t"][0, 0])
-    switched = torch.ones_like(wp, dtype=torch.bool)
-    switched[:, 1:] = wp[:, 1:] != wp[:, :-1]
-    # time each leg began: the start (t - h = 0 at the first step) or the switch
-    leg_start = torch.where(switched, t - h, torch.full_like(t, -math.inf)).cummax(-1).values
-    return alive_mask(rollout) & (t - leg_start > settle_time)
-
-
-def ship_metrics(rollout: TensorDictBase, settle_time: float = SETTLE_TIME) -> dict[str, list]:
-    """Per-ship metrics of a (B, T) rollout: lists of B values (leg lists for `steady_abs_y_e_legs`).
-
-    reward[<variant>]              cumulative reward under each of Table 1's variants (the env's c)
-    return_<term>                  cumulative boundary / gaussian / rudder-rate term
-    rms_y_e                        m, whole episode
-    steady_abs_y_e                 m, mean over legs of each leg's mean |y_e| on its settled window
-                                   (legs with >= MIN_SETTLED s settled)
-    steady_abs_y_e_legs            m, the same per leg (NaN: too short to settle)
-    rudder_tv                      deg, total variation of the actual rudder, whole episode (paper)
-    rudder_tv_settled              deg, the same on the settled windows
-    rudder_tv_commanded_settled    deg, total variation of the command on the settled windows
-    rms_delta_dot_settled          deg/s, RMS actual rudder rate on the settled windows
-    settled_s                      s, length of the settled windows
-    """
-    data = rollout.detach().to("cpu")
-    nxt = data["next"]
-    alive = alive_mask(data)
-    settled = settled_mask(data, settle_time)
-    h = float(nxt["t"][0, 0] - data["t"][0, 0])
-    y_e = nxt["y_e"].double()
-    delta = torch.rad2deg(torch.cat([data["ship", "delta"][:, :1], nxt["ship", "delta"]], -1).double())
-    d_delta = (delta[:, 1:] - delta[:, :-1]).abs()
-    command = torch.rad2deg(data["action"][..., 0].double())
-    d_command = torch.zeros_like(command)
-    d_command[:, 1:] = (command[:, 1:] - command[:, :-1]).abs()
-    s, a = settled.double(), alive.double()
-    n_settled = s.sum(-1)
-    out: dict[str, list] = {}
-    terms = {name: (value.double() * a).sum(-1) for name, value in nxt["reward_terms"].items()}
-    for variant, (term, penalised) in VARIANTS.items():
-        out[f"reward[{variant}]"] = (terms[term] + (terms["rudder_rate"] if penalised else 0.0)).tolist()
-    out |= {f"return_{name}": value.tolist() for name, value in terms.items()}
-    out["rms_y_e"] = ((y_e**2 * a).sum(-1) / a.sum(-1).clamp_min(1)).sqrt().tolist()
-    legs = []
-    wp = nxt["wp_index"]
-    for i in range(y_e.shape[0]):
-        row = []
-        for k in range(data["waypoints"].shape[-2] - 1):
-            on = settled[i] & (wp[i] == k)
-            row.append(float(y_e[i][on].abs().mean()) if float(on.sum()) * h >= MIN_SETTLED else math.nan)
-        legs.append(row)
-    out["steady_abs_y_e_legs"] = legs
-    out["steady_abs_y_e"] = [_nanmean(row) for row in legs]
-    out["rudder_tv"] = (d_delta * a).sum(-1).tolist()
-    out["rudder_tv_settled"] = (d_delta * s).sum(-1).tolist()
-    out["rudder_tv_commanded_settled"] = (d_command * s).sum(-1).tolist()
-    rate = d_delta / h
-    out["rms_delta_dot_settled"] = ((rate**2 * s).sum(-1) / n_settled.clamp_min(1)).sqrt().tolist()
-    out["settled_s"] = (n_settled * h).tolist()
-    return out
-
-
-def _nanmean(values: list[float]) -> float:
-    finite = [v for v in values if math.isfinite(v)]
-    return sum(finite) / len(finite) if finite else math.nan
-
-
-def summarise(per_ship: dict[str, list]) -> dict[str, dict]:
-    """Every scalar metric as mean and bootstrap interval over the ships (the seeds)."""
-    out = {}
-    for key, values in per_ship.items():
-        if key == "steady_abs_y_e_legs":
-            legs = list(zip(*values, strict=True))
-            out[key] = [mean_ci(leg) for leg in legs]
-        else:
-            out[key] = mean_ci(values)
-    return out
-
-
-def controller_metrics(rollout: TensorDictBase) -> dict[str, float]:
-    """The per-ship metrics averaged over ships (one number per metric)."""
-    return {k: v["mean"] for k, v in summarise(ship_metrics(rollout)).items() if isinstance(v, dict)}
-
-
-def write_json(path: Path, payload: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(payload, indent=2, default=float))
-
-
-def reward_config(rudder_penalty: float) -> RewardConfig:
-    """The evaluation reward: every term computed with the paper's b, a, sigma and this c."""
-    return RewardConfig(kind=RewardKind.boundary, c_delta_dot=rudder_penalty)
+from vessel_env.training.checkpoint import actor_file
 
 
 @dataclass
@@ -364,16 +65,13 @@ class SSESettings:
         _require(self.rate_band > 0, "sse.rate_band", "must be > 0 m/s", self.rate_band)
 
 
-LOS_LOOKAHEAD_PRINTED = 583.0  # m, the look-ahead printed in the paper next to "three ship lengths"
-
-
 @dataclass
 class EvaluateConfig:
     """pipelines/evaluate.py: which trained runs to compare with LOS/ILOS, and on what."""
 
     runs: list[str] = field(default_factory=list)  # training run directories (each its own controller)
-    scenario_a: ScenarioConfig = field(default_factory=_scenario_a)
-    scenario_b: ScenarioConfig = field(default_factory=_scenario_b)
+    scenario_a: ScenarioConfig = field(default_factory=paper_scenario_a)
+    scenario_b: ScenarioConfig = field(default_factory=paper_scenario_b)
     # c of the penalised reward variants (deg/s squared per step) when scoring every controller; 0.05
     # was tried first: both penalised agents then learned to barely move the rudder and left the path
     rudder_penalty: float = 0.01
@@ -474,97 +172,6 @@ def evaluate_runs(cfg: EvaluateConfig, out_dir: str | Path) -> dict:
     return evaluate_groups(cfg, make_groups(runs), out_dir)
 
 
-LOS_COLUMNS = ("LOS", "LOS, SIMmariner loop", f"LOS, {LOS_LOOKAHEAD_PRINTED:.0f} m")
-
-
-def table1(results_a: dict[str, dict], names: dict[str, str]) -> list[dict]:
-    """Table 1 rows: reward variant, DRL's cumulative reward (mean, interval) and each LOS variant's.
-
-    `names` maps roles (VARIANTS keys, "paper_ddpg") to controller names; the paper's DDPG is scored
-    with the boundary reward it was trained on.
-    """
-    rows = []
-    for variant in VARIANTS:
-        if variant in names:
-            rows.append(_table1_row(variant, names[variant], results_a, variant))
-    if "paper_ddpg" in names:
-        rows.append(_table1_row("boundary, paper's DDPG (agent=paper)", names["paper_ddpg"], results_a, "boundary"))
-    return rows
-
-
-def _table1_row(label: str, controller: str, results_a: dict, variant: str) -> dict:
-    key = f"reward[{variant}]"
-    row = {"reward": label, "controller": controller, "DRL": results_a[controller][key]}
-    row |= {los: results_a[los][key] for los in LOS_COLUMNS if los in results_a}
-    return row
-
-
-def claims(results: dict, names: dict[str, str]) -> list[dict]:
-    """The paper's claims, each decided by `vessel_env.study.stats.RULE` over seeds.
-
-    Each entry: claim, verdict, parts (each: what is compared, its verdict, both sides' intervals
-    and per-seed values).
-    """
-    a, b = results["A"], results["B"]
-    out = []
-
-    def part(what: str, x: dict, y: dict, direction: str) -> dict:
-        return {"what": what, "verdict": compare(x, y, direction), "x": x, "y": y}
-
-    def claim(text: str, parts: list[dict]) -> None:
-        out.append({"claim": text, "verdict": combine([p["verdict"] for p in parts]), "parts": parts})
-
-    claim(
-        "1. DRL's cumulative reward on scenario A exceeds LOS's, for each reward variant",
-        [
-            part(f"{v}: DRL above LOS", a[names[v]][f"reward[{v}]"], a["LOS"][f"reward[{v}]"], "above")
-            for v in VARIANTS
-            if v in names
-        ],
-    )
-    pairs = (("boundary", "boundary + rudder penalty"), ("gaussian", "gaussian + rudder penalty"))
-    claim(
-        "2. The rudder-rate penalty lowers the rudder's total variation (scenario A, settled windows; "
-        "the sweep of study=rudder answers this claim)",
-        [
-            part(
-                f"{plain}: with the penalty below without",
-                a[names[pen]]["rudder_tv_settled"],
-                a[names[plain]]["rudder_tv_settled"],
-                "below",
-            )
-            for plain, pen in pairs
-            if plain in names and pen in names
-        ],
-    )
-    if "boundary" in names and "gaussian" in names:
-        claim(
-            "3. The Gaussian reward ends closer to the path than the boundary reward (steady |y_e|, scenario A)",
-            [
-                part(
-                    "gaussian below boundary",
-                    a[names["gaussian"]]["steady_abs_y_e"],
-                    a[names["boundary"]]["steady_abs_y_e"],
-                    "below",
-                )
-            ],
-        )
-    current = names.get("gaussian, random current")
-    if current is not None:
-        one_metre = mean_ci([1.0])
-        drl, sse = b[current]["steady_abs_y_e"], b[f"{current} + SSE"]["steady_abs_y_e"]
-        claim(
-            "4. Under current (scenario B) the current-trained DRL keeps an offset, and with SSE its steady |y_e| "
-            "is below 1 m, comparable to ILOS",
-            [
-                part("DRL without SSE above DRL with SSE", drl, sse, "above"),
-                part("DRL with SSE below 1 m", sse, one_metre, "below"),
-            ],
-        )
-        out[-1]["ilos"] = b["ILOS"]["steady_abs_y_e"]
-    return out
-
-
 def settings_lines(cfg: EvaluateConfig) -> list[str]:
     return [
         f"scenario A: waypoints (N, E) m {cfg.scenario_a.waypoints}, start (N, E, heading deg) {cfg.scenario_a.start}, "
@@ -618,7 +225,7 @@ class Study(StrEnum):
     rudder = "rudder"  # claim 2: rudder penalty x observed rudder x pre-tanh penalty
 
 
-PENALTY = 0.01  # c of the penalised variants (deg/s squared per step) = EvaluateConfig.rudder_penalty
+PENALTY = EvaluateConfig.rudder_penalty  # c of the penalised variants (deg/s squared per step)
 
 
 def main_variants() -> dict[str, list[str]]:

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from tensordict.nn import TensorDictModule
 
-from vessel_env.study.reproduction import load_policy
+from vessel_env.study.scenarios import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
 from vessel_env.task.guidance import los_policy
 from vessel_env.task.rollout import episode_metrics, run_episode
@@ -79,7 +79,7 @@ def target_env(target: str, config: dict, num_envs: int, seed: int, compile: boo
     current and observation layout."""
     from torchrl.envs import InitTracker, TransformedEnv
 
-    from vessel_env.task.env import MarinerPathEnv
+    from vessel_env.task.env import ShipPathEnv
     from vessel_env.training.config import curved_path
 
     vessel, path = parse_target(target)
@@ -91,7 +91,7 @@ def target_env(target: str, config: dict, num_envs: int, seed: int, compile: boo
     )
     reward = RewardConfig(**config["reward"])
     current = CurrentConfig(**config["current"])
-    base = MarinerPathEnv(env_cfg, reward, current, vessel=VesselConfig(name=vessel), seed=seed)
+    base = ShipPathEnv(env_cfg, reward, current, vessel=VesselConfig(name=vessel), seed=seed)
     return TransformedEnv(base, InitTracker())
 
 

@@ -1,7 +1,7 @@
 """Typed configuration of the path-following task: environment, path, reward, current and SSE.
 
 These dataclasses are the single source of defaults. Hydra registers them as config groups
-(`vessel_env.training.config`), and Python users pass them straight to `MarinerPathEnv`. Values
+(`vessel_env.training.config`), and Python users pass them straight to `ShipPathEnv`. Values
 are checked in `__post_init__`, which runs both on direct construction and when Hydra's config is
 turned into objects (`OmegaConf.to_object`), so an impossible value fails before anything runs,
 naming its key. Degrees appear only here, with a `_deg` suffix; everything inside is SI/radians.
@@ -330,6 +330,12 @@ class EnvConfig:
     @property
     def substeps(self) -> int:
         return round(self.control_interval / self.sub_step)
+
+    @property
+    def steps_per_episode(self) -> int:
+        """Control steps of one episode: episode_length / control_interval, rounded up (the last step may
+        run past the length); the tolerance keeps 2.1 s / 0.7 s at 3 steps (the division gives 3.0000000000000004)."""
+        return math.ceil(self.episode_length / self.control_interval - 1e-9)
 
 
 def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig, ship_speed: float | None = None) -> None:

@@ -5,7 +5,7 @@
                        -> SSE integrator, observation (eqs. 10, 18)
                        -> reward terms (§3.3), termination (non-finite state, corridor), truncation
 
-`MarinerPathEnv._step` calls `control_step` on the tensors of its input TensorDict and assembles
+`ShipPathEnv._step` calls `control_step` on the tensors of its input TensorDict and assembles
 the output TensorDict around the result, outside the (compiled) graph. Under `torch.compile` the
 sub-steps run as a `while_loop` whose body is traced once: unrolled, the ten RK4 sub-steps made a
 graph of ~7,000 ops that took ~3 min to compile and ran slower at 16k ships than the loop

@@ -64,9 +64,7 @@ def observation_names(observe_rudder: bool) -> tuple[str, ...]:
     return OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if observe_rudder else ())
 
 
-SHIP_KEYS = tuple(("ship", name) for name in ShipState._fields)  # the Mariner's; env.ship_keys for any vessel
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
-SCENARIO_KEYS = (*SHIP_KEYS, *CURRENT_KEYS, "waypoints", "wp_index")
 PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
@@ -83,8 +81,8 @@ def compiled_control_step(params: StepParams) -> Callable:
     )
 
 
-class MarinerPathEnv(EnvBase):
-    """`num_envs` ships (the Mariner by default), each following its own path in its own current.
+class ShipPathEnv(EnvBase):
+    """`num_envs` ships of one MSS vessel (the Mariner by default), each following its own path in its own current.
 
     Args:
         env, reward, current, sse: the task's typed configuration (`vessel_env.task.config`).
@@ -94,7 +92,7 @@ class MarinerPathEnv(EnvBase):
         seed: seed of the env's single `torch.Generator` (start states, paths, currents).
 
     `reset(td, set_state=True)` starts the ships from the explicit scenario in `td` (any of the
-    keys in `SCENARIO_KEYS`, for instance built with `scenario(...)`); keys not given are drawn.
+    keys in `env.scenario_keys`, for instance built with `scenario(...)`); keys not given are drawn.
     """
 
     batch_locked = True
@@ -510,3 +508,6 @@ def _refuse_outside(key, value: torch.Tensor, bad: torch.Tensor, allowed: str) -
         rows = bad.reshape(bad.shape[0], -1).any(-1).nonzero().flatten().tolist()
         first = value[bad.expand_as(value)].flatten()[0].item()
         raise ValueError(f"scenario {key!r} = {first:g} (ships {rows[:10]}) is outside the allowed range: {allowed}")
+
+
+MarinerPathEnv = ShipPathEnv  # the name of the Mariner-only first version, kept for users' code and the gym id

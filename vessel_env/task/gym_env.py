@@ -1,6 +1,6 @@
 """A single-ship Gymnasium view of the Mariner path-following task (optional extra: `.[gym]`).
 
-The physics, path, rewards, current and start distribution are `MarinerPathEnv`'s own (one ship),
+The physics, path, rewards, current and start distribution are `ShipPathEnv`'s own (one ship),
 so any Gymnasium library (Stable-Baselines3, CleanRL, ...) trains on exactly the task this
 project's trainer sees. numpy in and out:
 
@@ -29,9 +29,7 @@ import torch
 from gymnasium import spaces
 
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, SSEConfig, VesselConfig
-from vessel_env.task.env import REWARD_TERMS, MarinerPathEnv, observation_names
-
-ENV_ID = "MarinerPath-v0"
+from vessel_env.task.env import REWARD_TERMS, ShipPathEnv, observation_names
 
 
 def _typed(cls, value):
@@ -45,7 +43,7 @@ def _typed(cls, value):
 
 
 class MarinerGymEnv(gym.Env):
-    """One Mariner ship on `MarinerPathEnv`'s task, as a `gymnasium.Env`.
+    """One Mariner ship on `ShipPathEnv`'s task, as a `gymnasium.Env`.
 
     Args:
         env, reward, current, sse: `vessel_env.task.config` dataclasses or dicts of their fields
@@ -73,7 +71,7 @@ class MarinerGymEnv(gym.Env):
         self.render_mode = render_mode
         env_cfg = _typed(EnvConfig, env)
         env_cfg = EnvConfig(**{**vars(env_cfg), "num_envs": 1, "compile": compile})
-        self.task = MarinerPathEnv(
+        self.task = ShipPathEnv(
             env_cfg,
             _typed(RewardConfig, reward),
             _typed(CurrentConfig, current),

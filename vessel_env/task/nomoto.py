@@ -23,10 +23,10 @@ FIT_DURATION = {"mariner": 800.0, "container": 800.0, "tanker": 1500.0}  # s, lo
 def step_response(vessel: VesselConfig, delta_deg: float, duration: float) -> tuple[np.ndarray, ...]:
     """t (s), yaw rate r (rad/s) and the actual rudder (rad, command sign) of the ship under a held
     rudder command of +-delta_deg (rows 0 and 1), float64, control interval 1 s, RK4 at 0.1 s."""
-    from vessel_env.task.env import MarinerPathEnv
+    from vessel_env.task.env import ShipPathEnv
 
     cfg = EnvConfig(num_envs=2, dtype="float64", episode_length=duration, corridor=1e12, path=PathConfig(length=1e7))
-    env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=vessel)
+    env = ShipPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=vessel)
     td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, waypoints=[[0.0, 0.0], [1e7, 0.0]]), set_state=True)
     action = torch.tensor([[math.radians(delta_deg)], [-math.radians(delta_deg)]], dtype=torch.float64)
     t, r, rudder = [0.0], [td["ship", "r"].numpy().copy()], [np.zeros(2)]

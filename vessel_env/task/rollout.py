@@ -6,8 +6,6 @@ LOS, ILOS) runs through `run_episode`, so comparisons are like for like.
 
 from __future__ import annotations
 
-import math
-
 import torch
 from tensordict import TensorDictBase
 from torchrl.envs import EnvBase
@@ -25,8 +23,7 @@ def run_episode(
     base = env.base_env if hasattr(env, "base_env") else env
     if seed is not None:
         base.set_seed(seed)
-    cfg = base.env_cfg
-    steps = math.ceil(cfg.episode_length / cfg.control_interval - 1e-9)
+    steps = base.env_cfg.steps_per_episode
     td = env.reset(scenario.clone(), set_state=True) if scenario is not None else env.reset()
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         return env.rollout(steps, policy, tensordict=td, auto_reset=False, break_when_any_done=False)

@@ -1,6 +1,6 @@
 """Builders of the DDPG agent from TorchRL parts (after TorchRL's `sota-implementations/ddpg`).
 
-make_env            batched MarinerPathEnv + InitTracker (OU noise resets on `is_init`)
+make_env            batched ShipPathEnv + InitTracker (OU noise resets on `is_init`)
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
                     (ReLU: nn.ReLU, or CompiledReLU for a compiled update)
 make_critic         ValueOperator on (observation, action), action entering at layer 2
@@ -31,7 +31,7 @@ from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.ships.mariner import DELTA_MAX
-from vessel_env.task.env import MarinerPathEnv
+from vessel_env.task.env import ShipPathEnv
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
 from vessel_env.training.overrides import AnnealedOU, CompiledReLU, FusedSoftUpdate, NStepTargets, PenalisedDDPGLoss
@@ -90,7 +90,7 @@ def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = Non
     env_cfg = cfg.env
     if num_envs is not None and num_envs != env_cfg.num_envs:
         env_cfg = type(env_cfg)(**{**vars(env_cfg), "num_envs": num_envs})
-    base = MarinerPathEnv(
+    base = ShipPathEnv(
         env_cfg,
         cfg.reward,
         cfg.current,

@@ -99,7 +99,7 @@ class BoundedPolicy(nn.Module):
         return mid + half * torch.tanh(self.backbone(observation))
 
 
-ACTOR_FILE = "actor.pt2"  # torch.export program; runs before this change wrote TorchScript "actor.pt"
+ACTOR_FILE = "actor.pt2"  # a torch.export program (older versions exported a TorchScript actor.pt, still read)
 
 
 def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -> Path:

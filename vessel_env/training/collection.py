@@ -25,7 +25,6 @@ more than it saves in a default run).
 
 from __future__ import annotations
 
-import math
 from functools import partial
 
 import torch
@@ -35,7 +34,7 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.task.env import MarinerPathEnv
+from vessel_env.task.env import ShipPathEnv
 from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
@@ -77,7 +76,7 @@ class FusedCollector:
     """One episode of every ship per `collect()` call, exploring with `actor` + `ou`.
 
     Args:
-        env: the training env (a `MarinerPathEnv`, or a TransformedEnv around one).
+        env: the training env (a `ShipPathEnv`, or a TransformedEnv around one).
         backbone: the actor's plain module from observation to the pre-tanh output
             (`builders.actor_backbone`); the TanhModule's map onto `action_spec` is applied here.
         action_spec: the env's bounded action spec.
@@ -95,11 +94,10 @@ class FusedCollector:
         compile: bool,
     ) -> None:
         base = env.base_env if hasattr(env, "base_env") else env
-        if not isinstance(base, MarinerPathEnv):
-            raise TypeError(f"FusedCollector needs a MarinerPathEnv, got {type(base).__name__}")
+        if not isinstance(base, ShipPathEnv):
+            raise TypeError(f"FusedCollector needs a ShipPathEnv, got {type(base).__name__}")
         self.env = base
-        cfg = base.env_cfg
-        self.steps = math.ceil(cfg.episode_length / cfg.control_interval - 1e-9)
+        self.steps = base.env_cfg.steps_per_episode
         self.ou = ou
         low, high = (float(b.reshape(-1)[0]) for b in (action_spec.space.low, action_spec.space.high))
         explore = partial(_explore, backbone, low, high, OUConstants.of(ou))
@@ -109,7 +107,7 @@ class FusedCollector:
         self._control_step = base._control_step
         # the state a control step reads (ship, current, path geometry, active piece, t, y_ss), in order
         self._state_keys = base.step_state_keys
-        self._state_type, self._n_ship = base.state_type, len(base.ship_keys)
+        self._state_type, self._n_ship_fields = base.state_type, len(base.ship_keys)
 
     @property
     def frames_per_batch(self) -> int:
@@ -160,7 +158,7 @@ class FusedCollector:
             ):
                 out[key].append(value)
             observation = step.observation
-            n = self._n_ship
+            n = self._n_ship_fields
             state = [*step.ship, *state[n : n + 3], step.wp_index, step.t, step.y_ss]
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
@@ -170,7 +168,7 @@ class FusedCollector:
 
     def _step(self, observation, is_init, noise, noise_steps, gaussian, state: list[Tensor]):
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
-        n = self._n_ship
+        n = self._n_ship_fields
         step = self._control_step(self._state_type(*state[:n]), action.squeeze(-1), *state[n:])
         return action, noise, noise_steps, step
 

@@ -10,7 +10,6 @@ batch 64, Ornstein-Uhlenbeck exploration.
 from __future__ import annotations
 
 import importlib.util
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,7 +47,7 @@ class AgentConfig:
     batch_size: int = 64
     # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With tau = 1e-3
     # the target network moves ~1/1000 per update, so a 1-step value needs ~10^5 updates to see the
-    # reward 50-100 steps ahead; 10 steps per backup brings it within ~10^4 (README, training status)
+    # reward 50-100 steps ahead; 10 steps per backup brings it within ~10^4 (docs/reproduction.md)
     n_steps: int = 10
     # weight of mean(pre-tanh actor output^2) added to the actor's objective; 0 is the paper's DDPG.
     # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
@@ -276,8 +275,7 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
 
 def frames_per_iteration(cfg: Config) -> int:
     """One episode of every ship: num_envs x control steps per episode."""
-    steps = math.ceil(cfg.env.episode_length / cfg.env.control_interval - 1e-6)
-    return cfg.env.num_envs * steps
+    return cfg.env.num_envs * cfg.env.steps_per_episode
 
 
 def updates_per_iteration(cfg: Config) -> int:
