@@ -4,7 +4,7 @@ The project compiles three things (`env.compile`: the env's control step and the
 `train.compile_update`: the DDPG loss). Each is compiled with `fullgraph=True`, so a graph break is
 an error rather than a silent split into many small graphs, and the first call that fails to
 compile (no C++ compiler, an unsupported platform, a graph break) warns once, naming what was
-being compiled and the cause, and the function runs eagerly from then on: slower (the README gives
+being compiled and the cause, and the function runs eagerly from then on: slower (docs/performance.md gives
 the factors), never wrong and never silently slow.
 """
 
@@ -25,7 +25,7 @@ except ImportError:  # pragma: no cover - older torch
 COMPILE_ERRORS = (TorchDynamoException, InductorError)
 # Inductor options of the env's control-step graph. Its CPU tiling heuristic turns vectorisation
 # off for a kernel with many strided loads (the (B, N, 2) waypoints), which made the fused path and
-# reward kernel a scalar loop, ~4x slower at 16k ships (README, Performance). And Inductor keeps no
+# reward kernel a scalar loop, ~4x slower at 16k ships (docs/performance.md). And Inductor keeps no
 # graph with a higher-order op in its on-disk FX graph cache unless the op is named here: the
 # control step's sub-steps are a `while_loop`, ~7 s more compiling in every process without the
 # cache. Bypassing is Inductor's default because some higher-order ops (user Triton kernels) carry

@@ -294,7 +294,7 @@ class EnvConfig:
     validate_actions: bool = True  # raise on NaN actions (costs one device sync per step)
     # append the actual rudder angle (rad, in the command's sign: positive turns to starboard) to the
     # observation as a 7th entry. Eq. 10 leaves it out, but the rudder-rate penalty acts on it: without
-    # it the agent cannot see what it is penalised for (README, Reproduction: claim 2)
+    # it the agent cannot see what it is penalised for (docs/reproduction.md, claim 2)
     observe_rudder: bool = False
     path: PathConfig = field(default_factory=PathConfig)
 

@@ -9,7 +9,7 @@
 the output TensorDict around the result, outside the (compiled) graph. Under `torch.compile` the
 sub-steps run as a `while_loop` whose body is traced once: unrolled, the ten RK4 sub-steps made a
 graph of ~7,000 ops that took ~3 min to compile and ran slower at 16k ships than the loop
-(README, Performance). Eagerly they are the plain Python loop, so eager results are those of the
+(docs/performance.md). Eagerly they are the plain Python loop, so eager results are those of the
 sub-step called `substeps` times.
 
 Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6) (or (B, 7)

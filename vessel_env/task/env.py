@@ -510,4 +510,4 @@ def _refuse_outside(key, value: torch.Tensor, bad: torch.Tensor, allowed: str) -
         raise ValueError(f"scenario {key!r} = {first:g} (ships {rows[:10]}) is outside the allowed range: {allowed}")
 
 
-MarinerPathEnv = ShipPathEnv  # the name of the Mariner-only first version, kept for users' code and the gym id
+MarinerPathEnv = ShipPathEnv  # the same class under the name users' code and the gym id use

@@ -4,7 +4,7 @@ A policy trained without current keeps a constant cross-track offset under curre
 compensation integrates the cross-track error, y_ss = k_i * integral(y_e dt), and feeds the
 policy y_e + y_ss in place of y_e, so the policy steers until the *true* y_e integrates to zero.
 The paper names an "integration strategy with anti-windup" that reduces overshoot but does not
-give it; the one here has three parts (README, Reproduction):
+give it; the one here has three parts (docs/reproduction.md):
   - conditional integration: y_e is integrated only near a steady state, while |y_e| < band (m)
     and |y_e_dot| < rate_band (m/s), so the approach to a path (100 m off at the start of scenario
     A, ~50 m after a waypoint switch) does not wind the integral up: integrating the whole

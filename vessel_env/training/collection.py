@@ -18,7 +18,7 @@ Why not TorchRL's Collector: at 16 ships one step of the Collector with the poli
 ~0.4 ms; the rest is per-step TensorDict work (env output assembly, InitTracker, the carrier's
 copies and device casts). Here two compiled calls per step (the exploration policy; the env's
 control step, the same compiled graph the evaluation env runs) read and return plain tensors, and
-the (ships, steps) TensorDict is assembled once per iteration (README, Performance). Actor, noise
+the (ships, steps) TensorDict is assembled once per iteration (docs/performance.md). Actor, noise
 and env in one graph ran ~1.4x faster, but made a second `while_loop` graph to compile (~10 s,
 more than it saves in a default run).
 """

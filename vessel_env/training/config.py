@@ -59,7 +59,7 @@ class AgentConfig:
     # DDPG updates per collected frame. The paper updates once per environment step (1.0); the
     # default run does 1000 updates after each 16-ship episode (16,000 frames), 1/16: at 1.0 the
     # default run's frames would cost 16x the updates (~21 min instead of ~2.5), and per update the
-    # two learn about as fast (README, Training status; agent=paper is the paper's setting)
+    # two learn about as fast (docs/training.md; agent=paper is the paper's setting)
     updates_per_frame: float = 0.0625
 
     def __post_init__(self) -> None:
@@ -125,9 +125,9 @@ class TrainConfig:
     # flush denormal floats to zero on the CPU (torch.set_flush_denormal, process-wide, from the start
     # of training): values below 1.2e-38 appear in the update as training goes on and x86 computes with
     # them ~100x slower; without this the update rate fell from ~300 to ~234 /s over the first 4
-    # iterations (~200 /s by iteration 20), with it it stayed ~305 /s (README, Performance)
+    # iterations (~200 /s by iteration 20), with it it stayed ~305 /s (docs/performance.md)
     flush_denormal: bool = True
-    # torch.compile the DDPG loss, forward and backward (README, Performance); conf/config.yaml turns
+    # torch.compile the DDPG loss, forward and backward (docs/performance.md); conf/config.yaml turns
     # it on for training runs
     compile_update: bool = False
     progress: bool = True

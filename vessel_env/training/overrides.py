@@ -32,7 +32,7 @@ class _ReLUFromOutput(torch.autograd.Function):
     For out = relu(x) >= 0 this is threshold_backward(grad, out, 0), the gradient of nn.ReLU
     (0 at x <= 0). Written this way, Inductor fuses the mask into the multiply instead of saving
     a boolean mask in the forward; on the AVX-512 CPU here its kernels that store or load
-    boolean masks ran ~10x slower than eager (README, Training throughput).
+    boolean masks ran ~10x slower than eager (docs/performance.md, Update).
     """
 
     @staticmethod
