@@ -181,21 +181,25 @@ def control_step(
     ui: Tensor,
     V_c: Tensor,
     beta_c: Tensor,
-    waypoints: Tensor,
+    path: Tensor,
     wp_index: Tensor,
     t: Tensor,
     y_ss: Tensor,
 ) -> StepResult:
-    """Advance every ship by one control interval under the commanded rudder ui (rad, (B,))."""
+    """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
+
+    `path` is the path's geometry: the waypoints (B, N, 2) on straight-line paths, the lines and arcs
+    (B, P, 5) on curved ones (`vessel_env.task.path`); `wp_index` is the active segment or piece.
+    """
     ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
     wp_prev = wp_index
-    if p.curved:  # `waypoints` holds the path's pieces and wp_index the active piece
-        wp_index = next_piece_index(piece_errors(ship.x, ship.y, waypoints, wp_index), wp_index, p.n_pieces)
-        errors = piece_errors(ship.x, ship.y, waypoints, wp_index)
+    if p.curved:
+        wp_index = next_piece_index(piece_errors(ship.x, ship.y, path, wp_index), wp_index, p.n_pieces)
+        errors = piece_errors(ship.x, ship.y, path, wp_index)
     else:
-        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        errors = path_errors(ship.x, ship.y, path, wp_index)
         wp_index = next_wp_index(errors, wp_index, p.switch_radius, p.n_waypoints)
-        errors = path_errors(ship.x, ship.y, waypoints, wp_index)
+        errors = path_errors(ship.x, ship.y, path, wp_index)
     if p.sse_enabled:
         switched = wp_index != wp_prev if p.sse_reset_on_switch else None
         y_e_dot = heading_error_and_rate(ship, errors, p.U0, p.vessel)[1]

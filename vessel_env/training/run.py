@@ -18,6 +18,7 @@ import os
 import signal
 import threading
 import time
+from contextlib import ExitStack
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -323,9 +324,10 @@ class RunDirectory:
 
     def __enter__(self) -> RunDirectory:
         self.path.mkdir(parents=True, exist_ok=True)
-        self._lock = RunDirLock(self.path)
+        self._open = ExitStack()
+        self._open.callback(RunDirLock(self.path).release)
         (self.path / "config_resolved.yaml").write_text(OmegaConf.to_yaml(OmegaConf.structured(self.cfg)))
-        self.stop.__enter__()
+        self._open.enter_context(self.stop)
         self.metrics: MetricsCSV | None = None
         return self
 
@@ -375,12 +377,11 @@ class RunDirectory:
         if kind is KeyboardInterrupt:
             # a second signal, mid-iteration: its state is half-updated, so the last checkpoint stands
             print("\nstopped during an iteration; the last checkpoint is kept", flush=True)
-        self.stop.__exit__()
         if self.say.bar is not None:
             self.say.bar.close()
         if self.metrics is not None:
             self.metrics.close()
-        self._lock.release()
+        self._open.close()  # the signal handlers restored, then the lock released
 
 
 def run_directory(output_dir: str | Path | None) -> Path:
