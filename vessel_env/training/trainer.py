@@ -76,8 +76,8 @@ def train(
         buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
         buffer = make_replay_buffer(cfg.train.buffer_size, cfg.train.device, buffer_rng)
         collector, postproc = make_collector(env, agent.actor, ou, cfg), make_multistep(cfg.agent)
-        learner = {"loss": agent.loss, "exploration": exploration, "opt_actor": agent.opt_actor}
-        state = RunState(learner | {"opt_critic": agent.opt_critic}, buffer, buffer_rng, env.base_env.rng)
+        modules = dict(loss=agent.loss, exploration=exploration, opt_actor=agent.opt_actor, opt_critic=agent.opt_critic)
+        state = RunState(modules, buffer, buffer_rng, env.base_env.rng)
         if resume is not None:
             state.load_state_dict(resume)
             run.say(f"resuming {source} at iteration {state.progress.iteration} of {cfg.train.iterations}")
