@@ -26,6 +26,7 @@ more than it saves in a default run).
 from __future__ import annotations
 
 from functools import partial
+from typing import NamedTuple
 
 import torch
 from tensordict import TensorDict
@@ -48,6 +49,23 @@ COLLECTED_KEYS = (
     ("next", "terminated"),
     ("next", "truncated"),
 )
+
+
+class CarriedState(NamedTuple):
+    """What a control step reads of every ship and the next step carries on (`control_step`'s inputs
+    after the rudder command, in its order)."""
+
+    ship: tuple  # the vessel's state type (`dynamics.STATE_TYPES`)
+    V_c: Tensor
+    beta_c: Tensor
+    path: Tensor  # the waypoints (B, N, 2), or on curved paths the pieces (B, P, 5)
+    wp_index: Tensor
+    t: Tensor
+    y_ss: Tensor
+
+    def flat(self) -> tuple[Tensor, ...]:
+        """Its tensors in the order of the env's `step_state_keys`."""
+        return (*self.ship, *self[1:])
 
 
 def _explore(
@@ -105,15 +123,19 @@ class FusedCollector:
         # with `env.compile` by `compiled_control_step`, shared with the evaluation env)
         self._explore = compile_or_eager(explore, "the exploration policy", dynamic=False) if compile else explore
         self._control_step = base._control_step
-        # the state a control step reads (ship, current, path geometry, active piece, t, y_ss), in order
-        self._state_keys = base.step_state_keys
+        self._state_keys = base.step_state_keys  # the keys of CarriedState.flat(), in order
         self._state_type, self._n_ship_fields = base.state_type, len(base.ship_keys)
+
+    def _carried(self, values) -> CarriedState:
+        """A CarriedState from tensors in the order of `step_state_keys`."""
+        n = self._n_ship_fields
+        return CarriedState(self._state_type(*values[:n]), *values[n:])
 
     @property
     def frames_per_batch(self) -> int:
         return self.env.batch_size.numel() * self.steps
 
-    def _start(self) -> tuple[Tensor, list[Tensor], Tensor, Tensor, Tensor]:
+    def _start(self) -> tuple[Tensor, CarriedState, Tensor, Tensor, Tensor]:
         """A fresh episode of every ship: observation, state, is_init, OU noise and its step counters."""
         env, B = self.env, self.env.batch_size
         td = env.reset()
@@ -121,7 +143,7 @@ class FusedCollector:
         is_init = torch.ones((*B, 1), dtype=torch.bool, device=env.device)
         noise = torch.zeros((*B, 1), dtype=observation.dtype, device=env.device)
         noise_steps = torch.zeros(B, dtype=torch.int64, device=env.device)
-        return observation, [td.get(k) for k in self._state_keys], is_init, noise, noise_steps
+        return observation, self._carried([td.get(k) for k in self._state_keys]), is_init, noise, noise_steps
 
     @torch.no_grad()
     def warm_up(self) -> None:
@@ -158,28 +180,27 @@ class FusedCollector:
             ):
                 out[key].append(value)
             observation = step.observation
-            n = self._n_ship_fields
-            state = [*step.ship, *state[n : n + 3], step.wp_index, step.t, step.y_ss]
+            state = state._replace(ship=step.ship, wp_index=step.wp_index, t=step.t, y_ss=step.y_ss)
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
         batch = {key: torch.stack(values, dim=1) for key, values in out.items()}
         return TensorDict(batch, batch_size=(*B, self.steps), device=env.device)
 
-    def _step(self, observation, is_init, noise, noise_steps, gaussian, state: list[Tensor]):
+    def _step(self, observation, is_init, noise, noise_steps, gaussian, state: CarriedState):
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
-        n = self._n_ship_fields
-        step = self._control_step(self._state_type(*state[:n]), action.squeeze(-1), *state[n:])
+        step = self._control_step(state.ship, action.squeeze(-1), *state[1:])
         return action, noise, noise_steps, step
 
-    def _partial_reset(self, observation: Tensor, state: list[Tensor], done: Tensor):
+    def _partial_reset(self, observation: Tensor, state: CarriedState, done: Tensor):
         """New starts for the done rows (the env's partial reset); the other rows keep their state."""
-        td = TensorDict(dict(zip(self._state_keys, state, strict=True)), batch_size=self.env.batch_size)
+        values = state.flat()
+        td = TensorDict(dict(zip(self._state_keys, values, strict=True)), batch_size=self.env.batch_size)
         reset = self.env.reset(td.set("observation", observation).set("_reset", done), set_state=False)
         rows = done.squeeze(-1)
 
         def merged(key, old: Tensor) -> Tensor:
             return torch.where(rows.view(-1, *([1] * (old.ndim - 1))), reset.get(key), old)
 
-        state = [merged(key, old) for key, old in zip(self._state_keys, state, strict=True)]
+        state = self._carried([merged(key, old) for key, old in zip(self._state_keys, values, strict=True)])
         return merged("observation", observation), state, done.clone()
