@@ -62,7 +62,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random"],
     "sse": ["off", "integral"],
-    "agent": ["ddpg", "paper"],
+    "agent": ["ddpg", "paper", "td3"],
     "exploration": ["ou"],
     "train": ["default"],
     "eval": ["default"],
@@ -320,7 +320,7 @@ def test_update_draws_a_fresh_replay_batch_for_every_update():
 
 def test_non_finite_loss_stops_and_keeps_last_checkpoint(tmp_path, monkeypatch):
     monkeypatch.setattr(trainer_module, "ddpg_objective", lambda td: td["loss_value"] * float("nan"))
-    with pytest.raises(FloatingPointError, match=r"non-finite DDPG loss at update 1 .*last good checkpoint is kept"):
+    with pytest.raises(FloatingPointError, match=r"non-finite loss at update 1 .*last good checkpoint is kept"):
         train(compose_cfg(TINY), output_dir=tmp_path)
     ckpt = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)
     assert ckpt["counters"]["updates"] == 0

@@ -27,13 +27,13 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import InitTracker, TransformedEnv
 from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
 from torchrl.modules.models.models import ddpg_init_last_layer
-from torchrl.objectives import DDPGLoss, SoftUpdate, ValueEstimators
+from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.ships.mariner import DELTA_MAX
 from vessel_env.task.env import ShipPathEnv
 from vessel_env.training.collection import FusedCollector
-from vessel_env.training.config import AgentConfig, Config, ExplorationConfig
+from vessel_env.training.config import AgentConfig, Config, ExplorationConfig, TD3Config
 from vessel_env.training.overrides import AnnealedOU, CompiledReLU, FusedSoftUpdate, NStepTargets, PenalisedDDPGLoss
 
 # what the loss reads from a transition; nothing else is stored
@@ -164,15 +164,30 @@ def make_collector(env, actor: TensorDictSequential, ou: OrnsteinUhlenbeckProces
     return FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=cfg.env.compile)
 
 
-def make_loss(actor, critic, agent: AgentConfig) -> tuple[PenalisedDDPGLoss, SoftUpdate]:
-    loss = PenalisedDDPGLoss(
-        actor,
-        critic,
-        delay_actor=True,
-        delay_value=True,
-        loss_function="l2",
-        preactivation_penalty=agent.preactivation_penalty,
-    )
+def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss | TD3Loss, SoftUpdate]:
+    """The agent's TorchRL loss with a TD(0) target on the (n-step) batch, and its soft target update."""
+    if isinstance(agent, TD3Config):
+        limit = float(action_spec.space.high.abs().max())  # the noise settings are fractions of the rudder limit
+        loss = TD3Loss(
+            actor,
+            critic,
+            action_spec=action_spec,
+            num_qvalue_nets=2,
+            policy_noise=agent.policy_noise * limit,
+            noise_clip=agent.noise_clip * limit,
+            loss_function="l2",
+            delay_actor=True,
+            delay_qvalue=True,
+        )
+    else:
+        loss = PenalisedDDPGLoss(
+            actor,
+            critic,
+            delay_actor=True,
+            delay_value=True,
+            loss_function="l2",
+            preactivation_penalty=agent.preactivation_penalty,
+        )
     loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
     return loss, FusedSoftUpdate(loss, tau=agent.tau)
 
@@ -182,20 +197,27 @@ def make_multistep(agent: AgentConfig) -> NStepTargets | None:
     return NStepTargets(agent.gamma, agent.n_steps) if agent.n_steps > 1 else None
 
 
+def critic_objective(loss_td: TensorDictBase) -> torch.Tensor:
+    """The critic's loss: DDPGLoss's `loss_value`, TD3Loss's `loss_qvalue` (both twin critics)."""
+    value = loss_td.get("loss_value", None)
+    return value if value is not None else loss_td["loss_qvalue"]
+
+
 def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
-    """The scalar to back-propagate: the actor and value losses (and the pre-tanh penalty) only.
+    """The scalar to back-propagate: the actor and critic losses (and the pre-tanh penalty) only.
 
     DDPGLoss also returns `pred_value` (and `target_value`), with a gradient attached to the
     former: summing every key would add sum(Q) to the critic's objective.
     """
-    objective = loss_td["loss_actor"] + loss_td["loss_value"]
+    objective = loss_td["loss_actor"] + critic_objective(loss_td)
     penalty = loss_td.get("loss_preactivation", None)
     return objective if penalty is None else objective + penalty
 
 
-def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:
+def make_optimizers(loss: DDPGLoss | TD3Loss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:
     actor_params = list(loss.actor_network_params.flatten_keys().values())
-    critic_params = list(loss.value_network_params.flatten_keys().values())
+    critic = loss.qvalue_network_params if isinstance(loss, TD3Loss) else loss.value_network_params
+    critic_params = list(critic.flatten_keys().values())
     # fused Adam: one kernel over all parameters (the per-tensor loop costs ~5 ms per update on CPU)
     return (
         torch.optim.Adam(actor_params, lr=agent.actor_lr, fused=True),
@@ -206,7 +228,7 @@ def make_optimizers(loss: DDPGLoss, agent: AgentConfig) -> tuple[torch.optim.Ada
 class Agent(NamedTuple):
     actor: TensorDictSequential
     critic: ValueOperator
-    loss: PenalisedDDPGLoss
+    loss: PenalisedDDPGLoss | TD3Loss
     loss_fn: Callable  # the loss, or its torch.compile (`train.compile_update=true`)
     target_updater: SoftUpdate
     opt_actor: torch.optim.Adam
@@ -227,12 +249,13 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     critic = make_critic(cfg.agent, device, activation, observe_rudder)
     with torch.no_grad():
         critic(actor(fake_tensordict))
-    loss, target_updater = make_loss(actor, critic, cfg.agent)
+    loss, target_updater = make_loss(actor, critic, cfg.agent, action_spec)
     # DDPGLoss resolves its in_keys lazily on first use; resolved before compiling, the first
     # compiled call does not change a guarded attribute, so the loss compiles once, not twice, and
     # each update checks one set of guards instead of failing one first (~0.1 ms per update)
     _ = loss.in_keys
-    loss_fn = compile_or_eager(loss, "the DDPG loss") if cfg.train.compile_update else loss
+    what = "the TD3 loss" if isinstance(loss, TD3Loss) else "the DDPG loss"
+    loss_fn = compile_or_eager(loss, what) if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
 

@@ -31,6 +31,7 @@ from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
     REPLAY_KEYS,
+    critic_objective,
     ddpg_objective,
     make_agent,
     make_collector,
@@ -144,7 +145,7 @@ def _compile_env(eval_env, collector, run: RunDirectory, clock) -> None:
 
 
 def _compile_update(agent, buffer, buffer_rng: torch.Generator, cfg: Config, run: RunDirectory, clock) -> bool:
-    run.say("compiling the DDPG update (loss forward and backward), once per process ...")
+    run.say("compiling the update (loss forward and backward), once per process ...")
     with clock("compile"):
         _warm_up_update(agent, buffer, buffer_rng, cfg.agent.batch_size, cfg.train.device)
     run.say(f"  done: {clock.seconds['compile']:.0f} s of compiling in all")
@@ -220,12 +221,13 @@ def _warm_up_update(agent, buffer, buffer_rng: torch.Generator, batch_size: int,
     another provenance let tensordict memoise another type during the first real update, and
     dynamo guards the length of that memo (`_TENSORCLASS_MEMO`), so the loss recompiled there (~3 s).
     """
-    rng = buffer_rng.get_state()
+    rng, torch_rng = buffer_rng.get_state(), torch.get_rng_state()  # TD3's loss draws its smoothing noise
     batch = buffer.sample(batch_size=2 * batch_size).to(device).split(batch_size)[0]
     ddpg_objective(agent.loss_fn(batch)).backward()
     for opt in (agent.opt_actor, agent.opt_critic):
         opt.zero_grad(set_to_none=True)
     buffer_rng.set_state(rng)
+    torch.set_rng_state(torch_rng)
 
 
 def _step_rewards(batch) -> torch.Tensor:
@@ -238,12 +240,14 @@ SAMPLE_CHUNK = 100  # updates whose replay batches are drawn at once
 
 
 def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Config, progress) -> dict:
-    """`n` DDPG updates; raises on a non-finite loss (no checkpoint is written).
+    """`n` actor-critic updates; raises on a non-finite loss (no checkpoint is written).
 
-    Nothing is read back to the host inside the loop: the losses of every update are kept on the
-    device and checked once at the end, which names the first update that went non-finite.
+    Every update steps the critic; the actor and the target networks step on every update for DDPG
+    and on one in `agent.policy_delay` for TD3 (counted over the run, so a resumed run keeps the
+    rhythm). Nothing is read back to the host inside the loop: the losses of every update are kept
+    on the device and checked once at the end, which names the first update that went non-finite.
     """
-    batch_size = cfg.agent.batch_size
+    batch_size, delay = cfg.agent.batch_size, getattr(cfg.agent, "policy_delay", 1)
     stats = torch.empty(n, 4, device=cfg.train.device)  # objective, loss_actor, loss_value, mean Q
     for i in range(n):
         if i % SAMPLE_CHUNK == 0:
@@ -253,21 +257,23 @@ def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Co
             draws = min(SAMPLE_CHUNK, n - i)
             batches = buffer.sample(batch_size=draws * batch_size).to(cfg.train.device).split(batch_size)
         loss_td = loss(batches[i % SAMPLE_CHUNK])
-        objective = ddpg_objective(loss_td)
+        update_actor = (progress.updates + i) % delay == 0
+        objective = ddpg_objective(loss_td) if update_actor else critic_objective(loss_td)
         opt_actor.zero_grad(set_to_none=True)
         opt_critic.zero_grad(set_to_none=True)
         objective.backward()
         opt_critic.step()
-        opt_actor.step()
-        target_updater.step()
+        if update_actor:
+            opt_actor.step()
+            target_updater.step()
         with torch.no_grad():
             q_mean = loss_td["pred_value"].mean()
-            stats[i] = torch.stack([objective, loss_td["loss_actor"], loss_td["loss_value"], q_mean])
+            stats[i] = torch.stack([objective, loss_td["loss_actor"], critic_objective(loss_td), q_mean])
     finite = torch.isfinite(stats).all(-1)
     if not bool(finite.all()):
         first = int((~finite).nonzero()[0])
         raise FloatingPointError(
-            f"non-finite DDPG loss at update {progress.updates + first + 1} (iteration {progress.iteration}): "
+            f"non-finite loss at update {progress.updates + first + 1} (iteration {progress.iteration}): "
             f"loss_actor={float(stats[first, 1])}, loss_value={float(stats[first, 2])}; "
             "the last good checkpoint is kept"
         )
