@@ -102,7 +102,7 @@ def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, tmp_path,
     a collection, of the updates and of an evaluation, each run resumed from its checkpoint."""
     train(compose_cfg(RUN), output_dir=tmp_path / "full")
     run = tmp_path / "cut"
-    stopped = []
+    stopped, handler = [], signal.getsignal(sig)  # SIG_IGN for SIGINT where the suite runs in the background
     for i, (moment, nth) in enumerate((("collection", 2), ("updates", 3), ("evaluation", 1))):
         cfg = compose_cfg([*RUN, *([f"train.resume={run}"] if i else [])])
         with monkeypatch.context() as patch:
@@ -111,7 +111,7 @@ def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, tmp_path,
                 train(cfg, output_dir=run)
         assert stop.value.signum == sig
         stopped.append(stop.value.iteration)
-        assert signal.getsignal(sig) in (signal.default_int_handler, signal.SIG_DFL)  # the handler is gone
+        assert signal.getsignal(sig) == handler  # train()'s handler is gone, the one before it is back
     assert stopped == [2, 5, 6]  # evaluations come at even iterations
     train(compose_cfg([*RUN, f"train.resume={run}"]), output_dir=run)
     assert _without_timing(read_metrics(run)) == _without_timing(read_metrics(tmp_path / "full"))
