@@ -1,4 +1,4 @@
-"""Builders of the DDPG agent from TorchRL parts (after TorchRL's `sota-implementations/ddpg`).
+"""Builders of the agent from TorchRL parts (after TorchRL's `sota-implementations/ddpg` and `td3`).
 
 make_env            batched ShipPathEnv + InitTracker (OU noise resets on `is_init`)
 make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
@@ -6,8 +6,8 @@ make_actor          observation scale -> MLP -> TanhModule bounded by the action
 make_critic         ValueOperator on (observation, action), action entering at layer 2
 make_exploration    actor + OrnsteinUhlenbeckProcessModule (eps annealed in closed form)
 make_collector      FusedCollector: actor + OU + env control step, one compiled call per step
-make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) with a TD(0) target,
-                    + SoftUpdate (one fused lerp)
+make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) or, with agent=td3, TD3Loss
+                    (twin critics, target-policy smoothing), a TD(0) target, + SoftUpdate (one fused lerp)
 make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
 make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
 make_optimizers     Adam (fused kernels) for actor and critic

@@ -1,4 +1,5 @@
-"""`train(cfg)`: DDPG on the batched ship env, in the shape of TorchRL's `sota-implementations/ddpg`:
+"""`train(cfg)`: the agent (DDPG, the default, or TD3) on the batched ship env, in the shape of TorchRL's
+`sota-implementations/ddpg`:
 
     build: env, evaluation env, actor + critic + loss + optimisers, OU exploration, replay buffer,
            collector; the run state (resumed or started from another run)
