@@ -59,6 +59,7 @@ def test_transfer_study_zero_shot_tables(mariner_run, tmp_path):
         targets=["mariner:line", "tanker:curved"],
         finetune=False,
         eval_num_envs=2,
+        eval_episode_length=200.0,
         compile=False,
     )
     results = transfer_study(cfg, tmp_path)
@@ -78,4 +79,6 @@ def test_targets_are_checked():
         parse_target("ferry:line")
     with pytest.raises(ValueError, match="runs"):
         TransferConfig(runs=[])
+    with pytest.raises(ValueError, match="eval_episode_length must be a finite number of seconds > 0"):
+        TransferConfig(runs=["x"], eval_episode_length=0.0)
     assert run_target({"env": {"path": {"turn_radius": 0.0}}}) == "mariner:line"

@@ -47,6 +47,7 @@ class TransferConfig:
     finetune_iterations: int = 5  # iterations of the default run (16 ships x 1000 s each) per target
     eval_num_envs: int = 16
     eval_seed: int = 2018
+    eval_episode_length: float = 1000.0  # s, each evaluation episode (the training's episode length)
     # compile the evaluation envs' control step: ~30 s once per vessel x path, then ~10x faster episodes
     compile: bool = True
     # where the fine-tuning runs go (finished ones are skipped, so an interrupted study resumes)
@@ -58,6 +59,12 @@ class TransferConfig:
             parse_target(target)
         _require(self.finetune_iterations >= 1, "finetune_iterations", "must be >= 1", self.finetune_iterations)
         _require(self.eval_num_envs >= 1, "eval_num_envs", "must be >= 1", self.eval_num_envs)
+        _require(
+            math.isfinite(self.eval_episode_length) and self.eval_episode_length > 0,
+            "eval_episode_length",
+            "must be a finite number of seconds > 0",
+            self.eval_episode_length,
+        )
 
 
 def parse_target(target: str) -> tuple[str, str]:
@@ -74,7 +81,9 @@ def run_target(config: dict) -> str:
     return f"{vessel}:{'curved' if float(config['env']['path'].get('turn_radius', 0.0)) > 0 else 'line'}"
 
 
-def target_env(target: str, config: dict, num_envs: int, seed: int, compile: bool = False):
+def target_env(
+    target: str, config: dict, num_envs: int, seed: int, compile: bool = False, episode_length: float = 1000.0
+):
     """The evaluation env of a target for a run: the target's vessel and path, the run's reward,
     current and observation layout."""
     from torchrl.envs import InitTracker, TransformedEnv
@@ -87,6 +96,7 @@ def target_env(target: str, config: dict, num_envs: int, seed: int, compile: boo
         num_envs=num_envs,
         observe_rudder=bool(config["env"].get("observe_rudder", False)),
         compile=compile,
+        episode_length=episode_length,
         path=curved_path() if path == "curved" else EnvConfig().path,
     )
     reward = RewardConfig(**config["reward"])
@@ -102,7 +112,7 @@ def actor_policy(run: Path):
 
 
 def evaluate_on(policy, target: str, config: dict, cfg: TransferConfig) -> dict[str, float]:
-    env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed, cfg.compile)
+    env = target_env(target, config, cfg.eval_num_envs, cfg.eval_seed, cfg.compile, cfg.eval_episode_length)
     return episode_metrics(run_episode(env, policy, seed=cfg.eval_seed))
 
 
@@ -169,9 +179,9 @@ def write_table(cfg: TransferConfig, results: dict, out_dir: Path) -> Path:
     lines = [
         "# Policy transfer: trained-on x evaluated-on",
         "",
-        f"{cfg.eval_num_envs} ships per target, random starts drawn with seed {cfg.eval_seed} (the training's "
-        f"evaluation). Fine-tuned: {cfg.finetune_iterations} iterations from the run's networks "
-        "(`train.init_from`). One training run per row: a single seed, not a distribution.",
+        f"{cfg.eval_num_envs} ships per target, {cfg.eval_episode_length:g} s episodes, random starts drawn with "
+        f"seed {cfg.eval_seed} (the training's evaluation). Fine-tuned: {cfg.finetune_iterations} iterations from "
+        "the run's networks (`train.init_from`). One training run per row: a single seed, not a distribution.",
         "",
     ]
     for key, label in METRICS.items():
