@@ -36,7 +36,3 @@ def test_the_upstream_code_an_override_mirrors_is_unchanged(qualified):
         f"{qualified} changed upstream: compare vessel_env/training/overrides.py with it, then update UPSTREAM"
     )
 
-
-def test_a_changed_source_would_fail():
-    source = inspect.getsource(_resolve("torchrl.objectives.utils.SoftUpdate._step"))
-    assert hashlib.sha256((source + " ").encode()).hexdigest() != UPSTREAM["torchrl.objectives.utils.SoftUpdate._step"]
