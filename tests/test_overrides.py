@@ -35,4 +35,3 @@ def test_the_upstream_code_an_override_mirrors_is_unchanged(qualified):
     assert hashlib.sha256(source.encode()).hexdigest() == UPSTREAM[qualified], (
         f"{qualified} changed upstream: compare vessel_env/training/overrides.py with it, then update UPSTREAM"
     )
-
