@@ -9,6 +9,7 @@ defaults:
   - sse: "off"
   - vessel: mariner
   - path: line
+  - guidance: tuned
   - agent: ddpg
   - exploration: ou
   - train: default

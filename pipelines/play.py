@@ -30,9 +30,9 @@ from tensordict.nn import TensorDictModule
 from vessel_env.ships.vessels import VESSELS
 from vessel_env.study.recording import ANIMATION_WRITERS, animate_rollouts, record_rollouts
 from vessel_env.study.reproduction import EvaluateConfig, baselines
-from vessel_env.study.scenarios import SeedActors, reward_config, run_scenario, scenario_env
+from vessel_env.study.scenarios import SeedActors, observation_columns, reward_config, run_scenario, scenario_env
 from vessel_env.task.config import _require
-from vessel_env.task.guidance import los_policy
+from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
 from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import actor_file, load_actor
@@ -94,17 +94,22 @@ def main(cfg_in: DictConfig) -> None:
         seed = train_cfg.eval.seed if cfg.seed is None else cfg.seed
         env = make_env(train_cfg, num_envs=cfg.ships or train_cfg.eval.num_envs, seed=seed)
         actor = TensorDictModule(module, in_keys=["observation"], out_keys=["action"])
-        los = los_policy(control_interval=train_cfg.env.control_interval, vessel=train_cfg.vessel.name.value)
-        rollouts = {name: run_episode(env, actor, seed=seed), "LOS": run_episode(env, los, seed=seed)}
+        rollouts = {name: run_episode(env, actor, seed=seed)}
+        for kind in GuidanceKind:  # the tuned LOS and the paper's, for the run's vessel and path
+            los = GuidanceConfig(kind=kind).policy(
+                train_cfg.vessel.name.value, path_key(train_cfg.env.path), train_cfg.env.control_interval
+            )
+            rollouts[f"LOS, {kind.value}"] = run_episode(env, los, seed=seed)
         stem, where = f"{cfg.actor}_seed{seed}", f"starts of seed {seed}"
     else:
         evaluation = EvaluateConfig()
         scenario = evaluation.scenario_a if cfg.scenario == "A" else evaluation.scenario_b
         env = scenario_env(scenario, reward_config(evaluation.rudder_penalty), compile=cfg.compile)
-        n_obs = json.loads((run / ACTORS[cfg.actor] / "actor.json").read_text())["input"]["shape"][-1]
-        actor = TensorDictModule(SeedActors([module], [n_obs]), in_keys=["observation"], out_keys=["action"])
-        los = baselines(evaluation)["LOS"]
-        rollouts = {name: run_scenario(env, scenario, actor), "LOS": run_scenario(env, scenario, los)}
+        columns = observation_columns(train_cfg.env.observe_rudder, train_cfg.env.observe_previous_action)
+        actor = TensorDictModule(SeedActors([module], [columns]), in_keys=["observation"], out_keys=["action"])
+        rollouts = {name: run_scenario(env, scenario, actor)}
+        for label in ("LOS, tuned", "LOS"):
+            rollouts[label] = run_scenario(env, scenario, baselines(evaluation)[label])
         stem, where = f"{cfg.actor}_{cfg.scenario}", f"scenario {cfg.scenario}"
     metrics = {n: episode_metrics(r) for n, r in rollouts.items()}
     out = run / "play"

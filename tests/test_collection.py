@@ -16,7 +16,7 @@ from test_training import CONF, TINY
 from torchrl.collectors import Collector
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
-from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig
+from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, RewardConfig
 from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
 from vessel_env.task.path import active_segment
 from vessel_env.training.builders import actor_backbone, make_actor, make_env, make_exploration
@@ -43,11 +43,12 @@ def _two_iterations(collect, env, ou, frames):
     return first, collect()
 
 
-def _fused_and_torchrl(compile_fused: bool):
-    cfg = _cfg(SHORT)
+def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
+    cfg = _cfg([*SHORT, *extra])
     torch.manual_seed(0)
     env = make_env(cfg)
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu")
+    observed = {"observe_rudder": cfg.env.observe_rudder, "observe_previous_action": cfg.env.observe_previous_action}
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu", **observed)
     exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
     frames = 4 * 40
     collector = Collector(env, exploration, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True)
@@ -60,9 +61,14 @@ def _fused_and_torchrl(compile_fused: bool):
     return reference, _two_iterations(fused.collect, env2, ou, frames)
 
 
-def test_fused_collection_equals_torchrl_collector():
+# the previous command carried as state: observed, and penalised on its change
+COMMAND = ("env.observe_previous_action=true", "reward.rudder_rate_on=command", "reward.c_delta_dot=0.01")
+
+
+@pytest.mark.parametrize("extra", [(), COMMAND], ids=["default", "previous-command"])
+def test_fused_collection_equals_torchrl_collector(extra):
     """Eagerly, the same transitions as Collector(env, actor + OU, reset_at_each_iter=True)."""
-    reference, fused = _fused_and_torchrl(compile_fused=False)
+    reference, fused = _fused_and_torchrl(compile_fused=False, extra=extra)
     assert reference[0]["next", "terminated"].sum() > 4  # partial resets happened
     for ref, ours in zip(reference, fused, strict=True):
         assert ours.shape == ref.shape == (4, 40)
@@ -71,8 +77,9 @@ def test_fused_collection_equals_torchrl_collector():
 
 
 @pytest.mark.slow
-def test_compiled_fused_collection_matches_torchrl_collector():
-    reference, fused = _fused_and_torchrl(compile_fused=True)
+@pytest.mark.parametrize("extra", [(), COMMAND], ids=["default", "previous-command"])
+def test_compiled_fused_collection_matches_torchrl_collector(extra):
+    reference, fused = _fused_and_torchrl(compile_fused=True, extra=extra)
     for ref, ours in zip(reference, fused, strict=True):
         for key in COLLECTED_KEYS:
             if ref[key].dtype == torch.bool:
@@ -101,13 +108,23 @@ def test_active_segment_selects_like_a_gather():
 
 
 @pytest.mark.slow
-def test_compiled_env_step_matches_eager_through_switches_terminations_and_resets():
-    """env.compile changes nothing but speed: waypoint switches, corridor exits, partial resets."""
+@pytest.mark.parametrize("command", [False, True], ids=["default", "previous-command"])
+def test_compiled_env_step_matches_eager_through_switches_terminations_and_resets(command):
+    """env.compile changes nothing but speed: waypoint switches, corridor exits, partial resets (and
+    the carried previous command, observed and penalised, with commands that change every step)."""
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [600.0, 0.0], [600.0, 1500.0]], switch_radius=200.0)
     rolls = []
     for compile_step in (False, True):
         env = MarinerPathEnv(
-            EnvConfig(num_envs=8, path=path, corridor=60.0, episode_length=150.0, compile=compile_step),
+            EnvConfig(
+                num_envs=8,
+                path=path,
+                corridor=60.0,
+                episode_length=150.0,
+                compile=compile_step,
+                observe_previous_action=command,
+            ),
+            reward=RewardConfig(c_delta_dot=0.01, rudder_rate_on="command" if command else "actual"),
             current=CurrentConfig(kind="random"),
             seed=5,
         )
@@ -116,8 +133,9 @@ def test_compiled_env_step_matches_eager_through_switches_terminations_and_reset
         policy_steps = torch.tensor([0.3, -0.3, 0.05, -0.05, 0.0, 0.1, -0.2, 0.02]).unsqueeze(-1)
         td = env.reset()
         out = []
-        for _ in range(150):
-            td, td_next = env.step_and_maybe_reset(td.set("action", policy_steps.clone()))
+        for k in range(150):
+            sign = (-1) ** (k // 7) if command else 1
+            td, td_next = env.step_and_maybe_reset(td.set("action", sign * policy_steps.clone()))
             out.append(td.clone())
             td = td_next
         rolls.append(torch.stack(out, 1))

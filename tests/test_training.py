@@ -69,6 +69,7 @@ GROUPS = {
     "logger": ["default", "none"],
     "vessel": ["mariner", "container", "tanker"],
     "path": ["line", "curved", "curved_test"],
+    "guidance": ["tuned", "paper"],
 }
 
 register_configs()
@@ -132,6 +133,11 @@ def test_group_options_carry_their_values():
         ("current=tidal", ConfigCompositionException, "tidal"),
         ("reward.kind=square", ConfigCompositionException, "reward.kind=square"),
         ("reward.b=wide", ConfigCompositionException, "reward.b=wide"),
+        ("reward.rudder_rate_on=cmd", ConfigCompositionException, "reward.rudder_rate_on=cmd"),
+        ("guidance.lookahead_lengths=0", ValueError, r"guidance\.lookahead_lengths must be finite and > 0"),
+        ("guidance=paper guidance.omega_n=-0.05", ValueError, r"guidance\.omega_n must be finite and > 0"),
+        ("guidance.ilos_kappa=-1", ValueError, r"guidance\.ilos_kappa must be finite and >= 0"),
+        ("guidance=best", ConfigCompositionException, "best"),
         ("+reward.width=3", KeyError, r"unknown config key\(s\): reward\.width"),
         ("reward.wdth=3", ConfigCompositionException, "wdth"),
     ],

@@ -5,7 +5,16 @@ from __future__ import annotations
 from vessel_env.study.scenarios import LOS_LOOKAHEAD_PRINTED, VARIANTS
 from vessel_env.study.stats import combine, compare, mean_ci
 
-LOS_COLUMNS = ("LOS", "LOS, SIMmariner loop", f"LOS, {LOS_LOOKAHEAD_PRINTED:.0f} m")
+TUNED_LOS = "LOS, tuned"  # the bar claim 1 is decided against (docs/baselines.md)
+LOS_COLUMNS = (TUNED_LOS, "LOS", "LOS, SIMmariner loop", f"LOS, {LOS_LOOKAHEAD_PRINTED:.0f} m")
+
+# Martinsen & Lekkas (2018), Table 1: cumulative reward over scenario A, (DRL, LOS), as printed
+PAPER_TABLE1 = {
+    "boundary": (622.0, 598.0),
+    "boundary + rudder penalty": (619.64, 596.44),
+    "gaussian": (666.37, 592.54),
+    "gaussian + rudder penalty": (626.15, 590.99),
+}
 
 
 def table1(results_a: dict[str, dict], names: dict[str, str]) -> list[dict]:
@@ -27,6 +36,11 @@ def _table1_row(label: str, controller: str, results_a: dict, variant: str) -> d
     key = f"reward[{variant}]"
     row = {"reward": label, "controller": controller, "DRL": results_a[controller][key]}
     row |= {los: results_a[los][key] for los in LOS_COLUMNS if los in results_a}
+    drl = row["DRL"]["mean"]
+    row["ratio"] = {los: drl / row[los]["mean"] for los in LOS_COLUMNS if los in row and row[los]["mean"] > 0}
+    if label in PAPER_TABLE1:
+        paper_drl, paper_los = PAPER_TABLE1[label]
+        row["paper"] = {"DRL": paper_drl, "LOS": paper_los, "ratio": paper_drl / paper_los}
     return row
 
 
@@ -45,14 +59,19 @@ def claims(results: dict, names: dict[str, str]) -> list[dict]:
     def claim(text: str, parts: list[dict]) -> None:
         out.append({"claim": text, "verdict": combine([p["verdict"] for p in parts]), "parts": parts})
 
-    claim(
-        "1. DRL's cumulative reward on scenario A exceeds LOS's, for each reward variant",
-        [
-            part(f"{v}: DRL above LOS", a[names[v]][f"reward[{v}]"], a["LOS"][f"reward[{v}]"], "above")
-            for v in VARIANTS
-            if v in names
-        ],
-    )
+    for los, text in ((TUNED_LOS, "the tuned LOS's"), ("LOS", "the paper's LOS's (3 ship lengths)")):
+        if los not in a:
+            continue
+        claim(
+            f"1{'' if los == TUNED_LOS else 'b'}. DRL's cumulative reward on scenario A exceeds {text}, "
+            "for each reward variant",
+            [
+                part(f"{v}: DRL above {los}", a[names[v]][f"reward[{v}]"], a[los][f"reward[{v}]"], "above")
+                for v in VARIANTS
+                if v in names
+            ],
+        )
+        out[-1]["paper"] = {v: {"DRL": d, "LOS": lo, "ratio": d / lo} for v, (d, lo) in PAPER_TABLE1.items()}
     pairs = (("boundary", "boundary + rudder penalty"), ("gaussian", "gaussian + rudder penalty"))
     claim(
         "2. The rudder-rate penalty lowers the rudder's total variation (scenario A, settled windows; "

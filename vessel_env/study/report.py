@@ -27,6 +27,8 @@ _FIXED = {
     "DRL (gaussian + rudder penalty)": "tab:olive",
     "DRL (gaussian, random current)": "tab:purple",
     "DRL (boundary, agent=paper)": "tab:brown",
+    "LOS, tuned": "tab:green",
+    "ILOS, tuned": "tab:olive",
     "LOS": "black",
     "LOS, SIMmariner loop": "dimgray",
     "LOS, 583 m": "darkgray",
@@ -184,7 +186,7 @@ def main_figures(rollouts: dict, names: dict[str, str], out: Path) -> dict[str, 
     a, b = rollouts["A"], rollouts["B"]
     drl = [names[v] for v in ("boundary", "gaussian", "paper_ddpg") if v in names]
     figs = {}
-    shown = {name: a[name] for name in [*drl, "LOS"]}
+    shown = {name: a[name] for name in [*drl, "LOS, tuned", "LOS"] if name in a}
     figs["Fig. 5: scenario A, tracks and cross-track error per leg"] = plot_tracks(
         shown, out / "fig5_tracks", "scenario A"
     )
@@ -212,7 +214,7 @@ def main_figures(rollouts: dict, names: dict[str, str], out: Path) -> dict[str, 
     if plain is not None:  # the policy trained without current, as a secondary line
         shown_b |= {plain: b[plain], f"{plain} + SSE": b[f"{plain} + SSE"]}
         secondary = (plain, f"{plain} + SSE")
-    shown_b |= {"ILOS": b["ILOS"], "LOS": b["LOS"]}
+    shown_b |= {name: b[name] for name in ("ILOS, tuned", "ILOS", "LOS") if name in b}
     figs["Figs. 10-11: under current (scenario B)"] = plot_signals(
         shown_b,
         out / "fig10_11_current",
@@ -259,16 +261,30 @@ def steady_legs_table(results: dict[str, dict]) -> str:
 
 
 def table1_markdown(rows: list[dict]) -> str:
-    los = [k for k in rows[0] if k not in ("reward", "controller", "DRL")] if rows else []
-    lines = ["| reward | DRL (mean [95 % CI]) | " + " | ".join(los) + " |", "|---" * (2 + len(los)) + "|"]
+    """Table 1: DRL and each LOS, the ratio DRL/LOS for the tuned and the paper-described LOS, and the
+    paper's own values (labelled as the paper's) beside them."""
+    skip = ("reward", "controller", "DRL", "ratio", "paper")
+    los = [k for k in rows[0] if k not in skip] if rows else []
+    ratios = [k for k in ("LOS, tuned", "LOS") if any(k in r.get("ratio", {}) for r in rows)]
+    head = ["reward", "DRL (mean [95 % CI])", *los, *[f"DRL/{k}" for k in ratios]]
+    head += ["the paper: DRL", "the paper: LOS", "the paper: DRL/LOS"]
+    lines = ["| " + " | ".join(head) + " |", "|---" * len(head) + "|"]
     for r in rows:
-        lines.append(f"| {r['reward']} | {fmt_ci(r['DRL'])} | " + " | ".join(fmt_ci(r[k]) for k in los) + " |")
+        cells = [r["reward"], fmt_ci(r["DRL"]), *[fmt_ci(r[k]) for k in los]]
+        cells += [f"{r['ratio'][k]:.2f}" if k in r.get("ratio", {}) else "—" for k in ratios]
+        p = r.get("paper")
+        cells += [f"{p['DRL']:g}", f"{p['LOS']:g}", f"{p['ratio']:.2f}"] if p else ["—", "—", "—"]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def _claim_line(c: dict) -> str:
     parts = "; ".join(f"{p['what']}: {p['verdict']} ({fmt_ci(p['x'])} vs {fmt_ci(p['y'])})" for p in c["parts"])
     extra = f"; ILOS {fmt_ci(c['ilos'])} m" if "ilos" in c else ""
+    if "paper" in c:
+        extra += "; the paper's values (DRL vs LOS): " + ", ".join(
+            f"{v} {p['DRL']:g} vs {p['LOS']:g} ({p['ratio']:.2f})" for v, p in c["paper"].items()
+        )
     return f"- **{c['claim']}**: **{c['verdict']}** — {parts}{extra}"
 
 

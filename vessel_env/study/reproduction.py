@@ -39,7 +39,7 @@ from vessel_env.task.config import (
     EnvConfig,
     _require,
 )
-from vessel_env.task.guidance import los_policy
+from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, los_policy
 from vessel_env.task.sse import SSECompensatedPolicy
 from vessel_env.training.checkpoint import actor_file
 
@@ -89,9 +89,13 @@ class EvaluateConfig:
 
 
 def baselines(cfg: EvaluateConfig) -> dict:
-    """LOS and ILOS, with the PID heading loop (the default) and with SIMmariner's whole loop."""
+    """LOS and ILOS tuned for the Mariner on straight lines (`guidance=tuned`, docs/baselines.md), and
+    as the paper describes them: with the PID heading loop (the default) and with SIMmariner's whole loop."""
     h = EnvConfig().control_interval
+    tuned = GuidanceConfig(kind=GuidanceKind.tuned)
     return {
+        "LOS, tuned": tuned.policy("mariner", "line", h, "los"),
+        "ILOS, tuned": tuned.policy("mariner", "line", h, "ilos"),
         "LOS": los_policy(cfg.lookahead, 0.0, h),
         "LOS, SIMmariner loop": los_policy(cfg.lookahead, 0.0, h, reference_model=True),
         f"LOS, {LOS_LOOKAHEAD_PRINTED:.0f} m": los_policy(LOS_LOOKAHEAD_PRINTED, 0.0, h),

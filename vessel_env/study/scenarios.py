@@ -91,8 +91,20 @@ class LoadedPolicy:
     policy: TensorDictModule
     run_dir: Path
     module: nn.Module  # the exported actor: observation (..., n_obs) -> rudder command (..., 1)
-    n_obs: int  # 6 (eq. 10), or 7 with the rudder angle observed
+    n_obs: int  # 6 (eq. 10), 7 with the rudder angle or the previous command observed, 8 with both
     config: dict  # the run's config_resolved.yaml
+
+    @property
+    def columns(self) -> list[int]:
+        """The entries of the scenario env's observation (`scenario_env`: eq. 10's six, the rudder, the
+        previous command) this actor reads, in its own order."""
+        env = self.config["env"]
+        return observation_columns(bool(env.get("observe_rudder")), bool(env.get("observe_previous_action")))
+
+
+def observation_columns(observe_rudder: bool, observe_previous_action: bool) -> list[int]:
+    """An actor's entries of the scenario env's observation, which holds every optional entry."""
+    return [*range(6), *([6] if observe_rudder else []), *([7] if observe_previous_action else [])]
 
 
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
@@ -113,7 +125,11 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     module = load_actor(run_dir / "actor")
     meta_path = run_dir / "actor" / "actor.json"
     n_obs = json.loads(meta_path.read_text())["input"]["shape"][-1] if meta_path.is_file() else 6
-    actors = SeedActors([module], [n_obs])
+    env = cfg["env"]
+    columns = observation_columns(bool(env.get("observe_rudder")), bool(env.get("observe_previous_action")))
+    if len(columns) != n_obs:
+        raise ValueError(f"{run_dir}: the actor reads {n_obs} observation entries, its config names {len(columns)}")
+    actors = SeedActors([module], [columns])
     policy = TensorDictModule(actors, in_keys=["observation"], out_keys=["action"])
     return LoadedPolicy(name, variant, in_current, policy, run_dir, module, n_obs, cfg)
 
@@ -121,20 +137,22 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
 class SeedActors(nn.Module):
     """Several trained actors side by side: ship i is steered by actor i (the seeds of one variant).
 
-    Each actor reads the first `n_obs[i]` observation entries, so actors trained on eq. 10's six
-    and on seven (rudder observed) run in one env that observes the rudder.
+    Actor i reads the observation entries `columns[i]` (a count n: the first n), so actors trained
+    on eq. 10's six, with the rudder or with the previous command run in one env that observes all.
     """
 
-    def __init__(self, actors: list[nn.Module], n_obs: list[int]) -> None:
+    def __init__(self, actors: list[nn.Module], columns: list[int | list[int]]) -> None:
         super().__init__()
         self.actors = nn.ModuleList(actors)
-        self.n_obs = list(n_obs)
+        self.columns = [list(range(c)) if isinstance(c, int) else list(c) for c in columns]
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
         if observation.shape[0] != len(self.actors):
             raise ValueError(f"{len(self.actors)} actors but {observation.shape[0]} ships")
         obs = observation.float()
-        rows = [actor(obs[i : i + 1, :n]) for i, (actor, n) in enumerate(zip(self.actors, self.n_obs, strict=True))]
+        rows = [
+            actor(obs[i : i + 1, cols]) for i, (actor, cols) in enumerate(zip(self.actors, self.columns, strict=True))
+        ]
         return torch.cat(rows).to(observation.dtype)
 
 
@@ -148,7 +166,7 @@ class Group:
 
     @property
     def policy(self) -> TensorDictModule:
-        actors = SeedActors([p.module for p in self.loaded], [p.n_obs for p in self.loaded])
+        actors = SeedActors([p.module for p in self.loaded], [p.columns for p in self.loaded])
         return TensorDictModule(actors, in_keys=["observation"], out_keys=["action"])
 
     @property
@@ -184,7 +202,8 @@ def scenario_env(
 ) -> TransformedEnv:
     """An env of `num_envs` ships for `scenario`, its corridor wide enough that no controller is stopped.
 
-    It observes the rudder angle (a 7th observation entry): actors trained without it read the first six.
+    It observes the rudder angle and the previous command (7th and 8th observation entries): each
+    actor reads its own entries (`LoadedPolicy.columns`).
     """
     env_cfg = EnvConfig(
         num_envs=num_envs,
@@ -193,6 +212,7 @@ def scenario_env(
         corridor=1e6,
         compile=compile,
         observe_rudder=True,
+        observe_previous_action=True,
         path=PathConfig(kind=PathKind.waypoints, waypoints=[list(map(float, wp)) for wp in scenario.waypoints]),
     )
     current = CurrentConfig(

@@ -24,7 +24,7 @@ from tensordict.nn import TensorDictModule
 
 from vessel_env.study.scenarios import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
-from vessel_env.task.guidance import los_policy
+from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, los_policy
 from vessel_env.task.rollout import episode_metrics, run_episode
 
 PATHS = ("line", "curved")
@@ -95,6 +95,7 @@ def target_env(
     env_cfg = EnvConfig(
         num_envs=num_envs,
         observe_rudder=bool(config["env"].get("observe_rudder", False)),
+        observe_previous_action=bool(config["env"].get("observe_previous_action", False)),
         compile=compile,
         episode_length=episode_length,
         path=curved_path() if path == "curved" else EnvConfig().path,
@@ -145,7 +146,7 @@ def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
 def transfer_study(cfg: TransferConfig, out_dir: Path) -> dict:
     """Zero-shot and fine-tuned metrics of every run on every target, and LOS on every target."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    results: dict = {"zero_shot": {}, "fine_tuned": {}, "los": {}, "trained_on": {}}
+    results: dict = {"zero_shot": {}, "fine_tuned": {}, "los": {}, "los_tuned": {}, "trained_on": {}}
     for run_path in cfg.runs:
         run = Path(run_path)
         policy, config = actor_policy(run)
@@ -155,8 +156,10 @@ def transfer_study(cfg: TransferConfig, out_dir: Path) -> dict:
             print(f"{run.name} ({source}) on {target} ...", flush=True)
             results["zero_shot"].setdefault(run.name, {})[target] = evaluate_on(policy, target, config, cfg)
             if target not in results["los"]:
-                vessel = parse_target(target)[0]
+                vessel, path = parse_target(target)
                 results["los"][target] = evaluate_on(los_policy(vessel=vessel), target, config, cfg)
+                bar = GuidanceConfig(kind=GuidanceKind.tuned).policy(vessel, path, 1.0)
+                results["los_tuned"][target] = evaluate_on(bar, target, config, cfg)
             if cfg.finetune and target != source:
                 tuned, tuned_config = actor_policy(finetune(run, target, cfg, Path(cfg.finetune_root)))
                 results["fine_tuned"].setdefault(run.name, {})[target] = evaluate_on(tuned, target, tuned_config, cfg)
@@ -187,9 +190,9 @@ def write_table(cfg: TransferConfig, results: dict, out_dir: Path) -> Path:
     for key, label in METRICS.items():
         lines += [f"## {label}", "", "| run (trained on) | mode | " + " | ".join(cfg.targets) + " |"]
         lines.append("|---|---|" + "---|" * len(cfg.targets))
-        lines.append(
-            "| LOS (each vessel's own) | — | " + " | ".join(_fmt(results["los"][t], key) for t in cfg.targets) + " |"
-        )
+        for los, label in (("los_tuned", "LOS, tuned (each vessel:path's own)"), ("los", "LOS, 3 ship lengths")):
+            row = results.get(los, {})
+            lines.append(f"| {label} | — | " + " | ".join(_fmt(row.get(t), key) for t in cfg.targets) + " |")
         for run, source in results["trained_on"].items():
             for mode in ("zero_shot", "fine_tuned"):
                 row = results[mode].get(run, {})

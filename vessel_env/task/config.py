@@ -51,6 +51,11 @@ class RewardKind(StrEnum):
     gaussian = "gaussian"
 
 
+class RudderRateOn(StrEnum):
+    actual = "actual"  # the actual rudder's rate (after the rate limit), which eq. 10 does not observe
+    command = "command"  # the change of the commanded rudder between control steps
+
+
 class CurrentKind(StrEnum):
     none = "none"
     fixed = "fixed"
@@ -88,10 +93,15 @@ class RewardConfig:
     a: float = 1.0  # peak of the Gaussian reward, per step
     sigma: float = 10.0  # m, standard deviation of the Gaussian reward
     c_delta_dot: float = 0.0  # weight of the rudder-rate penalty -c * delta_dot^2, per (deg/s)^2
+    # what delta_dot is: the actual rudder's mean rate over the step (the paper's), or the commanded
+    # rudder's change since the previous step over the control interval (env.observe_previous_action
+    # shows the agent that previous command)
+    rudder_rate_on: RudderRateOn = RudderRateOn.actual
 
     def __post_init__(self) -> None:
         _require_finite(self, "reward")
         self.kind = _enum("reward.kind", RewardKind, self.kind)
+        self.rudder_rate_on = _enum("reward.rudder_rate_on", RudderRateOn, self.rudder_rate_on)
         _require(self.b > 0, "reward.b", "must be > 0 m", self.b)
         _require(self.sigma > 0, "reward.sigma", "must be > 0 m", self.sigma)
         _require(self.a > 0, "reward.a", "must be > 0", self.a)
@@ -296,6 +306,10 @@ class EnvConfig:
     # observation as a 7th entry. Eq. 10 leaves it out, but the rudder-rate penalty acts on it: without
     # it the agent cannot see what it is penalised for (docs/reproduction.md, claim 2)
     observe_rudder: bool = False
+    # append the previous rudder command (rad, the action of the step before; at a start the actual
+    # rudder angle) after the other entries: what a penalty on the commanded change
+    # (reward.rudder_rate_on=command) is computed from
+    observe_previous_action: bool = False
     path: PathConfig = field(default_factory=PathConfig)
 
     def __post_init__(self) -> None:

@@ -69,12 +69,19 @@ class StepParams:
     corridor: float  # m
     episode_length: float  # s
     observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
+    observe_previous_action: bool = False  # ... and then the previous rudder command
+    rudder_rate_on: str = "actual"  # the penalty's delta_dot: "actual" rudder or "command" change
     vessel: str = "mariner"  # a key of vessel_env.ships.vessels.VESSELS
     shaft_rpm: float = 0.0  # rpm held by the container ship and the tanker
     depth: float = 100.0  # m, the tanker's water depth
     U_nominal: float = 0.0  # m/s, the container's or tanker's nominal speed (the observation's u is about it)
     curved: bool = False  # the path is a chain of pieces (lines and arcs), not straight segments
     n_pieces: int = 0
+
+    @property
+    def carries_command(self) -> bool:
+        """Whether a step reads the previous rudder command (observed, or penalised on its change)."""
+        return self.observe_previous_action or self.rudder_rate_on == "command"
 
 
 class StepResult(NamedTuple):
@@ -114,11 +121,13 @@ def observe(
     observe_rudder: bool = False,
     vessel: str = "mariner",
     U_nominal: float = 0.0,
+    previous_action: Tensor | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10,
     18), and a (B,) bool: every state variable and observation entry is finite. With `observe_rudder`
     the observation has a 7th entry, the actual rudder angle in the command's sign (the vessel's
-    `rudder_sign` times its delta: mariner.m's delta is the hydrodynamic angle, opposite to the command).
+    `rudder_sign` times its delta: mariner.m's delta is the hydrodynamic angle, opposite to the command);
+    a given `previous_action` (the last rudder command, rad) comes after it.
 
     u is the surge deviation from the nominal speed for every vessel (mariner.m's own u; the container's
     and tanker's absolute u minus `U_nominal`). psi_tilde_dot is r on a straight line and
@@ -138,6 +147,7 @@ def observe(
     # is a scalar loop on CPU (~10x slower at 16k ships); the values are the same either way
     entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, ship.v]
     entries += [VESSELS[vessel].rudder_sign * ship.delta] if observe_rudder else []
+    entries += [previous_action] if previous_action is not None else []
     observation = torch.stack(entries, dim=0).movedim(0, -1)
     # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
     # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
@@ -185,11 +195,13 @@ def control_step(
     wp_index: Tensor,
     t: Tensor,
     y_ss: Tensor,
+    ui_prev: Tensor | None = None,
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
 
     `path` is the path's geometry: the waypoints (B, N, 2) on straight-line paths, the lines and arcs
     (B, P, 5) on curved ones (`vessel_env.task.path`); `wp_index` is the active segment or piece.
+    `ui_prev` is the previous command (rad), needed when `p.carries_command`.
     """
     ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
     wp_prev = wp_index
@@ -207,9 +219,15 @@ def control_step(
             y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched, y_e_dot, p.sse_rate_band
         )
     t = t + p.control_interval
-    psi_tilde, observation, finite = observe(ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal)
+    previous = ui if p.observe_previous_action else None  # the next step's previous command is this one
+    psi_tilde, observation, finite = observe(
+        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous
+    )
 
-    delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
+    if p.rudder_rate_on == "command":
+        delta_dot_deg = torch.rad2deg(ui - ui_prev) / p.control_interval
+    else:
+        delta_dot_deg = torch.rad2deg(ship.delta - ship0.delta) / p.control_interval
     terms = (
         boundary_reward(errors.y_e, psi_tilde, p.b),
         gaussian_reward(errors.y_e, psi_tilde, p.a, p.sigma),

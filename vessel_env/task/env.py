@@ -12,7 +12,8 @@ One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
                    then y_e, gamma_p, psi_tilde.
     observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10, 18): u is
                    the surge deviation from the nominal speed, psi_tilde_dot = r on lines; with
-                   `env.observe_rudder` the actual rudder angle (command sign) appended.
+                   `env.observe_rudder` the actual rudder angle (command sign) appended, with
+                   `env.observe_previous_action` the previous command after it.
     reward         per control step: the configured tracking term (boundary or Gaussian) plus the
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
@@ -25,6 +26,9 @@ All episode state lives in the TensorDict (state keys below), never on `self`:
     path_pieces (B, P, 5)          curved paths only: the lines and arcs (`vessel_env.task.path`)
     t                              simulation time (s) since reset
     y_ss                           SSE integrator state (m); stays 0 when SSE is off
+    delta_c                        the last rudder command (rad); carried state when the observation or
+                                   the rudder-rate penalty uses it (env.observe_previous_action,
+                                   reward.rudder_rate_on=command), at a start the actual rudder angle
 """
 
 from __future__ import annotations
@@ -57,11 +61,17 @@ from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_e
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 # the 7th observation entry with env.observe_rudder: the actual rudder angle, positive as the command
 RUDDER_OBSERVATION = "rudder"
+# then with env.observe_previous_action: the previous rudder command (rad)
+PREVIOUS_ACTION_OBSERVATION = "previous_action"
 
 
-def observation_names(observe_rudder: bool) -> tuple[str, ...]:
+def observation_names(observe_rudder: bool, observe_previous_action: bool = False) -> tuple[str, ...]:
     """The observation's entries, in order."""
-    return OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if observe_rudder else ())
+    return (
+        OBSERVATION_NAMES
+        + ((RUDDER_OBSERVATION,) if observe_rudder else ())
+        + ((PREVIOUS_ACTION_OBSERVATION,) if observe_previous_action else ())
+    )
 
 
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
@@ -147,6 +157,8 @@ class ShipPathEnv(EnvBase):
         geometry = PIECES_KEY if self.curved else "waypoints"
         self.step_state_keys = (*self.ship_keys, *CURRENT_KEYS, geometry, "wp_index", "t", "y_ss")
         params = self._control_step_params = self._step_params()
+        if params.carries_command:
+            self.step_state_keys += ("delta_c",)
         self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
@@ -175,6 +187,8 @@ class ShipPathEnv(EnvBase):
             corridor=cfg.corridor,
             episode_length=cfg.episode_length,
             observe_rudder=cfg.observe_rudder,
+            observe_previous_action=cfg.observe_previous_action,
+            rudder_rate_on=rc.rudder_rate_on.value,
             vessel=self.vessel.name,
             shaft_rpm=float(self.vessel_cfg.rpm or 0.0),
             depth=self.vessel_cfg.water_depth,
@@ -203,10 +217,13 @@ class ShipPathEnv(EnvBase):
         )
         if self.curved:
             state[PIECES_KEY] = Unbounded(shape=(*B, self.n_pieces, 5), **real)
+        if self._control_step_params.carries_command:
+            state["delta_c"] = scalar()
         observation = state.clone()
-        n_obs = len(observation_names(self.env_cfg.observe_rudder))
+        n_obs = len(observation_names(self.env_cfg.observe_rudder, self.env_cfg.observe_previous_action))
         observation["observation"] = Unbounded(shape=(*B, n_obs), **real)
-        for name in ("y_e", "psi_tilde", "gamma_p", "delta_c"):
+        carried = self._control_step_params.carries_command  # delta_c is then in the state already
+        for name in ("y_e", "psi_tilde", "gamma_p", *(() if carried else ("delta_c",))):
             observation[name] = scalar()
         observation["reward_terms"] = Composite({name: scalar() for name in REWARD_TERMS}, shape=B)
         # NaN or inf in the state or the observation (shown as 0 there; the episode terminates)
@@ -318,8 +335,11 @@ class ShipPathEnv(EnvBase):
         # t and y_ss) would be guarded and compiled a second time for the first step of an episode
         zero = torch.zeros(self.batch_size, dtype=self.dtype, device=self.device)
         params = self._control_step_params
+        # the command before the first: the rudder as it stands (the command's sign)
+        delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
+        previous = delta_c if params.observe_previous_action else None
         psi_tilde, observation, finite = observe(
-            ship, errors, zero, params.U0, params.observe_rudder, params.vessel, params.U_nominal
+            ship, errors, zero, params.U0, params.observe_rudder, params.vessel, params.U_nominal, previous
         )
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(
@@ -332,7 +352,7 @@ class ShipPathEnv(EnvBase):
             observation,
             t=zero,
             y_ss=zero.clone(),
-            delta_c=zero.clone(),
+            delta_c=delta_c,
             reward_terms=dict.fromkeys(REWARD_TERMS, zero),
             non_finite=~finite.unsqueeze(-1),
             **({PIECES_KEY: state[PIECES_KEY]} if self.curved else {}),
@@ -425,8 +445,17 @@ class ShipPathEnv(EnvBase):
         V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
         waypoints = tensordict.get("waypoints")
         geometry = tensordict.get(PIECES_KEY) if self.curved else waypoints
+        previous = (tensordict.get("delta_c"),) if self._control_step_params.carries_command else ()
         step = self._control_step(
-            ship0, ui, V_c, beta_c, geometry, tensordict.get("wp_index"), tensordict.get("t"), tensordict.get("y_ss")
+            ship0,
+            ui,
+            V_c,
+            beta_c,
+            geometry,
+            tensordict.get("wp_index"),
+            tensordict.get("t"),
+            tensordict.get("y_ss"),
+            *previous,
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
         return self._output(

@@ -25,8 +25,11 @@ as a trained actor.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
 
 import torch
 from tensordict import TensorDictBase
@@ -64,10 +67,21 @@ class LOSConfig:
         return cls(**{**values, **overrides})
 
     def __post_init__(self) -> None:
-        if self.lookahead <= 0:
-            raise ValueError(f"los.lookahead must be > 0 m, got {self.lookahead!r}")
+        for key in vars(self):
+            value = getattr(self, key)
+            if isinstance(value, float) and not math.isfinite(value):
+                raise ValueError(f"los.{key} must be finite, got {value!r}")
+        positive = ("lookahead", "omega_n", "zeta", "omega_ref", "zeta_ref", "r_max", "nomoto_K", "nomoto_T")
+        for key in (*positive, "delta_max"):
+            if getattr(self, key) <= 0:
+                raise ValueError(f"los.{key} must be > 0, got {getattr(self, key)!r}")
         if self.kappa < 0:
             raise ValueError(f"los.kappa must be >= 0, got {self.kappa!r}")
+        if self.gains[1] < 0:  # 2 zeta omega_n below 1/T: the placement asks for a negative derivative time
+            raise ValueError(
+                f"los.omega_n * los.zeta must be >= 1 / (2 T) = {1 / (2 * self.nomoto_T):.4g} rad/s for this vessel "
+                f"(else the PID's derivative time is negative), got omega_n={self.omega_n!r}, zeta={self.zeta!r}"
+            )
 
     @property
     def gains(self) -> tuple[float, float, float]:
@@ -154,3 +168,95 @@ def los_policy(
     overrides = {} if lookahead is None else {"lookahead": lookahead}
     cfg = LOSConfig.for_vessel(vessel, kappa=kappa, reference_model=reference_model, **overrides)
     return LOSAutopilot(cfg, control_interval)
+
+
+# --- the guidance a run compares with: the paper's, or tuned per vessel and path -----------------
+TUNED_FILE = Path(__file__).with_name("tuned_guidance.json")  # written by pipelines/tune_los.py
+
+
+class GuidanceKind(StrEnum):
+    paper = "paper"  # 3 ship lengths, SIMmariner's PID placement (omega_n 0.05 rad/s, zeta 1), ILOS kappa 1
+    tuned = "tuned"  # the vessel's and path's tuned values (tuned_guidance.json; docs/baselines.md)
+
+
+PAPER_GUIDANCE = {
+    "los": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0},
+    "ilos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 1.0},
+}
+
+
+def tuned_guidance() -> dict:
+    """The committed tuned LOS and ILOS: {vessel: {path: {"los": {...}, "ilos": {...}}}}."""
+    return json.loads(TUNED_FILE.read_text()) if TUNED_FILE.is_file() else {}
+
+
+@dataclass
+class GuidanceConfig:
+    """`guidance=paper|tuned`: the LOS / ILOS the training's bar, evaluate, play and transfer use.
+
+    `paper` is the paper's LOS (3 ship lengths) with MSS SIMmariner's heading PID placed on the
+    vessel's Nomoto model; `tuned` the values found by `pipelines/tune_los.py` for the vessel and
+    path kind (line, curved). A value set here replaces the kind's for LOS and ILOS alike.
+    """
+
+    kind: GuidanceKind = GuidanceKind.tuned
+    lookahead_lengths: float | None = None  # Delta in ship lengths
+    omega_n: float | None = None  # rad/s, the heading loop's natural frequency (pole placement)
+    zeta: float | None = None  # the heading loop's damping
+    ilos_kappa: float | None = None  # ILOS's integral gain (LOS has none)
+
+    def __post_init__(self) -> None:
+        try:
+            self.kind = GuidanceKind(self.kind)
+        except ValueError:
+            raise ValueError(
+                f"guidance.kind must be one of {[k.value for k in GuidanceKind]}, got {self.kind!r}"
+            ) from None
+        for key in ("lookahead_lengths", "omega_n", "zeta"):
+            value = getattr(self, key)
+            if value is not None and not (math.isfinite(value) and value > 0):
+                raise ValueError(f"guidance.{key} must be finite and > 0, got {value!r}")
+        if self.ilos_kappa is not None and not (math.isfinite(self.ilos_kappa) and self.ilos_kappa >= 0):
+            raise ValueError(f"guidance.ilos_kappa must be finite and >= 0, got {self.ilos_kappa!r}")
+
+    def values(self, vessel: str, path: str, controller: str = "los") -> dict[str, float]:
+        """lookahead_lengths, omega_n, zeta and kappa of `controller` ("los" or "ilos") for a vessel:path."""
+        if self.kind == GuidanceKind.paper:
+            base = dict(PAPER_GUIDANCE[controller])
+        else:
+            entry = tuned_guidance().get(vessel, {}).get(path, {}).get(controller)
+            if entry is None:
+                raise ValueError(
+                    f"guidance=tuned has no tuned {controller.upper()} for vessel={vessel} path={path} "
+                    f"({TUNED_FILE.name}); tune it with: python pipelines/tune_los.py vessel={vessel} "
+                    f"path={path} controller={controller}"
+                )
+            base = {k: float(entry[k]) for k in ("lookahead_lengths", "omega_n", "zeta", "kappa")}
+        given = {"lookahead_lengths": self.lookahead_lengths, "omega_n": self.omega_n, "zeta": self.zeta}
+        base |= {k: v for k, v in given.items() if v is not None}
+        if controller == "ilos" and self.ilos_kappa is not None:
+            base["kappa"] = self.ilos_kappa
+        return base
+
+    def los_config(self, vessel: str, path: str, controller: str = "los", **extra) -> LOSConfig:
+        v = self.values(vessel, path, controller)
+        length = VESSELS[vessel].length
+        return LOSConfig.for_vessel(
+            vessel,
+            lookahead=v["lookahead_lengths"] * length,
+            kappa=v["kappa"],
+            omega_n=v["omega_n"],
+            zeta=v["zeta"],
+            **extra,
+        )
+
+    def policy(self, vessel: str, path: str, control_interval: float, controller: str = "los") -> LOSAutopilot:
+        return LOSAutopilot(self.los_config(vessel, path, controller), control_interval)
+
+    def label(self, controller: str = "los") -> str:
+        return f"{controller.upper()}, {self.kind.value}"
+
+
+def path_key(path) -> str:
+    """The tuned table's path kind of a `PathConfig`: "curved" (arcs between legs) or "line"."""
+    return "curved" if path.turn_radius > 0 else "line"

@@ -30,5 +30,6 @@ def gaussian_reward(y_e: Tensor, psi_tilde: Tensor, a: float, sigma: float) -> T
 
 
 def rudder_rate_penalty(delta_dot_deg: Tensor, c_delta_dot: float) -> Tensor:
-    """-c * delta_dot^2, with delta_dot the mean actual rudder rate over the step in deg/s."""
+    """-c * delta_dot^2, with delta_dot in deg/s: the actual rudder's mean rate over the step, or with
+    reward.rudder_rate_on=command the commanded rudder's change over the control interval."""
     return -c_delta_dot * delta_dot_deg**2

@@ -65,17 +65,26 @@ def activation_class(compile_update: bool) -> type[nn.ReLU]:
     return CompiledReLU if compile_update else nn.ReLU
 
 
-def observation_scale(agent: AgentConfig, observe_rudder: bool = False) -> list[float]:
-    """The networks' input scales: agent.observation_scale, and the rudder limit for an observed rudder."""
-    return list(agent.observation_scale) + ([DELTA_MAX] if observe_rudder else [])
+def observation_scale(
+    agent: AgentConfig, observe_rudder: bool = False, observe_previous_action: bool = False
+) -> list[float]:
+    """The networks' input scales: agent.observation_scale, and the rudder limit for an observed rudder
+    and for an observed previous command."""
+    return list(agent.observation_scale) + [DELTA_MAX] * (int(observe_rudder) + int(observe_previous_action))
 
 
 class ScaledQNet(nn.Module):
     """DDPG critic Q(s, a) of Lillicrap et al. (2016): the action joins at the second layer."""
 
-    def __init__(self, agent: AgentConfig, activation: type[nn.Module] = nn.ReLU, observe_rudder: bool = False) -> None:
+    def __init__(
+        self,
+        agent: AgentConfig,
+        activation: type[nn.Module] = nn.ReLU,
+        observe_rudder: bool = False,
+        observe_previous_action: bool = False,
+    ) -> None:
         super().__init__()
-        self.scale = ObservationScale(observation_scale(agent, observe_rudder))
+        self.scale = ObservationScale(observation_scale(agent, observe_rudder, observe_previous_action))
         self.q = DdpgMlpQNet(
             mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": activation},
             mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": activation},
@@ -108,8 +117,9 @@ def make_actor(
     device: str | torch.device,
     activation: type[nn.Module] = nn.ReLU,
     observe_rudder: bool = False,
+    observe_previous_action: bool = False,
 ) -> TensorDictSequential:
-    scale = observation_scale(agent, observe_rudder)
+    scale = observation_scale(agent, observe_rudder, observe_previous_action)
     mlp = MLP(in_features=len(scale), out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
     ddpg_init_last_layer(mlp, 3e-3)
     backbone = TensorDictModule(
@@ -131,8 +141,10 @@ def make_critic(
     device: str | torch.device,
     activation: type[nn.Module] = nn.ReLU,
     observe_rudder: bool = False,
+    observe_previous_action: bool = False,
 ) -> ValueOperator:
-    return ValueOperator(ScaledQNet(agent, activation, observe_rudder), in_keys=["observation", "action"]).to(device)
+    q = ScaledQNet(agent, activation, observe_rudder, observe_previous_action)
+    return ValueOperator(q, in_keys=["observation", "action"]).to(device)
 
 
 def make_exploration(
@@ -244,9 +256,9 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     (benchmarks/train_throughput.py).
     """
     device, activation = cfg.train.device, activation_class(cfg.train.compile_update)
-    observe_rudder = cfg.env.observe_rudder
-    actor = make_actor(cfg.agent, action_spec, device, activation, observe_rudder)
-    critic = make_critic(cfg.agent, device, activation, observe_rudder)
+    observed = cfg.env.observe_rudder, cfg.env.observe_previous_action
+    actor = make_actor(cfg.agent, action_spec, device, activation, *observed)
+    critic = make_critic(cfg.agent, device, activation, *observed)
     with torch.no_grad():
         critic(actor(fake_tensordict))
     loss, target_updater = make_loss(actor, critic, cfg.agent, action_spec)

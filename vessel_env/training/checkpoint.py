@@ -10,7 +10,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from vessel_env.task.env import OBSERVATION_NAMES, RUDDER_OBSERVATION
+from vessel_env.task.env import OBSERVATION_NAMES, PREVIOUS_ACTION_OBSERVATION, RUDDER_OBSERVATION
 from vessel_env.training.builders import actor_backbone
 
 
@@ -70,11 +70,12 @@ def init_from_run(loss: nn.Module, run_dir: str | Path) -> dict:
     ]
     missing = sorted(set(own) - set(weights) - {k for k in own if k.endswith(_BOUND_SUFFIXES)})
     if bad or missing:
-        was = source["config"].get("env", {}).get("observe_rudder")
+        env = source["config"].get("env", {})
+        was = f"env.observe_rudder={env.get('observe_rudder')}"
+        was += f", env.observe_previous_action={env.get('observe_previous_action', False)}"
         raise ValueError(
             f"train.init_from={run_dir!s}: its networks do not fit this run's (observation layout or network "
-            f"sizes differ; it was trained with env.observe_rudder={was}): "
-            + "; ".join(bad[:4] + [f"missing {k}" for k in missing[:4]])
+            f"sizes differ; it was trained with {was}): " + "; ".join(bad[:4] + [f"missing {k}" for k in missing[:4]])
         )
     own.update(weights)
     loss.load_state_dict(own)
@@ -102,18 +103,30 @@ class BoundedPolicy(nn.Module):
 ACTOR_FILE = "actor.pt2"  # a torch.export program (older versions exported a TorchScript actor.pt, still read)
 
 
-def export_actor(actor, action_spec, out_dir: Path, extra: dict | None = None) -> Path:
+EXTRA_UNITS = {
+    RUDDER_OBSERVATION: "rad, actual rudder angle, positive as the command (env.observe_rudder)",
+    PREVIOUS_ACTION_OBSERVATION: "rad, the previous rudder command (env.observe_previous_action)",
+}
+
+
+def export_actor(
+    actor, action_spec, out_dir: Path, extra: dict | None = None, fields: tuple[str, ...] | None = None
+) -> Path:
     """Export the actor with torch.export (`actor.pt2`, any batch size) and its conventions (`actor.json`).
 
-    Loads with `torch.export.load("actor.pt2").module()`, no Hydra or project code needed.
+    `fields` names the observation entries (`task.env.observation_names`; default eq. 10's six, and
+    the rudder as a 7th). Loads with `torch.export.load("actor.pt2").module()`, no Hydra or project
+    code needed.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     backbone = actor_backbone(actor)
-    n_obs = backbone[0].scale.numel()  # the ObservationScale in front of the MLP: 6, or 7 with the rudder
-    names, units = list(OBSERVATION_NAMES), list(INPUT_UNITS)
-    if n_obs == len(names) + 1:
-        names.append(RUDDER_OBSERVATION)
-        units.append("rad, actual rudder angle, positive as the command (env.observe_rudder)")
+    n_obs = backbone[0].scale.numel()  # the ObservationScale in front of the MLP
+    if fields is None:
+        fields = OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if n_obs == len(OBSERVATION_NAMES) + 1 else ())
+    if len(fields) != n_obs:
+        raise ValueError(f"the actor reads {n_obs} observation entries, but {len(fields)} are named: {fields}")
+    names = list(fields)
+    units = list(INPUT_UNITS) + [EXTRA_UNITS[name] for name in names[len(INPUT_UNITS) :]]
     policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
     program = torch.export.export(policy, (torch.zeros(2, n_obs),), dynamic_shapes=({0: torch.export.Dim("batch")},))
     torch.export.save(program, out_dir / ACTOR_FILE)

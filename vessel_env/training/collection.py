@@ -62,10 +62,16 @@ class CarriedState(NamedTuple):
     wp_index: Tensor
     t: Tensor
     y_ss: Tensor
+    ui_prev: Tensor | None = None  # the last rudder command, where the step reads it (`carries_command`)
 
     def flat(self) -> tuple[Tensor, ...]:
         """Its tensors in the order of the env's `step_state_keys`."""
-        return (*self.ship, *self[1:])
+        return (*self.ship, *(x for x in self[1:] if x is not None))
+
+    @property
+    def step_args(self) -> tuple[Tensor, ...]:
+        """`control_step`'s arguments after the ship and the command."""
+        return tuple(x for x in self[1:] if x is not None)
 
 
 def _explore(
@@ -180,7 +186,8 @@ class FusedCollector:
             ):
                 out[key].append(value)
             observation = step.observation
-            state = state._replace(ship=step.ship, wp_index=step.wp_index, t=step.t, y_ss=step.y_ss)
+            ui_prev = None if state.ui_prev is None else action.squeeze(-1)
+            state = state._replace(ship=step.ship, wp_index=step.wp_index, t=step.t, y_ss=step.y_ss, ui_prev=ui_prev)
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
@@ -189,7 +196,7 @@ class FusedCollector:
 
     def _step(self, observation, is_init, noise, noise_steps, gaussian, state: CarriedState):
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
-        step = self._control_step(state.ship, action.squeeze(-1), *state[1:])
+        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args)
         return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: CarriedState, done: Tensor):

@@ -32,6 +32,7 @@ from vessel_env.task.config import (
     _require_finite,
     check_current_below_ship_speed,
 )
+from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
 
 
 @dataclass
@@ -230,6 +231,7 @@ class Config:
     current: CurrentConfig = field(default_factory=CurrentConfig)
     sse: SSEConfig = field(default_factory=SSEConfig)
     vessel: VesselConfig = field(default_factory=VesselConfig)
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)  # the LOS bar of the run
     agent: AgentConfig = field(default_factory=AgentConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
@@ -263,6 +265,8 @@ def register_configs() -> None:
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
     cs.store(group="path", name="line", node=PathConfig(), package="env.path")
     cs.store(group="path", name="curved", node=curved_path(), package="env.path")
+    cs.store(group="guidance", name="tuned", node=GuidanceConfig(kind=GuidanceKind.tuned))
+    cs.store(group="guidance", name="paper", node=GuidanceConfig(kind=GuidanceKind.paper))
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     cs.store(group="agent", name="ddpg", node=AgentConfig)
@@ -296,6 +300,7 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
         obj.env.U0,
     )
     check_current_below_ship_speed(obj.env, obj.current, None if mariner else obj.vessel.nominal_speed(obj.env.U0))
+    obj.guidance.los_config(obj.vessel.name.value, path_key(obj.env.path))  # a tuned entry exists, gains valid
     return obj
 
 

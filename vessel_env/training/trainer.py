@@ -27,7 +27,8 @@ import torch
 from omegaconf import DictConfig
 from tensordict import TensorDictBase
 
-from vessel_env.task.guidance import los_policy
+from vessel_env.task.env import observation_names
+from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
 from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
@@ -96,6 +97,7 @@ def train(
                 progress.los_return = _los_bar(cfg, eval_env, run, metrics, progress)
             run.checkpoint(state)
         n_updates, latest_eval = updates_per_iteration(cfg), {}
+        fields = observation_names(cfg.env.observe_rudder, cfg.env.observe_previous_action)
         update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
         replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
         run.start_bar(progress.iteration, clock)
@@ -124,7 +126,7 @@ def train(
                 if latest_eval["return"] > progress.best_return:  # the evaluation fluctuates: keep the best actor
                     progress.best_return, progress.best_iteration = latest_eval["return"], progress.iteration
                     with clock("checkpoints"):
-                        export_actor(agent.actor, env.action_spec_unbatched, path / "actor_best", extra=ACTOR_EXTRA)
+                        export_actor(agent.actor, env.action_spec_unbatched, path / "actor_best", ACTOR_EXTRA, fields)
                 if latest_eval["return"] > progress.los_return and progress.beats_los_wall_time_s < 0:
                     progress.beats_los_wall_time_s = progress.wall_time_s
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
@@ -132,7 +134,7 @@ def train(
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
             if run.stop.received is not None and not last:
                 raise TrainingInterrupted(run.stop.received, progress.iteration, run.checkpoint(state))
-        export_actor(agent.actor, env.action_spec_unbatched, path / "actor", extra=ACTOR_EXTRA)
+        export_actor(agent.actor, env.action_spec_unbatched, path / "actor", ACTOR_EXTRA, fields)
         return _finish(path, state, latest_eval, time.perf_counter() - t_start, run.say)
 
 
@@ -154,13 +156,21 @@ def _compile_update(agent, buffer, buffer_rng: torch.Generator, cfg: Config, run
 
 
 def _los_bar(cfg: Config, eval_env, run: RunDirectory, metrics, progress) -> float:
-    """LOS guidance on the evaluation scenarios, logged as the "los" row: the return to beat."""
+    """LOS guidance (`cfg.guidance`) on the evaluation scenarios, logged as the "los" row: the return
+    to beat; with tuned guidance the paper's LOS (3 ship lengths) beside it as the "los_paper" row."""
     run.say("LOS on the evaluation scenarios (the bar to clear) ...")
-    los = los_policy(control_interval=cfg.env.control_interval, vessel=cfg.vessel.name.value)
-    result = episode_metrics(run_episode(eval_env, los, seed=cfg.eval.seed))
-    run.say(f"  LOS return {result['return']:.1f} per ship")
-    metrics.write({"kind": "los", **progress.row()} | result)
-    return result["return"]
+    vessel, path = cfg.vessel.name.value, path_key(cfg.env.path)
+    bars = {"los": cfg.guidance}
+    if cfg.guidance.kind != GuidanceKind.paper:
+        bars["los_paper"] = GuidanceConfig(kind=GuidanceKind.paper)
+    returns = {}
+    for kind, guidance in bars.items():
+        los = guidance.policy(vessel, path, cfg.env.control_interval)
+        result = episode_metrics(run_episode(eval_env, los, seed=cfg.eval.seed))
+        run.say(f"  {guidance.label()} return {result['return']:.1f} per ship")
+        metrics.write({"kind": kind, **progress.row()} | result)
+        returns[kind] = result["return"]
+    return returns["los"]
 
 
 def _set_up_torch(cfg: Config) -> None:

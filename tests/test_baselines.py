@@ -1,0 +1,175 @@
+"""The guidance a run compares with (`guidance=paper|tuned`) and the Optuna tuning of LOS / ILOS."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import optuna
+import pytest
+from hydra import compose, initialize_config_dir
+from test_training import CONF, TINY, read_metrics
+
+from vessel_env.study.los_tuning import SearchSpace, TuneLOSConfig, tune, write_tuned
+from vessel_env.task import guidance as guidance_module
+from vessel_env.task.guidance import (
+    PAPER_GUIDANCE,
+    GuidanceConfig,
+    GuidanceKind,
+    LOSConfig,
+    los_policy,
+    tuned_guidance,
+)
+from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.trainer import train
+
+VESSEL_PATHS = [(v, p) for v in ("mariner", "container", "tanker") for p in ("line", "curved")]
+
+
+def _compose(overrides):
+    register_configs()
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def test_paper_guidance_is_the_los_the_project_always_ran():
+    """guidance=paper is 3 ship lengths with SIMmariner's pole placement: los_policy's LOS and ILOS."""
+    for vessel in ("mariner", "container", "tanker"):
+        for controller, kappa in (("los", 0.0), ("ilos", 1.0)):
+            ours = GuidanceConfig(kind=GuidanceKind.paper).los_config(vessel, "line", controller)
+            assert ours == los_policy(kappa=kappa, vessel=vessel).cfg
+
+
+@pytest.mark.parametrize(("vessel", "path"), VESSEL_PATHS)
+def test_every_vessel_and_path_has_a_tuned_los_and_ilos_from_a_finished_study(vessel, path):
+    table = tuned_guidance()
+    for controller in ("los", "ilos"):
+        entry = table[vessel][path][controller]
+        assert entry["trials"] >= 40 and entry["tuning_seed"] != 2018  # not the training's evaluation seed
+        for key in ("lookahead_lengths", "omega_n", "zeta", "kappa"):
+            if controller == "los" and key == "kappa":
+                assert entry[key] == 0.0
+                continue
+            low, high = entry["space"][key]
+            assert low <= entry[key] <= high, (controller, key)
+        # the tuned controller is at least as good as the paper's on the tuning episodes it was chosen on
+        assert entry["objective"] >= entry["paper"]["objective"] - 1e-6
+        cfg = GuidanceConfig().los_config(vessel, path, controller)
+        assert math.isclose(cfg.lookahead, entry["lookahead_lengths"] * guidance_module.VESSELS[vessel].length)
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"lookahead_lengths": 0.0}, r"guidance\.lookahead_lengths must be finite and > 0, got 0\.0"),
+        ({"lookahead_lengths": -3.0}, r"guidance\.lookahead_lengths"),
+        ({"omega_n": -0.05}, r"guidance\.omega_n must be finite and > 0"),
+        ({"zeta": 0.0}, r"guidance\.zeta"),
+        ({"ilos_kappa": -1.0}, r"guidance\.ilos_kappa must be finite and >= 0, got -1\.0"),
+        ({"omega_n": math.nan}, r"guidance\.omega_n"),
+        ({"kind": "best"}, r"guidance\.kind must be one of \['paper', 'tuned'\], got 'best'"),
+    ],
+)
+def test_guidance_outside_its_physical_range_is_refused_by_name(values, match):
+    with pytest.raises(ValueError, match=match):
+        GuidanceConfig(**values)
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"lookahead": 0.0}, r"los\.lookahead must be > 0"),
+        ({"omega_n": -0.1}, r"los\.omega_n must be > 0"),
+        ({"zeta": -1.0}, r"los\.zeta must be > 0"),
+        ({"kappa": -0.5}, r"los\.kappa must be >= 0, got -0\.5"),
+        ({"nomoto_T": math.inf}, r"los\.nomoto_T must be finite"),
+        ({"omega_n": 0.001, "zeta": 1.0}, r"negative"),  # 2 zeta omega_n < 1/T: a negative derivative time
+    ],
+)
+def test_los_gains_outside_their_range_are_refused(values, match):
+    with pytest.raises(ValueError, match=match):
+        LOSConfig(**values)
+
+
+def test_a_bad_guidance_override_fails_at_composition_naming_it():
+    with pytest.raises(ValueError, match=r"guidance\.omega_n"):
+        to_config(_compose([*TINY, "guidance.omega_n=-0.1"]))
+    cfg = to_config(_compose([*TINY, "guidance=paper", "guidance.lookahead_lengths=2"]))
+    assert cfg.guidance.los_config("mariner", "line").lookahead == pytest.approx(2 * 160.93)
+
+
+def test_tuned_guidance_without_an_entry_names_the_command_that_makes_it(tmp_path, monkeypatch):
+    monkeypatch.setattr(guidance_module, "TUNED_FILE", tmp_path / "none.json")
+    with pytest.raises(ValueError, match=r"no tuned LOS for vessel=tanker path=curved.*tune_los\.py vessel=tanker"):
+        GuidanceConfig(kind=GuidanceKind.tuned).los_config("tanker", "curved")
+    assert GuidanceConfig(kind=GuidanceKind.paper).values("tanker", "curved") == PAPER_GUIDANCE["los"]
+
+
+@pytest.mark.slow
+def test_training_logs_the_tuned_bar_and_the_papers_beside_it(tmp_path):
+    train(_compose(TINY), tmp_path / "tuned")
+    rows = read_metrics(tmp_path / "tuned")
+    kinds = [r["kind"] for r in rows]
+    assert kinds.count("los") == 1 and kinds.count("los_paper") == 1
+    train(_compose([*TINY, "guidance=paper"]), tmp_path / "paper")
+    paper_rows = read_metrics(tmp_path / "paper")
+    assert [r["kind"] for r in paper_rows].count("los_paper") == 0
+    # the same evaluation starts: the paper-guidance run's bar is the tuned run's los_paper row
+    paper_bar = next(r for r in paper_rows if r["kind"] == "los")["return"]
+    assert next(r for r in rows if r["kind"] == "los_paper")["return"] == paper_bar
+    # and the training itself does not depend on the bar
+    train_rows = [r for r in rows if r["kind"] == "train"]
+    assert [r["loss_value"] for r in train_rows] == [r["loss_value"] for r in paper_rows if r["kind"] == "train"]
+
+
+def _tiny(tmp_path, **values) -> TuneLOSConfig:
+    base = dict(ships=2, episode_length=30.0, compile=False, write=False, storage=f"sqlite:///{tmp_path}/s.db")
+    return TuneLOSConfig(**{**base, **values})
+
+
+@pytest.mark.slow
+def test_an_interrupted_tuning_resumes_without_repeating_finished_trials(tmp_path):
+    first = tune(_tiny(tmp_path, trials=2), tmp_path / "a")
+    assert first["trials"] == 2
+    storage = f"sqlite:///{tmp_path}/s.db"
+    before = [(t.number, t.params, t.value) for t in optuna.load_study("los:mariner:line", storage).trials]
+    second = tune(_tiny(tmp_path, trials=3), tmp_path / "b")
+    after = optuna.load_study("los:mariner:line", storage).trials
+    assert second["trials"] == 3 and len(after) == 3  # one trial more, not three
+    assert [(t.number, t.params, t.value) for t in after[:2]] == before  # the finished ones untouched
+    assert after[2].params != after[0].params  # the resumed sampler does not replay the first suggestion
+    # a study started with other settings is not extended with incomparable trials
+    with pytest.raises(ValueError, match=r"started with ships=2, not ships=3"):
+        tune(_tiny(tmp_path, trials=4, ships=3), tmp_path / "c")
+    assert len(optuna.load_study("los:mariner:line", storage).trials) == 3
+
+
+@pytest.mark.slow
+def test_ilos_tuning_searches_kappa_and_stores_its_entry(tmp_path):
+    summary = tune(_tiny(tmp_path, trials=2, controller="ilos", vessel="tanker"), tmp_path / "run")
+    assert summary["current"] == "random 0-2 m/s" and summary["kappa"] > 0
+    table_file = tmp_path / "tuned.json"
+    table_file.write_text(json.dumps({"mariner": {"line": {"los": {"kept": True}}}}))
+    write_tuned(summary, table_file)
+    table = json.loads(table_file.read_text())
+    assert table["mariner"]["line"]["los"] == {"kept": True}  # other entries stay
+    assert table["tanker"]["line"]["ilos"]["kappa"] == summary["kappa"]
+
+
+@pytest.mark.parametrize(
+    ("values", "match"),
+    [
+        ({"space": {"omega_n": [0.2, 0.01]}}, r"space\.omega_n is empty or inverted"),
+        ({"space": {"zeta": [1.0, 1.0]}}, r"space\.zeta is empty or inverted"),
+        ({"space": {"lookahead_lengths": [0.0, 3.0]}}, r"space\.lookahead_lengths must have a low end > 0"),
+        ({"space": {"kappa": [0.1]}}, r"space\.kappa must be \[low, high\]"),
+        ({"seed": 2018}, r"seed must differ from the training evaluation's seed 2018"),
+        ({"trials": 0}, r"trials must be >= 1"),
+        ({"controller": "pid"}, r"controller must be one of \['los', 'ilos'\], got 'pid'"),
+    ],
+)
+def test_a_bad_tuning_setting_is_refused_before_any_trial(values, match):
+    with pytest.raises(ValueError, match=match):
+        if "space" in values:
+            values = {**values, "space": SearchSpace(**values["space"])}
+        TuneLOSConfig(**values)

@@ -1,0 +1,230 @@
+"""Tuning LOS and ILOS per vessel and path kind with Optuna: the bar a learned controller must clear.
+
+The search covers the look-ahead (in ship lengths), the heading PID's pole placement (natural
+frequency omega_n and damping zeta on the vessel's Nomoto model) and, for ILOS, the integral gain
+kappa. Each trial runs the controller on the same `ships` episodes drawn from the *training* start
+distribution with the tuning seed (not the training's evaluation seed 2018, never the paper's
+scenarios A and B): LOS without current, ILOS in the training's random current (0-2 m/s, any
+direction). The objective is the mean over ships of the two tracking returns of Table 1, boundary
+and Gaussian (each at most 1 per step), averaged: one LOS serves both reward rows.
+
+Trials live in an Optuna storage (sqlite by default), one study per controller:vessel:path, so an
+interrupted tuning resumes: the finished trials are kept and only the missing ones run. The best
+values go to `vessel_env/task/tuned_guidance.json`, which `guidance=tuned` reads.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+
+from vessel_env.task.config import (
+    CurrentConfig,
+    CurrentKind,
+    EnvConfig,
+    PathConfig,
+    RewardConfig,
+    SSEConfig,
+    VesselConfig,
+    VesselName,
+    _enum,
+    _require,
+)
+from vessel_env.task.env import ShipPathEnv
+from vessel_env.task.guidance import TUNED_FILE, GuidanceConfig, GuidanceKind, LOSAutopilot, tuned_guidance
+from vessel_env.task.rollout import episode_metrics, run_episode
+from vessel_env.training.config import curved_path
+
+
+class Controller(StrEnum):
+    los = "los"
+    ilos = "ilos"
+
+
+class PathName(StrEnum):
+    line = "line"
+    curved = "curved"
+
+
+@dataclass
+class SearchSpace:
+    """[low, high] of each searched value; the look-ahead, omega_n and kappa are searched on a log scale."""
+
+    lookahead_lengths: list[float] = field(default_factory=lambda: [0.5, 10.0])  # ship lengths
+    omega_n: list[float] = field(default_factory=lambda: [0.01, 0.2])  # rad/s
+    zeta: list[float] = field(default_factory=lambda: [0.5, 2.0])
+    kappa: list[float] = field(default_factory=lambda: [0.05, 5.0])  # ILOS only
+
+    def __post_init__(self) -> None:
+        for key in ("lookahead_lengths", "omega_n", "zeta", "kappa"):
+            r = getattr(self, key)
+            _require(len(r) == 2, f"space.{key}", "must be [low, high]", r)
+            _require(all(math.isfinite(x) for x in r), f"space.{key}", "must be finite", r)
+            _require(r[0] > 0, f"space.{key}", "must have a low end > 0", r)
+            _require(r[1] > r[0], f"space.{key}", "is empty or inverted (high must be > low)", r)
+
+
+@dataclass
+class TuneLOSConfig:
+    """pipelines/tune_los.py: one Optuna study of a controller on a vessel and path kind."""
+
+    vessel: VesselName = VesselName.mariner
+    path_kind: PathName = PathName.line  # line or curved (train.py's path=line|curved)
+    controller: Controller = Controller.los
+    trials: int = 60  # finished trials the study should hold (a resumed study runs only the missing ones)
+    ships: int = 64  # episodes per trial, all from the training start distribution
+    seed: int = 7  # the tuning episodes' seed (the training evaluation uses 2018)
+    episode_length: float = 1000.0  # s, the training's episode
+    storage: str = "sqlite:///outputs/tune_los/studies.db"
+    space: SearchSpace = field(default_factory=SearchSpace)
+    write: bool = True  # store the best values in vessel_env/task/tuned_guidance.json
+    compile: bool = True  # compile the env step (~10 s once, then several times faster episodes)
+
+    def __post_init__(self) -> None:
+        self.vessel = _enum("vessel", VesselName, self.vessel)
+        self.path_kind = _enum("path_kind", PathName, self.path_kind)
+        self.controller = _enum("controller", Controller, self.controller)
+        _require(self.trials >= 1, "trials", "must be >= 1", self.trials)
+        _require(self.ships >= 1, "ships", "must be >= 1", self.ships)
+        _require(self.episode_length > 0, "episode_length", "must be > 0 s", self.episode_length)
+        _require(self.seed != 2018, "seed", "must differ from the training evaluation's seed 2018", self.seed)
+
+    @property
+    def study_name(self) -> str:
+        return f"{self.controller.value}:{self.vessel.value}:{self.path_kind.value}"
+
+
+OBJECTIVE = "mean over the tuning ships of (boundary return + Gaussian return) / 2 over the episode"
+
+
+def tuning_env(cfg: TuneLOSConfig) -> ShipPathEnv:
+    """The training's task (start distribution, corridor, reward terms) for the tuning ships."""
+    path = curved_path() if cfg.path_kind == PathName.curved else PathConfig()
+    env_cfg = EnvConfig(num_envs=cfg.ships, episode_length=cfg.episode_length, compile=cfg.compile, path=path)
+    current = CurrentConfig(kind=CurrentKind.random if cfg.controller == Controller.ilos else CurrentKind.none)
+    return ShipPathEnv(env_cfg, RewardConfig(), current, SSEConfig(), vessel=VesselConfig(name=cfg.vessel), seed=0)
+
+
+def score(env: ShipPathEnv, guidance: GuidanceConfig, cfg: TuneLOSConfig) -> dict[str, float]:
+    """The controller of `guidance` on the tuning episodes: the objective and the episode metrics."""
+    los = guidance.los_config(cfg.vessel.value, cfg.path_kind.value, cfg.controller.value)
+    m = episode_metrics(run_episode(env, LOSAutopilot(los, env.env_cfg.control_interval), seed=cfg.seed))
+    return {"objective": (m["return_boundary"] + m["return_gaussian"]) / 2, **m}
+
+
+def suggest(trial, cfg: TuneLOSConfig) -> GuidanceConfig:
+    s = cfg.space
+    values = dict(
+        lookahead_lengths=trial.suggest_float("lookahead_lengths", *s.lookahead_lengths, log=True),
+        omega_n=trial.suggest_float("omega_n", *s.omega_n, log=True),
+        zeta=trial.suggest_float("zeta", *s.zeta),
+    )
+    kappa = trial.suggest_float("kappa", *s.kappa, log=True) if cfg.controller == Controller.ilos else None
+    return GuidanceConfig(kind=GuidanceKind.paper, ilos_kappa=kappa, **values)
+
+
+def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
+    """Run (or resume) the study up to `cfg.trials` finished trials; returns and writes the summary."""
+    import optuna
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if cfg.storage.startswith("sqlite:///"):
+        Path(cfg.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
+    study = optuna.create_study(
+        study_name=cfg.study_name, storage=cfg.storage, direction="maximize", load_if_exists=True
+    )
+    check_study_settings(study, cfg)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    # seeded per invocation by the trials stored: a resumed study does not replay its first suggestions
+    study.sampler = optuna.samplers.TPESampler(seed=cfg.seed + len(study.trials))
+    env = tuning_env(cfg)
+
+    def objective(trial) -> float:
+        result = score(env, suggest(trial, cfg), cfg)
+        for key in ("return_boundary", "return_gaussian", "terminated_fraction", "steady_abs_y_e"):
+            trial.set_user_attr(key, result[key])
+        if not math.isfinite(result["objective"]):
+            raise optuna.TrialPruned(f"non-finite objective {result['objective']}")
+        return result["objective"]
+
+    t0 = time.perf_counter()
+    missing = cfg.trials - len(done)
+    print(f"study {cfg.study_name}: {len(done)} finished trials stored, {max(missing, 0)} to run", flush=True)
+    if missing > 0:
+        study.optimize(objective, n_trials=missing, catch=(ValueError, RuntimeError))
+    complete = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    best = study.best_trial
+    paper = score(env, GuidanceConfig(kind=GuidanceKind.paper), cfg)
+    params = dict(best.params)
+    params.setdefault("kappa", 0.0)
+    summary = {
+        "controller": cfg.controller.value,
+        "vessel": cfg.vessel.value,
+        "path": cfg.path_kind.value,
+        "lookahead_lengths": params["lookahead_lengths"],
+        "omega_n": params["omega_n"],
+        "zeta": params["zeta"],
+        "kappa": params["kappa"],
+        "objective": best.value,
+        "return_boundary": best.user_attrs.get("return_boundary"),
+        "return_gaussian": best.user_attrs.get("return_gaussian"),
+        "terminated_fraction": best.user_attrs.get("terminated_fraction"),
+        "paper": {k: paper[k] for k in ("objective", "return_boundary", "return_gaussian", "terminated_fraction")},
+        "trials": len(complete),
+        "trials_failed": len(study.trials) - len(complete),
+        "best_trial": best.number,
+        "tuning_seed": cfg.seed,
+        "ships": cfg.ships,
+        "episode_length_s": cfg.episode_length,
+        "current": "random 0-2 m/s" if cfg.controller == Controller.ilos else "none",
+        "objective_name": OBJECTIVE,
+        "space": {k: list(v) for k, v in vars(cfg.space).items()},
+        "sampler": f"TPE (seed {cfg.seed})",
+        "wall_time_s_this_invocation": time.perf_counter() - t0,
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if cfg.write:
+        write_tuned(summary)
+    return summary
+
+
+def study_settings(cfg: TuneLOSConfig) -> dict:
+    """What makes a study's trials comparable: a resumed study must have been started with the same."""
+    return {
+        "ships": cfg.ships,
+        "seed": cfg.seed,
+        "episode_length": cfg.episode_length,
+        "space": {k: list(v) for k, v in vars(cfg.space).items()},
+        "objective": OBJECTIVE,
+    }
+
+
+def check_study_settings(study, cfg: TuneLOSConfig) -> None:
+    """Record the settings in a new study; refuse to add trials to a study started with other settings."""
+    wanted = study_settings(cfg)
+    stored = study.user_attrs.get("settings")
+    if stored is None:
+        study.set_user_attr("settings", wanted)
+    elif stored != wanted:
+        changed = sorted(k for k in wanted if stored.get(k) != wanted[k])
+        was = ", ".join(f"{k}={stored.get(k)}" for k in changed)
+        raise ValueError(
+            f"study {cfg.study_name} in {cfg.storage} was started with {was}"
+            f", not {', '.join(f'{k}={wanted[k]}' for k in changed)}: its trials would not be comparable; "
+            "pass another storage to tune these settings"
+        )
+
+
+def write_tuned(summary: dict, file: Path = TUNED_FILE) -> None:
+    """Store a study's best values as the vessel:path entry of its controller (the other entries kept)."""
+    table = tuned_guidance() if file == TUNED_FILE else (json.loads(file.read_text()) if file.is_file() else {})
+    keep = {
+        k: v for k, v in summary.items() if k not in ("controller", "vessel", "path", "wall_time_s_this_invocation")
+    }
+    table.setdefault(summary["vessel"], {}).setdefault(summary["path"], {})[summary["controller"]] = keep
+    file.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
