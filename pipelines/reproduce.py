@@ -114,7 +114,13 @@ def main(cfg_in: DictConfig) -> None:
     cfg: ReproduceConfig = OmegaConf.to_object(cfg_in)
     root = Path(cfg.train_root)
     # seed-major (the report's order; among trainings of equal cost also the schedule's)
-    runs = {(name, seed): root / name / f"seed_{seed}" for seed in cfg.seeds for name in cfg.variants}
+    every_seed = sorted({s for name in cfg.variants for s in cfg.seeds_of(name)})
+    runs = {
+        (name, seed): root / name / f"seed_{seed}"
+        for seed in every_seed
+        for name in cfg.variants
+        if seed in cfg.seeds_of(name)
+    }
     updates = check_overrides(cfg, runs)
     # longest first (agent=paper's 80k updates against 20k): no long training runs alone at the end
     # while the other cores idle; the sort is stable, so equal trainings stay seed-major

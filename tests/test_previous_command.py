@@ -80,10 +80,10 @@ def test_the_previous_command_is_the_observations_last_entry():
 
 def test_the_default_env_carries_no_command_state():
     env = MarinerPathEnv(EnvConfig(num_envs=2), seed=0)
-    assert env.step_state_keys[-1] == "y_ss" and "delta_c" not in env.state_spec.keys()
+    assert env.step_state_keys[-1] == "y_ss" and "delta_c" not in env.state_spec
     assert env.reset()["observation"].shape == (2, 6)
     carried = _env(observe=False, on="command")
-    assert carried.step_state_keys[-1] == "delta_c" and "delta_c" in carried.state_spec.keys()
+    assert carried.step_state_keys[-1] == "delta_c" and "delta_c" in carried.state_spec
 
 
 @pytest.mark.slow

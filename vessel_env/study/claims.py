@@ -112,4 +112,6 @@ def claims(results: dict, names: dict[str, str]) -> list[dict]:
             ],
         )
         out[-1]["ilos"] = b["ILOS"]["steady_abs_y_e"]
+        if "ILOS, tuned" in b:
+            out[-1]["ilos_tuned"] = b["ILOS, tuned"]["steady_abs_y_e"]
     return out

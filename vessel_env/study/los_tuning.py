@@ -190,6 +190,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if cfg.write:
         write_tuned(summary)
+        (out.parent / "tuned.md").write_text(tuned_table_markdown() + "\n")
     return summary
 
 
@@ -228,3 +229,27 @@ def write_tuned(summary: dict, file: Path = TUNED_FILE) -> None:
     }
     table.setdefault(summary["vessel"], {}).setdefault(summary["path"], {})[summary["controller"]] = keep
     file.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+
+
+def tuned_table_markdown(table: dict | None = None) -> str:
+    """The tuned LOS and ILOS of every vessel:path beside the paper's on the same tuning episodes."""
+    table = tuned_guidance() if table is None else table
+    lines = [
+        "| controller | vessel | path | look-ahead (L) | omega_n (rad/s) | zeta | kappa | objective, tuned | "
+        "objective, paper's | boundary / Gaussian return, tuned | lost ships, tuned / paper's | trials |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for controller in Controller:
+        for vessel in VesselName:
+            for path in PathName:
+                e = table.get(vessel.value, {}).get(path.value, {}).get(controller.value)
+                if e is None:
+                    continue
+                p = e["paper"]
+                lines.append(
+                    f"| {controller.value.upper()} | {vessel.value} | {path.value} | {e['lookahead_lengths']:.2f} | "
+                    f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {e['kappa']:.3f} | {e['objective']:.1f} | "
+                    f"{p['objective']:.1f} | {e['return_boundary']:.1f} / {e['return_gaussian']:.1f} | "
+                    f"{100 * e['terminated_fraction']:.0f} % / {100 * p['terminated_fraction']:.0f} % | {e['trials']} |"
+                )
+    return "\n".join(lines)

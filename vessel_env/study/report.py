@@ -281,11 +281,46 @@ def table1_markdown(rows: list[dict]) -> str:
 def _claim_line(c: dict) -> str:
     parts = "; ".join(f"{p['what']}: {p['verdict']} ({fmt_ci(p['x'])} vs {fmt_ci(p['y'])})" for p in c["parts"])
     extra = f"; ILOS {fmt_ci(c['ilos'])} m" if "ilos" in c else ""
+    extra += f"; ILOS, tuned {fmt_ci(c['ilos_tuned'])} m" if "ilos_tuned" in c else ""
     if "paper" in c:
         extra += "; the paper's values (DRL vs LOS): " + ", ".join(
             f"{v} {p['DRL']:g} vs {p['LOS']:g} ({p['ratio']:.2f})" for v, p in c["paper"].items()
         )
     return f"- **{c['claim']}**: **{c['verdict']}** — {parts}{extra}"
+
+
+def _moved_lines(first: dict | None, claims: list[dict]) -> list[str]:
+    """A table of each claim's (and part's) verdict on the first seeds alone and on every seed."""
+    if not first:
+        return []
+    before = {c["claim"]: c for c in first["claims"]}
+    lines = [
+        f"### Verdicts on seeds {first['seeds']} alone and on every seed",
+        "",
+        "Variants whose five seeds left a claim undecided were trained on more seeds; the same rule on the "
+        "first seeds alone gives the left column.",
+        "",
+        f"| claim or part | seeds {first['seeds'][0]}-{first['seeds'][-1]} | every seed | moved |",
+        "|---|---|---|---|",
+    ]
+    for c in claims:
+        old = before.get(c["claim"])
+        if old is None:
+            continue
+        lines.append(f"| **{c['claim']}** | {old['verdict']} | {c['verdict']} | {_moved(old, c)} |")
+        old_parts = {p["what"]: p for p in old["parts"]}
+        for p in c["parts"]:
+            q = old_parts.get(p["what"])
+            if q is not None:
+                n_old, n_new = q["x"].get("n"), p["x"].get("n")
+                lines.append(
+                    f"| {p['what']} (n = {n_old} → {n_new}) | {q['verdict']} | {p['verdict']} | {_moved(q, p)} |"
+                )
+    return [*lines, ""]
+
+
+def _moved(old: dict, new: dict) -> str:
+    return "**yes**" if old["verdict"] != new["verdict"] else "no"
 
 
 def write_main_report(path: Path, *, result: dict, settings: list[str], timings: list[str], duration_a: float) -> Path:
@@ -309,6 +344,7 @@ def write_main_report(path: Path, *, result: dict, settings: list[str], timings:
         "",
         *[_claim_line(c) for c in result["claims"]],
         "",
+        *_moved_lines(result.get("claims_first_seeds"), result["claims"]),
         "## Scenario A (multi-leg path, no current): every controller",
         "",
         metrics_table(results_a),
@@ -342,6 +378,9 @@ def write_main_report(path: Path, *, result: dict, settings: list[str], timings:
 _C_COLORS = {0.0: "tab:blue", 0.003: "tab:green", 0.01: "tab:orange", 0.03: "tab:red"}
 
 
+_OBSERVATION_MARKERS = {"eq10": "o", "rudder": "s", "command": "^"}
+
+
 def plot_pareto(per_ship: dict, settings: dict, results: dict, path: Path) -> Path:
     """Settled rudder activity against tracking return: a dot per seed, mean and CI cross per setting."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
@@ -351,7 +390,7 @@ def plot_pareto(per_ship: dict, settings: dict, results: dict, path: Path) -> Pa
     ):
         for name, st in settings.items():
             c = _C_COLORS.get(st["c"], "tab:gray")
-            marker = "s" if st["observed"] else "o"
+            marker = _OBSERVATION_MARKERS.get(st.get("observation", "rudder" if st["observed"] else "eq10"), "o")
             face = c if st["pretanh"] else "none"
             xs, ys = per_ship[name][x_key], per_ship[name]["return_boundary"]
             ax.scatter(xs, ys, marker=marker, facecolors=face, edgecolors=c, s=22, alpha=0.6)
@@ -375,7 +414,11 @@ def plot_pareto(per_ship: dict, settings: dict, results: dict, path: Path) -> Pa
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("tracking return, boundary reward (scenario A)")
     axes[1].legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
-    fig.suptitle("claim 2: colour = c; square = rudder observed; hollow = no pre-tanh penalty; cross = mean, 95 % CI")
+    fig.suptitle(
+        "claim 2: colour = c; circle = eq. 10, square = rudder observed, triangle = penalty on the command with the "
+        "previous command observed; hollow = no pre-tanh penalty; cross = mean, 95 % CI",
+        fontsize=9,
+    )
     return _save(fig, path)
 
 
@@ -383,7 +426,8 @@ def plot_rudder_settings(rollouts: dict, settings: dict, path: Path) -> Path:
     """Seed 0's commanded and actual rudder for c = 0 and the largest c, rudder observed or not."""
     c_max = max(st["c"] for st in settings.values())
     chosen = [n for n, st in settings.items() if st["pretanh"] and st["c"] in (0.0, c_max)]
-    chosen.sort(key=lambda n: (settings[n]["observed"], settings[n]["c"]))
+    order = {"eq10": 0, "rudder": 1, "command": 2}
+    chosen.sort(key=lambda n: (order.get(settings[n].get("observation"), 0), settings[n]["c"]))
     fig, axes = plt.subplots(len(chosen), 1, figsize=(9, 2.3 * len(chosen)), sharex=True, squeeze=False)
     for ax, name in zip(axes[:, 0], chosen, strict=True):
         s = _series(rollouts[name])
@@ -410,7 +454,9 @@ def write_rudder_report(path: Path, result: dict, settings: list[str], columns: 
         "All numbers below were measured by this run (study=rudder of pipelines/reproduce.py). Mean over training "
         "seeds, 95 % bootstrap interval in brackets. Boundary reward; the penalty -c * delta_dot^2 with delta_dot in "
         "deg/s acts on the actual rudder angle; 'rudder observed' adds that angle to the observation "
-        "(env.observe_rudder); exploration annealed to its end value within each run.",
+        "(env.observe_rudder); 'on the command' penalises the commanded rudder's change between control steps "
+        "(reward.rudder_rate_on=command) and adds the previous command to the observation "
+        "(env.observe_previous_action); exploration annealed to its end value within each run.",
         "",
         "## Settings",
         *[f"- {s}" for s in settings],

@@ -112,8 +112,14 @@ def sse_policy(cfg: EvaluateConfig, policy) -> SSECompensatedPolicy:
     )
 
 
-def evaluate_groups(cfg: EvaluateConfig, groups: dict[str, Group], out_dir: str | Path) -> dict:
-    """Every controller on scenarios A and B; metrics per seed, Table 1, the claims, figures, recordings."""
+def evaluate_groups(
+    cfg: EvaluateConfig, groups: dict[str, Group], out_dir: str | Path, first_seeds: list[int] | None = None
+) -> dict:
+    """Every controller on scenarios A and B; metrics per seed, Table 1, the claims, figures, recordings.
+
+    With `first_seeds`, the claims are also decided on those seeds alone (`claims_first_seeds`): what the
+    added seeds of some variants changed.
+    """
     from vessel_env.study import report
 
     t0 = time.perf_counter()
@@ -145,19 +151,41 @@ def evaluate_groups(cfg: EvaluateConfig, groups: dict[str, Group], out_dir: str 
     names = {role: g.name for role, g in roles.items()}
     rows = table1(results["A"], names)
     claim_rows = claims(results, names)
+    first = None
+    if first_seeds is not None:
+        subset = {
+            key: {
+                name: _seed_subset(m, groups.get(name.removesuffix(" + SSE")), first_seeds)
+                for name, m in per_ship[key].items()
+            }
+            for key in per_ship
+        }
+        first = {
+            "seeds": list(first_seeds),
+            "claims": claims({key: {name: summarise(m) for name, m in subset[key].items()} for key in subset}, names),
+        }
     figs = report.main_figures(rollouts, names, out)
     seeds = {name: g.seeds for name, g in groups.items()}
     write_json(out / "metrics.json", {"seeds": seeds, "scenario_A": results["A"], "scenario_B": results["B"]})
-    write_json(out / "claims.json", {"rule": RULE, "claims": claim_rows, "table1": rows})
+    write_json(out / "claims.json", {"rule": RULE, "claims": claim_rows, "table1": rows, "claims_first_seeds": first})
     return {
         "table1": rows,
         "claims": claim_rows,
+        "claims_first_seeds": first,
         "results": results,
         "figures": figs,
         "eval_wall_time_s": t_eval,
         "groups": groups,
         "names": names,
     }
+
+
+def _seed_subset(per_ship: dict[str, list], group: Group | None, seeds: list[int]) -> dict[str, list]:
+    """A controller's per-ship metrics of the ships (seeds) in `seeds`; baselines and SSE rows as they are."""
+    if group is None:
+        return per_ship
+    keep = [i for i, s in enumerate(group.seeds) if s in seeds]
+    return {k: [v[i] for i in keep] for k, v in per_ship.items()}
 
 
 def evaluate_runs(cfg: EvaluateConfig, out_dir: str | Path) -> dict:
@@ -185,6 +213,7 @@ def settings_lines(cfg: EvaluateConfig) -> list[str]:
         f"{cfg.scenario_b.duration:.0f} s",
         f"rewards: boundary b = 10 m, Gaussian a = 1, sigma = 10 m, both gated on |psi_tilde| < 90 deg; "
         f"rudder penalty -c * delta_dot^2 (deg/s) with c = {cfg.rudder_penalty}",
+        _tuned_line(),
         f"LOS look-ahead {cfg.lookahead:.1f} m (3 ship lengths; the paper prints 583 m, run as 'LOS, 583 m'), ILOS "
         f"kappa = {cfg.ilos_kappa}; heading PID of MSS SIMmariner (Kp 1.45, Td 36.3 s, Ti 200 s), and 'SIMmariner "
         "loop': its reference model (omega 0.1 rad/s, zeta 1, 1 deg/s) and Nomoto feed-forward",
@@ -196,6 +225,21 @@ def settings_lines(cfg: EvaluateConfig) -> list[str]:
         "metrics",
         f"statistics: {RULE}",
     ]
+
+
+def _tuned_line() -> str:
+    """The tuned LOS / ILOS of the Mariner on straight lines, as the settings list states them."""
+    tuned = GuidanceConfig(kind=GuidanceKind.tuned)
+    parts = []
+    for controller in ("los", "ilos"):
+        v = tuned.values("mariner", "line", controller)
+        kappa = f", kappa {v['kappa']:.3f}" if controller == "ilos" else ""
+        parts.append(
+            f"{controller.upper()}, tuned: look-ahead {v['lookahead_lengths']:.2f} L "
+            f"({v['lookahead_lengths'] * L_PP:.0f} m), PID placed at omega_n {v['omega_n']:.4f} rad/s, "
+            f"zeta {v['zeta']:.2f}{kappa}"
+        )
+    return "; ".join(parts) + " (pipelines/tune_los.py on the training start distribution, docs/baselines.md)"
 
 
 def write_report_for(cfg: EvaluateConfig, result: dict, out_dir: str | Path, timings: list[str] = ()) -> Path:
@@ -250,10 +294,15 @@ def main_variants() -> dict[str, list[str]]:
 RUDDER_PENALTIES = (0.0, 0.003, 0.01, 0.03)  # c of the claim-2 sweep, per (deg/s)^2
 
 
+COMMAND_OBSERVATION = "command"  # the rudder study's third observation: the previous command, penalised on its change
+
+
 def rudder_variants() -> dict[str, list[str]]:
     """The trainings of `study=rudder` (boundary reward, as the paper's Figs. 7-8): c in
     RUDDER_PENALTIES x observed rudder {no, yes}, and at c = 0 the same without the pre-tanh
-    penalty. Names shared with `main_variants` (boundary, boundary_rudder) are the same trainings."""
+    penalty; then the penalty the observation can see: c in RUDDER_PENALTIES on the commanded
+    rudder's change, with the previous command observed (`_command`). Names shared with
+    `main_variants` (boundary, boundary_rudder) are the same trainings."""
     variants = {}
     for observed in (False, True):
         suffix, extra = ("_observed", ["env.observe_rudder=true"]) if observed else ("", [])
@@ -261,7 +310,18 @@ def rudder_variants() -> dict[str, list[str]]:
             name = "boundary" if c == 0 else "boundary_rudder" if c == PENALTY else f"boundary_c{c:g}"
             variants[name + suffix] = ["reward=boundary", *([f"reward.c_delta_dot={c:g}"] if c else []), *extra]
         variants["boundary_nopretanh" + suffix] = ["reward=boundary", "agent.preactivation_penalty=0", *extra]
+    command = ["reward.rudder_rate_on=command", "env.observe_previous_action=true"]
+    for c in RUDDER_PENALTIES:
+        variants[f"boundary_c{c:g}_command"] = [
+            "reward=boundary",
+            *([f"reward.c_delta_dot={c:g}"] if c else []),
+            *command,
+        ]
     return variants
+
+
+# seeds 5-9 where five seeds left a claim undecided: claim 1 (boundary + penalty) and claim 3
+MORE_SEEDS = {name: [5, 6, 7, 8, 9] for name in ("boundary", "boundary_rudder", "gaussian")}
 
 
 @dataclass
@@ -272,6 +332,8 @@ class ReproduceConfig:
     variants: dict[str, list[str]] = field(default_factory=dict)  # empty: the study's own (Python use)
     only: list[str] = field(default_factory=list)  # train and evaluate only these of the variants
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])  # train.seed of each training
+    # seeds added for some variants; null: the study's own (study=main: MORE_SEEDS), {} none
+    extra_seeds: dict[str, list[int]] | None = None
     train_overrides: list[str] = field(default_factory=list)  # appended to every training
     # where trainings live, <train_root>/<variant>/seed_<k>; shared by the studies, so a training both
     # need runs once. A finished training (final_metrics.json) is skipped, a started one resumed
@@ -293,6 +355,15 @@ class ReproduceConfig:
         )
         if self.only:
             self.variants = {name: self.variants[name] for name in self.only}
+        if self.extra_seeds is None:
+            self.extra_seeds = dict(MORE_SEEDS) if self.study == Study.main else {}
+        self.extra_seeds = {k: list(v) for k, v in self.extra_seeds.items() if k in self.variants}
+        for name, seeds in self.extra_seeds.items():
+            _require(not set(seeds) & set(self.seeds), f"extra_seeds.{name}", "must not repeat seeds", seeds)
+
+    def seeds_of(self, name: str) -> list[int]:
+        """Every training seed of a variant: `seeds`, then its `extra_seeds`."""
+        return [*self.seeds, *self.extra_seeds.get(name, [])]
 
 
 def run_label(loaded: LoadedPolicy, study: Study = Study.main) -> str:
@@ -300,10 +371,20 @@ def run_label(loaded: LoadedPolicy, study: Study = Study.main) -> str:
     agent, env = loaded.config["agent"], loaded.config["env"]
     if study == Study.rudder:
         c = float(loaded.config["reward"]["c_delta_dot"])
+        if _observation(loaded.config) == COMMAND_OBSERVATION:
+            return f"c={c:g} on the command, previous command observed"
         label = f"c={c:g}, rudder {'observed' if env.get('observe_rudder') else 'not observed'}"
         return label + (", no pre-tanh penalty" if float(agent["preactivation_penalty"]) == 0 else "")
     paper = agent["updates_per_frame"] >= 1 and agent["n_steps"] == 1
     return loaded.name + (", agent=paper" if paper else "")
+
+
+def _observation(config: dict) -> str:
+    """The rudder study's observation of a run: "command" (previous command observed, the penalty on its
+    change), "rudder" (actual rudder observed) or "eq10" (the paper's)."""
+    if config["env"].get("observe_previous_action") or config["reward"].get("rudder_rate_on") == "command":
+        return COMMAND_OBSERVATION
+    return "rudder" if config["env"].get("observe_rudder") else "eq10"
 
 
 def evaluate_study(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], out: Path, timings: list[str]) -> Path:
@@ -321,7 +402,7 @@ def evaluate_study(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], out:
             labelled[run_label(load_policy(by_variant[name][0]), cfg.study)] = by_variant[name]
     groups = make_groups(labelled)
     if cfg.study == Study.main:
-        result = evaluate_groups(cfg.evaluate, groups, out)
+        result = evaluate_groups(cfg.evaluate, groups, out, first_seeds=cfg.seeds if cfg.extra_seeds else None)
         return write_report_for(cfg.evaluate, result, out, timings)
     result = evaluate_rudder(cfg.evaluate, groups, out)
     from vessel_env.study import report
@@ -360,14 +441,15 @@ def evaluate_rudder(cfg: EvaluateConfig, groups: dict[str, Group], out: Path) ->
         name: {
             "c": float(g.loaded[0].config["reward"]["c_delta_dot"]),
             "observed": bool(g.loaded[0].config["env"].get("observe_rudder")),
+            "observation": _observation(g.loaded[0].config),
             "pretanh": float(g.loaded[0].config["agent"]["preactivation_penalty"]) > 0,
             "seeds": g.seeds,
         }
         for name, g in groups.items()
     }
     parts = []
-    for observed in (False, True):
-        same = {n: st for n, st in settings.items() if st["observed"] == observed}
+    for observation in ("eq10", "rudder", COMMAND_OBSERVATION):
+        same = {n: st for n, st in settings.items() if st["observation"] == observation}
         base = next((n for n, st in same.items() if st["c"] == 0 and st["pretanh"]), None)
         bare = next((n for n, st in same.items() if st["c"] == 0 and not st["pretanh"]), None)
         for name, st in sorted(same.items(), key=lambda kv: kv[1]["c"]):

@@ -49,6 +49,13 @@ def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
         point = {"mean": row["los_return"], "lo": row["los_return"], "hi": row["los_return"]}
         row["beats_los"] = compare(row["return"], point, "above")
         row["seeds_beating_los"] = sum(float(r["return"]) > row["los_return"] for r in runs)
+        # where the bar was the tuned LOS, the paper's (3 ship lengths) on the same starts
+        paper = sorted({round(float(r["los_paper_return"]), 6) for r in runs if r.get("los_paper_return") is not None})
+        row["los_paper_return"] = paper[0] if len(paper) == 1 else float("nan")
+        if paper:
+            point = {"mean": row["los_paper_return"], "lo": row["los_paper_return"], "hi": row["los_paper_return"]}
+            row["beats_los_paper"] = compare(row["return"], point, "above")
+            row["seeds_beating_los_paper"] = sum(float(r["return"]) > row["los_paper_return"] for r in runs)
         rows.append(row)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "seeds.json").write_text(json.dumps(rows, indent=2))
@@ -61,10 +68,18 @@ def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
         + RULE
         + ".",
         "",
-        "| setting | seeds | DRL return | LOS return | DRL above LOS | seeds above LOS | settled abs(y_e) (m) "
+        "| setting | seeds | DRL return | LOS return (the run's bar) | DRL above LOS | seeds above LOS "
+        "| the paper's LOS (3 L) | DRL above it | seeds above it | settled abs(y_e) (m) "
         "| rudder rate (deg/s) | wall time (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+
+    def paper_cells(r: dict) -> str:
+        if "beats_los_paper" not in r:
+            return "— | — | —"
+        return (
+            f"{r['los_paper_return']:.1f} | {r['beats_los_paper']} | {r['seeds_beating_los_paper']}/{len(r['seeds'])}"
+        )
 
     def ci(x: dict, digits: int = 1) -> str:
         return f"{x['mean']:.{digits}f} [{x['lo']:.{digits}f}, {x['hi']:.{digits}f}]"
@@ -72,7 +87,7 @@ def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
     for r in rows:
         lines.append(
             f"| {r['setting']} | {len(r['seeds'])} | {ci(r['return'])} | {r['los_return']:.1f} | {r['beats_los']} "
-            f"| {r['seeds_beating_los']}/{len(r['seeds'])} | {ci(r['steady_abs_y_e'], 2)} "
+            f"| {r['seeds_beating_los']}/{len(r['seeds'])} | {paper_cells(r)} | {ci(r['steady_abs_y_e'], 2)} "
             f"| {ci(r['mean_abs_delta_dot'], 3)} | {ci(r['wall_time_s'], 0)} |"
         )
     (out_dir / "seeds.md").write_text("\n".join(lines) + "\n")

@@ -205,6 +205,8 @@ def _finish(path: Path, state: RunState, latest_eval: dict, wall_time_s: float, 
         "time_split_s": seconds | {"other": wall_time_s - sum(seconds.values())},
         "frames_per_s_collection": progress.frames / max(seconds["collection"], 1e-9),
         "updates_per_s": progress.updates / max(seconds["updates"], 1e-9),
+        # the paper's LOS (3 ship lengths) on the same starts, where the bar is the tuned LOS
+        "los_paper_return": next((float(r["return"]) for r in state.metrics if r["kind"] == "los_paper"), None),
         **latest_eval,
     }
     (path / "final_metrics.json").write_text(json.dumps(final, indent=2))
