@@ -17,11 +17,18 @@ from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, SSEConfig
 from vessel_env.study.metrics import controller_metrics, settled_mask, ship_metrics
-from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs, write_report_for
+from vessel_env.study.reproduction import (
+    EvaluateConfig,
+    ReproduceConfig,
+    evaluate_groups,
+    evaluate_runs,
+    write_report_for,
+)
 from vessel_env.study.scenarios import (
     ScenarioConfig,
     SeedActors,
     load_policy,
+    make_groups,
     reward_config,
     run_scenario,
     scenario_env,
@@ -272,7 +279,13 @@ def test_report_from_tiny_trained_policies(tiny_runs, tmp_path):
     for row in result["table1"]:
         assert math.isfinite(row["DRL"]["mean"]) and math.isfinite(row["LOS"]["mean"])
         assert row["DRL"]["values"] and f"| {row['reward']} |" in report
-    assert [c["claim"][:2] for c in result["claims"]] == ["1.", "2.", "3.", "4."]
+    assert [c["claim"][:2] for c in result["claims"]] == ["1.", "1b", "2.", "3.", "4."]
+    assert "the tuned LOS's" in result["claims"][0]["claim"] and "the paper's LOS's" in result["claims"][1]["claim"]
+    for row in result["table1"]:  # the tuned LOS, the ratios and the paper's own values, labelled
+        assert row["ratio"]["LOS, tuned"] == pytest.approx(row["DRL"]["mean"] / row["LOS, tuned"]["mean"])
+        assert row["paper"]["ratio"] == pytest.approx(row["paper"]["DRL"] / row["paper"]["LOS"])
+    assert "| the paper: DRL | the paper: LOS | the paper: DRL/LOS |" in report
+    assert "| 622 | 598 | 1.04 |" in report and "the paper's values (DRL vs LOS)" in report
     assert all(c["verdict"] in ("holds", "does not hold", "undecided") for c in result["claims"])
     assert "## The paper's claims, checked" in report and "Rule: a claim" in report
     for fig in result["figures"].values():
@@ -280,9 +293,60 @@ def test_report_from_tiny_trained_policies(tiny_runs, tmp_path):
     for name in ("scenario_A.rrd", "scenario_B.rrd", "metrics.json", "claims.json"):
         assert (tmp_path / name).stat().st_size > 0
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert {"LOS", "ILOS", "LOS, SIMmariner loop", "DRL (gaussian) + SSE"} <= metrics["scenario_A"].keys()
+    assert {"LOS", "ILOS", "LOS, tuned", "ILOS, tuned", "LOS, SIMmariner loop", "DRL (gaussian) + SSE"} <= metrics[
+        "scenario_A"
+    ].keys()
     assert "DRL (gaussian, random current) + SSE" in metrics["scenario_B"]
     assert json.loads((tmp_path / "claims.json").read_text())["rule"].startswith("a claim that")
+
+
+def _another_seed(run: Path, root: Path, seed: int) -> Path:
+    """A copy of a run that reads as another training seed of its variant."""
+    copy = root / f"{run.name}_seed{seed}"
+    shutil.copytree(run, copy)
+    config = copy / "config_resolved.yaml"
+    text = config.read_text()
+    assert "  seed: 0\n" in text
+    config.write_text(text.replace("  seed: 0\n", f"  seed: {seed}\n", 1))
+    return copy
+
+
+def test_added_seeds_show_the_verdicts_before_and_after(tiny_runs, tmp_path):
+    """Claims decided on every seed, and on the first seeds alone: the report says which moved."""
+    boundary, gaussian = tiny_runs[0], tiny_runs[2]
+    runs = {
+        "boundary": [boundary, _another_seed(boundary, tmp_path, 5)],
+        "gaussian": [gaussian, _another_seed(gaussian, tmp_path, 5)],
+    }
+    short = ScenarioConfig(waypoints=SMALL_A.waypoints, start=SMALL_A.start, duration=20)
+    cfg = EvaluateConfig(scenario_a=short, scenario_b=short, compile=False, rerun=False, sub_step=0.5)
+    result = evaluate_groups(cfg, make_groups(runs), tmp_path / "out", first_seeds=[0])
+    first = result["claims_first_seeds"]
+    assert first["seeds"] == [0]
+    every = {c["claim"]: c for c in result["claims"]}
+    for claim in first["claims"]:
+        for before, after in zip(claim["parts"], every[claim["claim"]]["parts"], strict=True):
+            assert (before["x"]["n"], after["x"]["n"]) == (1, 2)
+            assert before["x"]["values"] == after["x"]["values"][:1]
+    report = write_report_for(cfg, result, tmp_path / "out").read_text()
+    assert "### Verdicts on seeds [0] alone and on every seed" in report and "(n = 1 → 2)" in report
+
+
+def test_study_seeds_and_variants():
+    main = ReproduceConfig()
+    assert main.seeds_of("boundary_rudder") == list(range(10)) and main.seeds_of("gaussian") == list(range(10))
+    assert main.seeds_of("gaussian_rudder") == [0, 1, 2, 3, 4] and main.seeds_of("paper_ddpg") == [0, 1, 2, 3, 4]
+    assert ReproduceConfig(extra_seeds={}).seeds_of("boundary") == [0, 1, 2, 3, 4]
+    assert ReproduceConfig(only=["gaussian_rudder"]).extra_seeds == {}
+    with pytest.raises(ValueError, match=r"extra_seeds\.boundary must not repeat seeds"):
+        ReproduceConfig(extra_seeds={"boundary": [4, 5]})
+    rudder = ReproduceConfig(study="rudder")
+    assert rudder.extra_seeds == {}
+    command = {k: v for k, v in rudder.variants.items() if k.endswith("_command")}
+    assert list(command) == [f"boundary_c{c:g}_command" for c in (0, 0.003, 0.01, 0.03)]
+    assert all(
+        "reward.rudder_rate_on=command" in v and "env.observe_previous_action=true" in v for v in command.values()
+    )
 
 
 def test_two_runs_of_one_variant_stay_two_controllers(tiny_runs, tmp_path):
@@ -350,7 +414,8 @@ def test_play_runs_a_saved_actor_beside_los(tiny_runs):
     assert done.returncode == 0, done.stderr[-2000:]
     assert "DRL (best)" in done.stdout and "LOS" in done.stdout
     metrics = json.loads((run / "play" / "best_seed2018.json").read_text())
-    assert set(metrics) == {"DRL (best)", "LOS"} and (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
+    assert set(metrics) == {"DRL (best)", "LOS, tuned", "LOS, paper"}
+    assert (run / "play" / "best_seed2018.rrd").stat().st_size > 1000
     assert (run / "play" / "best_seed2018.png").stat().st_size > 5_000
     from PIL import Image
 
