@@ -282,7 +282,10 @@ def test_report_from_tiny_trained_policies(tiny_runs, tmp_path):
     assert [c["claim"][:2] for c in result["claims"]] == ["1.", "1b", "2.", "3.", "4."]
     assert "the tuned LOS's" in result["claims"][0]["claim"] and "the paper's LOS's" in result["claims"][1]["claim"]
     for row in result["table1"]:  # the tuned LOS, the ratios and the paper's own values, labelled
-        assert row["ratio"]["LOS, tuned"] == pytest.approx(row["DRL"]["mean"] / row["LOS, tuned"]["mean"])
+        positive = {los for los in ("LOS, tuned", "LOS") if row[los]["mean"] > 0}  # 30 s: a LOS may score 0
+        assert set(row["ratio"]) >= positive
+        for los in positive:
+            assert row["ratio"][los] == pytest.approx(row["DRL"]["mean"] / row[los]["mean"])
         assert row["paper"]["ratio"] == pytest.approx(row["paper"]["DRL"] / row["paper"]["LOS"])
     assert "| the paper: DRL | the paper: LOS | the paper: DRL/LOS |" in report
     assert "| 622 | 598 | 1.04 |" in report and "the paper's values (DRL vs LOS)" in report
@@ -326,10 +329,10 @@ def test_added_seeds_show_the_verdicts_before_and_after(tiny_runs, tmp_path):
     every = {c["claim"]: c for c in result["claims"]}
     for claim in first["claims"]:
         for before, after in zip(claim["parts"], every[claim["claim"]]["parts"], strict=True):
-            assert (before["x"]["n"], after["x"]["n"]) == (1, 2)
-            assert before["x"]["values"] == after["x"]["values"][:1]
+            assert (len(before["x"]["values"]), len(after["x"]["values"])) == (1, 2)  # NaN-safe: not "n"
+            assert before["x"]["values"] == after["x"]["values"][:1] or math.isnan(before["x"]["values"][0])
     report = write_report_for(cfg, result, tmp_path / "out").read_text()
-    assert "### Verdicts on seeds [0] alone and on every seed" in report and "(n = 1 → 2)" in report
+    assert "### Verdicts on seeds [0] alone and on every seed" in report and "| boundary: DRL above LOS, tuned" in report
 
 
 def test_study_seeds_and_variants():
