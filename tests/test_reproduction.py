@@ -332,7 +332,9 @@ def test_added_seeds_show_the_verdicts_before_and_after(tiny_runs, tmp_path):
             assert (len(before["x"]["values"]), len(after["x"]["values"])) == (1, 2)  # NaN-safe: not "n"
             assert before["x"]["values"] == after["x"]["values"][:1] or math.isnan(before["x"]["values"][0])
     report = write_report_for(cfg, result, tmp_path / "out").read_text()
-    assert "### Verdicts on seeds [0] alone and on every seed" in report and "| boundary: DRL above LOS, tuned" in report
+    assert (
+        "### Verdicts on seeds [0] alone and on every seed" in report and "| boundary: DRL above LOS, tuned" in report
+    )
 
 
 def test_study_seeds_and_variants():

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from vessel_env.study.seeds import seed_table
+from vessel_env.study.stats import mean_ci
 
 
 def _job(root, n, overrides, final):
@@ -45,3 +46,36 @@ def test_a_tuned_bar_is_shown_beside_the_papers_los(tmp_path):
     assert row["beats_los"] == "does not hold" and row["seeds_beating_los"] == 0  # below the tuned bar
     assert row["beats_los_paper"] == "holds" and row["seeds_beating_los_paper"] == 2  # above the paper's
     assert "| 740.0 | does not hold | 0/2 | 650.0 | holds | 2/2 |" in (tmp_path / "seeds.md").read_text()
+
+
+@pytest.mark.slow
+def test_committed_seeds_are_redecided_against_the_tuned_los_on_the_same_starts(tmp_path):
+    from vessel_env.study.seeds import against_guidance
+
+    short = ("env.episode_length=30", "eval.num_envs=2", "env.compile=false")
+    row = {"setting": "path=line vessel=container", "seeds": [0, 1], "return": mean_ci([20.0, 25.0])}
+    table = tmp_path / "seeds.json"
+    table.write_text(json.dumps([row | {"los_return": 123.0}]))
+    with pytest.raises(ValueError, match="not the same evaluation starts"):
+        against_guidance(table, tmp_path, short)
+    # with the bar the paper's LOS scores on those starts, both LOS are run and the seeds decided
+    from vessel_env.task.guidance import los_policy
+    from vessel_env.task.rollout import episode_metrics, run_episode
+    from vessel_env.training.builders import make_env
+
+    cfg = _compose_setting(short)
+    env = make_env(cfg, num_envs=2, seed=cfg.eval.seed)
+    bar = episode_metrics(run_episode(env, los_policy(vessel="container"), seed=cfg.eval.seed))["return"]
+    table.write_text(json.dumps([row | {"los_return": bar}]))
+    (entry,) = against_guidance(table, tmp_path, short)
+    assert entry["paper"]["los_return"] == pytest.approx(bar)
+    assert entry["tuned"]["seeds_beating_los"] == sum(v > entry["tuned"]["los_return"] for v in (20.0, 25.0))
+    assert "| path=line vessel=container | 2 |" in (tmp_path / "against_tuned_los.md").read_text()
+
+
+def _compose_setting(extra):
+    from test_training import compose_cfg
+
+    from vessel_env.training.config import to_config
+
+    return to_config(compose_cfg(["vessel=container", "path=line", *extra]))
