@@ -307,16 +307,21 @@ def _moved_lines(first: dict | None, claims: list[dict]) -> list[str]:
         old = before.get(c["claim"])
         if old is None:
             continue
-        lines.append(f"| **{c['claim']}** | {old['verdict']} | {c['verdict']} | {_moved(old, c)} |")
+        lines.append(f"| **{_cell(c['claim'])}** | {old['verdict']} | {c['verdict']} | {_moved(old, c)} |")
         old_parts = {p["what"]: p for p in old["parts"]}
         for p in c["parts"]:
             q = old_parts.get(p["what"])
             if q is not None:
                 n_old, n_new = q["x"].get("n"), p["x"].get("n")
                 lines.append(
-                    f"| {p['what']} (n = {n_old} → {n_new}) | {q['verdict']} | {p['verdict']} | {_moved(q, p)} |"
+                    f"| {_cell(p['what'])} (n = {n_old} → {n_new}) | {q['verdict']} | {p['verdict']} | {_moved(q, p)} |"
                 )
     return [*lines, ""]
+
+
+def _cell(text: str) -> str:
+    """Text for a markdown table cell: its pipes (|y_e|) escaped."""
+    return text.replace("|", "\\|")
 
 
 def _moved(old: dict, new: dict) -> str:
