@@ -27,15 +27,15 @@ _FIXED = {
     "DRL (gaussian + rudder penalty)": "tab:olive",
     "DRL (gaussian, random current)": "tab:purple",
     "DRL (boundary, agent=paper)": "tab:brown",
-    "LOS, tuned": "tab:green",
-    "ILOS, tuned": "tab:olive",
+    "LOS, tuned": "tab:orange",
+    "ILOS, tuned": "tab:pink",
     "LOS": "black",
     "LOS, SIMmariner loop": "dimgray",
     "LOS, 583 m": "darkgray",
     "ILOS": "tab:red",
     "ILOS, SIMmariner loop": "lightcoral",
 }
-_SPARE = ["tab:orange", "tab:pink", "gold", "navy", "teal", "maroon", "lime", "indigo"]
+_SPARE = ["gold", "navy", "teal", "maroon", "lime", "indigo"]
 _assigned: dict[str, str] = {}
 
 
