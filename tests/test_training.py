@@ -214,7 +214,7 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
     assert (tmp_path / "checkpoints" / "last.pt").is_file()
     assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1
     rows = read_metrics(tmp_path)
-    assert [r["kind"] for r in rows] == ["los", "train", "eval", "train", "eval"]
+    assert [r["kind"] for r in rows] == ["los", "los_paper", "train", "eval", "train", "eval"]  # the tuned bar first
     assert int(rows[-1]["updates"]) == 8 and int(rows[-1]["frames"]) == 2 * 2 * 6
     evals = [float(r["return"]) for r in rows if r["kind"] == "eval"]
     assert final["best_return"] == max(evals) and final["los_return"] == float(rows[0]["return"])
@@ -224,7 +224,8 @@ def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
     assert json.loads((tmp_path / "final_metrics.json").read_text())["return"] == pytest.approx(final["return"])
     assert (tmp_path / "actor" / "actor.pt2").is_file()
     log = (tmp_path / "train.log").read_text()
-    assert "iteration 2/2" in log and "LOS return" in log and "finished: final evaluation" in log
+    assert final["los_paper_return"] == float(rows[1]["return"])
+    assert "iteration 2/2" in log and "LOS, tuned return" in log and "finished: final evaluation" in log
 
 
 def test_logging_can_be_switched_off(tmp_path):
@@ -282,7 +283,7 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path, monkeypatch):
     monkeypatch.setenv("SLURM_RESTART_COUNT", "1")
     train(compose_cfg(overrides), output_dir=tmp_path / "requeued")
     full = read_metrics(tmp_path / "full")
-    assert len(full) == 7  # los, 4 x train, 2 x eval
+    assert len(full) == 8  # los, los_paper, 4 x train, 2 x eval
     for name in ("resumed", "half", "requeued"):
         resumed = read_metrics(tmp_path / name)
         assert len(resumed) == len(full), name

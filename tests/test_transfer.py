@@ -69,7 +69,8 @@ def test_transfer_study_zero_shot_tables(mariner_run, tmp_path):
     saved = json.loads((tmp_path / "transfer.json").read_text())
     assert saved["zero_shot"] == json.loads(json.dumps(results["zero_shot"]))
     table = (tmp_path / "transfer.md").read_text()
-    assert "LOS (each vessel's own)" in table and "zero-shot" in table
+    assert set(results["los_tuned"]) == {"mariner:line", "tanker:curved"}
+    assert "LOS, tuned (each vessel:path's own)" in table and "LOS, 3 ship lengths" in table and "zero-shot" in table
     assert (tmp_path / "transfer.png").stat().st_size > 1000
 
 
