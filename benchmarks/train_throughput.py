@@ -167,7 +167,7 @@ def project_update(cfg, buffer_data, compiled: bool):
     progress = Progress()
 
     def run(k: int) -> None:
-        _update(agent.loss_fn, agent.target_updater, agent.opt_actor, agent.opt_critic, buffer, k, cfg, progress)
+        _update(agent.loss_fn, agent, buffer, k, cfg, progress)
 
     if compiled:
         t0 = time.perf_counter()

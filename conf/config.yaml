@@ -11,7 +11,7 @@ defaults:
   - path: line
   - guidance: tuned
   - agent: ddpg
-  - exploration: ou
+  - exploration: auto
   - train: default
   - eval: default
   - logger: default

@@ -60,10 +60,9 @@ def test_td3_steps_the_actor_and_the_targets_on_every_policy_delay_th_update():
         original = obj.step
         obj.step = lambda original=original, name=name: (steps.__setitem__(name, steps[name] + 1), original())[1]
     progress = Progress(iteration=1)
-    updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
-    trainer_module._update(agent.loss, *updaters, buffer, 5, cfg, progress)  # updates 0..4: actor at 0, 2, 4
+    trainer_module._update(agent.loss, agent, buffer, 5, cfg, progress)  # updates 0..4: actor at 0, 2, 4
     assert steps == {"actor": 3, "critic": 5, "targets": 3}
-    trainer_module._update(agent.loss, *updaters, buffer, 3, cfg, progress)  # updates 5..7: actor at 6
+    trainer_module._update(agent.loss, agent, buffer, 3, cfg, progress)  # updates 5..7: actor at 6
     assert steps == {"actor": 4, "critic": 8, "targets": 4} and progress.updates == 8
 
 

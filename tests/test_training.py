@@ -315,8 +315,7 @@ def test_update_draws_a_fresh_replay_batch_for_every_update():
 
     n = 2 * trainer_module.SAMPLE_CHUNK + 3
     progress = Progress(iteration=1)
-    updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
-    out = trainer_module._update(recording_loss, *updaters, buffer, n, cfg, progress)
+    out = trainer_module._update(recording_loss, agent, buffer, n, cfg, progress)
     assert progress.updates == n and len(seen) == n and set(out) == {"loss_actor", "loss_value", "q_mean"}
     assert all(b.shape == (8, 6) for b in seen)
     stacked = torch.stack(seen)

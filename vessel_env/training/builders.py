@@ -1,16 +1,19 @@
 """Builders of the agent from TorchRL parts (after TorchRL's `sota-implementations/ddpg` and `td3`).
 
 make_env            batched ShipPathEnv + InitTracker (OU noise resets on `is_init`)
-make_actor          observation scale -> MLP -> TanhModule bounded by the action spec
+make_actor          observation scale -> MLP -> TanhModule bounded by the action spec (DDPG, TD3), or
+                    -> (loc, scale) -> ProbabilisticActor with a TanhNormal onto the bounds (SAC, CrossQ)
                     (ReLU: nn.ReLU, or CompiledReLU for a compiled update)
-make_critic         ValueOperator on (observation, action), action entering at layer 2
+make_critic         ValueOperator on (observation, action), action entering at layer 2; CrossQ's:
+                    (observation, action) at the input, BatchRenorm1d after every hidden layer
 make_exploration    actor + OrnsteinUhlenbeckProcessModule (eps annealed in closed form)
 make_collector      FusedCollector: actor + OU + env control step, one compiled call per step
-make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty) or, with agent=td3, TD3Loss
-                    (twin critics, target-policy smoothing), a TD(0) target, + SoftUpdate (one fused lerp)
+make_loss           DDPGLoss (delayed actor and value; + pre-tanh penalty), TD3Loss (twin critics,
+                    target-policy smoothing), SACLoss or CrossQLoss (learned entropy temperature), a TD(0)
+                    target, + SoftUpdate (one fused lerp; CrossQ has no target networks)
 make_multistep      TorchRL's MultiStep postproc for n-step targets (n = 1: none, the paper's DDPG)
 make_replay_buffer  TensorDictReplayBuffer on LazyTensorStorage, storing only the loss's keys
-make_optimizers     Adam (fused kernels) for actor and critic
+make_optimizers     Adam (fused kernels) for actor and critic, and for SAC's and CrossQ's temperature
 make_agent          all of the above that learns: actor, critic, loss (compiled if asked), optimisers
 """
 
@@ -21,19 +24,36 @@ from typing import NamedTuple
 
 import torch
 from tensordict import TensorDictBase
-from tensordict.nn import TensorDictModule, TensorDictSequential
+from tensordict.nn import InteractionType, NormalParamExtractor, TensorDictModule, TensorDictSequential
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs import InitTracker, TransformedEnv
-from torchrl.modules import MLP, DdpgMlpQNet, OrnsteinUhlenbeckProcessModule, TanhModule, ValueOperator
+from torchrl.modules import (
+    MLP,
+    DdpgMlpQNet,
+    OrnsteinUhlenbeckProcessModule,
+    ProbabilisticActor,
+    TanhModule,
+    TanhNormal,
+    ValueOperator,
+)
+from torchrl.modules.models.batchrenorm import BatchRenorm1d
 from torchrl.modules.models.models import ddpg_init_last_layer
-from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss, ValueEstimators
+from torchrl.objectives import CrossQLoss, DDPGLoss, SACLoss, SoftUpdate, TD3Loss, ValueEstimators
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.ships.mariner import DELTA_MAX
 from vessel_env.task.env import ShipPathEnv
 from vessel_env.training.collection import FusedCollector
-from vessel_env.training.config import AgentConfig, Config, ExplorationConfig, TD3Config
+from vessel_env.training.config import (
+    AgentConfig,
+    Config,
+    CrossQConfig,
+    ExplorationConfig,
+    SACConfig,
+    TD3Config,
+    samples_own_actions,
+)
 from vessel_env.training.overrides import AnnealedOU, CompiledReLU, FusedSoftUpdate, NStepTargets, PenalisedDDPGLoss
 
 # what the loss reads from a transition; nothing else is stored
@@ -94,6 +114,59 @@ class ScaledQNet(nn.Module):
         return self.q(self.scale(observation), action)
 
 
+class NormalisedQNet(nn.Module):
+    """CrossQ's critic Q(s, a) (Bhatt et al. 2024): observation and action at the input, TorchRL's
+    BatchRenorm1d after every hidden layer's linear map (before its ReLU)."""
+
+    def __init__(
+        self,
+        agent: CrossQConfig,
+        activation: type[nn.Module] = nn.ReLU,
+        observe_rudder: bool = False,
+        observe_previous_action: bool = False,
+    ) -> None:
+        super().__init__()
+        self.scale = ObservationScale(observation_scale(agent, observe_rudder, observe_previous_action))
+        norm = {"momentum": agent.batch_renorm_momentum, "warmup_steps": agent.batch_renorm_warmup}
+        self.q = MLP(
+            in_features=self.scale.scale.numel() + 1,
+            out_features=1,
+            num_cells=agent.critic_hidden,
+            activation_class=activation,
+            norm_class=BatchRenorm1d,
+            norm_kwargs=[{"num_features": n, **norm} for n in agent.critic_hidden],
+        )
+
+    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return self.q(self.scale(observation), action)
+
+
+class GaussianPolicyNet(nn.Module):
+    """SAC's and CrossQ's actor network: raw observation -> (loc, scale) of the pre-tanh Gaussian."""
+
+    def __init__(self, scale: list[float], agent: SACConfig, activation: type[nn.Module] = nn.ReLU) -> None:
+        super().__init__()
+        self.scale = ObservationScale(scale)
+        self.mlp = MLP(
+            in_features=len(scale), out_features=2, num_cells=agent.actor_hidden, activation_class=activation
+        )
+        self.params = NormalParamExtractor(scale_lb=agent.scale_min)  # scale: biased softplus, 1 at 0
+
+    def forward(self, observation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.params(self.mlp(self.scale(observation)))
+
+
+class MeanOf(nn.Module):
+    """The pre-tanh mean of a GaussianPolicyNet: the deterministic action before the bound map."""
+
+    def __init__(self, net: GaussianPolicyNet) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.net(observation)[0]
+
+
 def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = None) -> TransformedEnv:
     """The batched training (or evaluation) env on the configured device."""
     env_cfg = cfg.env
@@ -120,6 +193,8 @@ def make_actor(
     observe_previous_action: bool = False,
 ) -> TensorDictSequential:
     scale = observation_scale(agent, observe_rudder, observe_previous_action)
+    if samples_own_actions(agent):
+        return _make_stochastic_actor(agent, scale, action_spec, device, activation)
     mlp = MLP(in_features=len(scale), out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
     ddpg_init_last_layer(mlp, 3e-3)
     backbone = TensorDictModule(
@@ -131,9 +206,40 @@ def make_actor(
     return TensorDictSequential(backbone, bound).to(device)
 
 
+def _make_stochastic_actor(agent: SACConfig, scale: list[float], action_spec, device, activation) -> ProbabilisticActor:
+    """SAC's actor (TorchRL's `sota-implementations/sac`): a TanhNormal onto the action bounds; its
+    deterministic action (evaluation, export) is the bound map of tanh(loc)."""
+    low, high = (torch.as_tensor(b, device=device) for b in (action_spec.space.low, action_spec.space.high))
+    module = TensorDictModule(
+        GaussianPolicyNet(scale, agent, activation), in_keys=["observation"], out_keys=["loc", "scale"]
+    )
+    return ProbabilisticActor(
+        module,
+        in_keys=["loc", "scale"],
+        spec=action_spec,
+        distribution_class=TanhNormal,
+        distribution_kwargs={"low": low, "high": high, "tanh_loc": False},
+        default_interaction_type=InteractionType.DETERMINISTIC,
+        return_log_prob=False,
+    ).to(device)
+
+
+def policy_net(actor: TensorDictSequential) -> GaussianPolicyNet:
+    """A stochastic actor's network, observation -> (loc, scale)."""
+    return actor.module[0].module
+
+
 def actor_backbone(actor: TensorDictSequential) -> nn.Module:
-    """The actor's plain module from raw observation to the pre-tanh output (scale -> MLP)."""
+    """The actor's plain module from raw observation to the pre-tanh deterministic action (scale -> MLP;
+    for a stochastic actor the Gaussian's mean)."""
+    if isinstance(actor, ProbabilisticActor):
+        return MeanOf(policy_net(actor))
     return actor[0].module
+
+
+def observation_size(backbone: nn.Module) -> int:
+    """How many observation entries a network reads (its ObservationScale's)."""
+    return next(m for m in backbone.modules() if isinstance(m, ObservationScale)).scale.numel()
 
 
 def make_critic(
@@ -143,7 +249,8 @@ def make_critic(
     observe_rudder: bool = False,
     observe_previous_action: bool = False,
 ) -> ValueOperator:
-    q = ScaledQNet(agent, activation, observe_rudder, observe_previous_action)
+    net = NormalisedQNet if isinstance(agent, CrossQConfig) else ScaledQNet
+    q = net(agent, activation, observe_rudder, observe_previous_action)
     return ValueOperator(q, in_keys=["observation", "action"]).to(device)
 
 
@@ -171,13 +278,27 @@ def make_exploration(
     return TensorDictSequential(actor, ou), ou
 
 
-def make_collector(env, actor: TensorDictSequential, ou: OrnsteinUhlenbeckProcessModule, cfg: Config) -> FusedCollector:
-    """One episode of every ship per call, compiled with the env (`env.compile`)."""
-    return FusedCollector(env, actor_backbone(actor), env.action_spec_unbatched, ou, compile=cfg.env.compile)
+def make_collector(
+    env, actor: TensorDictSequential, ou: OrnsteinUhlenbeckProcessModule | None, cfg: Config
+) -> FusedCollector:
+    """One episode of every ship per call, compiled with the env (`env.compile`): the actor with OU
+    noise, or (`ou` None) a stochastic actor's own samples."""
+    net = policy_net(actor) if ou is None else actor_backbone(actor)
+    return FusedCollector(env, net, env.action_spec_unbatched, ou, compile=cfg.env.compile)
 
 
-def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss | TD3Loss, SoftUpdate]:
-    """The agent's TorchRL loss with a TD(0) target on the (n-step) batch, and its soft target update."""
+def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss | TD3Loss, SoftUpdate | None]:
+    """The agent's TorchRL loss with a TD(0) target on the (n-step) batch, and its soft target update
+    (None for CrossQ, which has no target networks)."""
+    if isinstance(agent, SACConfig):
+        entropy = "auto" if agent.target_entropy is None else agent.target_entropy
+        kwargs = dict(num_qvalue_nets=2, loss_function="l2", alpha_init=agent.alpha_init, target_entropy=entropy)
+        if isinstance(agent, CrossQConfig):
+            loss = CrossQLoss(actor, critic, action_spec=action_spec, **kwargs)
+        else:
+            loss = SACLoss(actor, critic, action_spec=action_spec, delay_qvalue=True, **kwargs)
+        loss.make_value_estimator(ValueEstimators.TD0, gamma=agent.gamma)
+        return loss, (None if isinstance(agent, CrossQConfig) else FusedSoftUpdate(loss, tau=agent.tau))
     if isinstance(agent, TD3Config):
         limit = float(action_spec.space.high.abs().max())  # the noise settings are fractions of the rudder limit
         loss = TD3Loss(
@@ -210,7 +331,7 @@ def make_multistep(agent: AgentConfig) -> NStepTargets | None:
 
 
 def critic_objective(loss_td: TensorDictBase) -> torch.Tensor:
-    """The critic's loss: DDPGLoss's `loss_value`, TD3Loss's `loss_qvalue` (both twin critics)."""
+    """The critic's loss: DDPGLoss's `loss_value`, the others' `loss_qvalue` (twin critics)."""
     value = loss_td.get("loss_value", None)
     return value if value is not None else loss_td["loss_qvalue"]
 
@@ -222,29 +343,44 @@ def ddpg_objective(loss_td: TensorDictBase) -> torch.Tensor:
     former: summing every key would add sum(Q) to the critic's objective.
     """
     objective = loss_td["loss_actor"] + critic_objective(loss_td)
-    penalty = loss_td.get("loss_preactivation", None)
-    return objective if penalty is None else objective + penalty
+    for extra in ("loss_preactivation", "loss_alpha"):  # DDPG's pre-tanh penalty, SAC's temperature loss
+        term = loss_td.get(extra, None)
+        objective = objective if term is None else objective + term
+    return objective
 
 
-def make_optimizers(loss: DDPGLoss | TD3Loss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam]:
+def make_optimizers(loss, agent: AgentConfig) -> tuple[torch.optim.Adam, torch.optim.Adam, torch.optim.Adam | None]:
+    """Adam for the actor, the critic(s) and, for SAC and CrossQ, log(alpha) (else None)."""
     actor_params = list(loss.actor_network_params.flatten_keys().values())
-    critic = loss.qvalue_network_params if isinstance(loss, TD3Loss) else loss.value_network_params
+    critic = loss.value_network_params if isinstance(loss, DDPGLoss) else loss.qvalue_network_params
     critic_params = list(critic.flatten_keys().values())
+    if samples_own_actions(agent):  # weights only: CrossQ's batch renorm statistics are buffers (one an integer)
+        critic_params = [p for p in critic_params if isinstance(p, nn.Parameter)]
+    betas = (getattr(agent, "adam_beta1", 0.9), 0.999)
     # fused Adam: one kernel over all parameters (the per-tensor loop costs ~5 ms per update on CPU)
+    alpha = torch.optim.Adam([loss.log_alpha], lr=agent.alpha_lr, betas=betas) if samples_own_actions(agent) else None
     return (
-        torch.optim.Adam(actor_params, lr=agent.actor_lr, fused=True),
-        torch.optim.Adam(critic_params, lr=agent.critic_lr, fused=True),
+        torch.optim.Adam(actor_params, lr=agent.actor_lr, betas=betas, fused=True),
+        torch.optim.Adam(critic_params, lr=agent.critic_lr, betas=betas, fused=True),
+        alpha,
     )
 
 
 class Agent(NamedTuple):
     actor: TensorDictSequential
     critic: ValueOperator
-    loss: PenalisedDDPGLoss | TD3Loss
+    loss: PenalisedDDPGLoss | TD3Loss | SACLoss | CrossQLoss
     loss_fn: Callable  # the loss, or its torch.compile (`train.compile_update=true`)
-    target_updater: SoftUpdate
+    target_updater: SoftUpdate | None  # None: no target networks (CrossQ)
     opt_actor: torch.optim.Adam
     opt_critic: torch.optim.Adam
+    opt_alpha: torch.optim.Adam | None  # the entropy temperature's (SAC, CrossQ)
+
+    @property
+    def optimizers(self) -> dict[str, torch.optim.Adam]:
+        """The optimisers by checkpoint name."""
+        named = {"opt_actor": self.opt_actor, "opt_critic": self.opt_critic, "opt_alpha": self.opt_alpha}
+        return {name: opt for name, opt in named.items() if opt is not None}
 
 
 def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Agent:
@@ -260,13 +396,15 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     actor = make_actor(cfg.agent, action_spec, device, activation, *observed)
     critic = make_critic(cfg.agent, device, activation, *observed)
     with torch.no_grad():
+        critic.eval()  # CrossQ's batch renorm: materialise without touching its running statistics
         critic(actor(fake_tensordict))
+        critic.train()
     loss, target_updater = make_loss(actor, critic, cfg.agent, action_spec)
     # DDPGLoss resolves its in_keys lazily on first use; resolved before compiling, the first
     # compiled call does not change a guarded attribute, so the loss compiles once, not twice, and
     # each update checks one set of guards instead of failing one first (~0.1 ms per update)
     _ = loss.in_keys
-    what = "the TD3 loss" if isinstance(loss, TD3Loss) else "the DDPG loss"
+    what = {PenalisedDDPGLoss: "the DDPG loss", TD3Loss: "the TD3 loss"}.get(type(loss), f"the {type(loss).__name__}")
     loss_fn = compile_or_eager(loss, what) if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 

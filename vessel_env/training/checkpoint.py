@@ -11,7 +11,7 @@ import torch
 from torch import nn
 
 from vessel_env.task.env import OBSERVATION_NAMES, PREVIOUS_ACTION_OBSERVATION, RUDDER_OBSERVATION
-from vessel_env.training.builders import actor_backbone
+from vessel_env.training.builders import actor_backbone, observation_size
 
 
 def save_atomic(state: dict, path: Path) -> Path:
@@ -86,7 +86,8 @@ INPUT_UNITS = ("m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge per
 
 
 class BoundedPolicy(nn.Module):
-    """The actor as a plain module: raw observation (..., 6 or 7) -> rudder command (..., 1) in rad."""
+    """The actor as a plain module: raw observation (..., 6 or 7) -> rudder command (..., 1) in rad (a
+    stochastic actor's deterministic action: the bound map of tanh of its Gaussian's mean)."""
 
     def __init__(self, backbone: nn.Module, low: torch.Tensor, high: torch.Tensor) -> None:
         super().__init__()
@@ -120,7 +121,7 @@ def export_actor(
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     backbone = actor_backbone(actor)
-    n_obs = backbone[0].scale.numel()  # the ObservationScale in front of the MLP
+    n_obs = observation_size(backbone)
     if fields is None:
         fields = OBSERVATION_NAMES + ((RUDDER_OBSERVATION,) if n_obs == len(OBSERVATION_NAMES) + 1 else ())
     if len(fields) != n_obs:

@@ -96,13 +96,36 @@ def _explore(
     return action, noise, noise_steps + 1
 
 
+def _sample(
+    net: nn.Module,
+    low: float,
+    high: float,
+    observation: Tensor,
+    is_init: Tensor,
+    prev_noise: Tensor,
+    noise_steps: Tensor,
+    eps: Tensor,
+    gaussian: Tensor,
+) -> tuple[Tensor, Tensor, Tensor]:
+    """A stochastic actor's sample with TorchRL's TanhNormal formulas (`_explore`'s signature; the OU
+    arguments are unused): loc + scale * gaussian, then its safe tanh, then the affine map onto the bounds."""
+    loc, scale = net(observation)
+    squashed = torch.tanh(loc + scale * gaussian)
+    lim = 1.0 - torch.finfo(squashed.dtype).resolution  # SafeTanhTransform's clamp
+    action = (high + low) / 2 + (high - low) / 2 * squashed.clamp(-lim, lim)
+    return action, gaussian, noise_steps + 1
+
+
 class FusedCollector:
-    """One episode of every ship per `collect()` call, exploring with `actor` + `ou`.
+    """One episode of every ship per `collect()` call, exploring with `actor` + `ou`, or by sampling a
+    stochastic actor (`ou` None).
 
     Args:
         env: the training env (a `ShipPathEnv`, or a TransformedEnv around one).
         backbone: the actor's plain module from observation to the pre-tanh output
-            (`builders.actor_backbone`); the TanhModule's map onto `action_spec` is applied here.
+            (`builders.actor_backbone`), the TanhModule's map onto `action_spec` applied here; with `ou`
+            None the stochastic actor's network, observation -> (loc, scale) (`builders.policy_net`),
+            sampled as TorchRL's TanhNormal onto `action_spec` with a standard normal per step and ship.
         action_spec: the env's bounded action spec.
         ou: TorchRL's OU module; its state (eps) is read at every call, so `ou.step()` anneals here.
         compile: compile the exploration policy (the env step follows the env's own `env.compile`).
@@ -113,7 +136,7 @@ class FusedCollector:
         env: EnvBase,
         backbone: nn.Module,
         action_spec,
-        ou: OrnsteinUhlenbeckProcessModule,
+        ou: OrnsteinUhlenbeckProcessModule | None,
         *,
         compile: bool,
     ) -> None:
@@ -124,7 +147,10 @@ class FusedCollector:
         self.steps = base.env_cfg.steps_per_episode
         self.ou = ou
         low, high = (float(b.reshape(-1)[0]) for b in (action_spec.space.low, action_spec.space.high))
-        explore = partial(_explore, backbone, low, high, OUConstants.of(ou))
+        if ou is None:
+            explore, self._eps = partial(_sample, backbone, low, high), torch.zeros((), device=base.device)
+        else:
+            explore = partial(_explore, backbone, low, high, OUConstants.of(ou))
         # two compiled calls per step: the exploration policy, and the env's own control step (compiled
         # with `env.compile` by `compiled_control_step`, shared with the evaluation env)
         self._explore = compile_or_eager(explore, "the exploration policy", dynamic=False) if compile else explore
@@ -166,7 +192,8 @@ class FusedCollector:
         observation, state, is_init, noise, noise_steps = self._start()
         out = {key: [] for key in COLLECTED_KEYS}
         for _ in range(self.steps):
-            gaussian = torch.randn_like(noise)  # as the OU module's randn_like, same generator and order
+            # as the OU module's randn_like (or TanhNormal's rsample), same generator and order
+            gaussian = torch.randn_like(noise)
             action, noise, noise_steps, step = self._step(observation, is_init, noise, noise_steps, gaussian, state)
             terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
             done = terminated | truncated
@@ -195,7 +222,8 @@ class FusedCollector:
         return TensorDict(batch, batch_size=(*B, self.steps), device=env.device)
 
     def _step(self, observation, is_init, noise, noise_steps, gaussian, state: CarriedState):
-        action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, self.ou.eps, gaussian)
+        eps = self._eps if self.ou is None else self.ou.eps
+        action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, eps, gaussian)
         step = self._control_step(state.ship, action.squeeze(-1), *state.step_args)
         return action, noise, noise_steps, step
 

@@ -10,7 +10,8 @@ batch 64, Ornstein-Uhlenbeck exploration.
 from __future__ import annotations
 
 import importlib.util
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from enum import Enum
 from typing import Any
 
 import torch
@@ -28,6 +29,7 @@ from vessel_env.task.config import (
     SSEConfig,
     VesselConfig,
     VesselName,
+    _enum,
     _require,
     _require_finite,
     check_current_below_ship_speed,
@@ -43,7 +45,7 @@ class AgentConfig:
     critic_hidden: list[int] = field(default_factory=lambda: [400, 300])  # action enters at the 2nd layer
     actor_lr: float = 1e-4
     critic_lr: float = 1e-3
-    tau: float = 1e-3  # soft target update rate
+    tau: float | None = 1e-3  # soft target update rate (None only for agent=crossq, which has no targets)
     gamma: float = 0.99  # discount per control step
     batch_size: int = 64
     # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With tau = 1e-3
@@ -65,9 +67,10 @@ class AgentConfig:
 
     def __post_init__(self) -> None:
         _require_finite(self, "agent")
-        for key in ("actor_lr", "critic_lr", "tau"):
+        for key in ("actor_lr", "critic_lr"):
             _require(getattr(self, key) > 0, f"agent.{key}", "must be > 0", getattr(self, key))
-        _require(self.tau <= 1, "agent.tau", "must be <= 1", self.tau)
+        _require(self.tau is not None, "agent.tau", "must be set (the soft target update rate)", self.tau)
+        _require(0 < self.tau <= 1, "agent.tau", "must be in (0, 1]", self.tau)
         _require(
             self.preactivation_penalty >= 0, "agent.preactivation_penalty", "must be >= 0", self.preactivation_penalty
         )
@@ -113,9 +116,102 @@ class TD3Config(AgentConfig):
 
 
 @dataclass
-class ExplorationConfig:
-    """Ornstein-Uhlenbeck noise on the rudder command, reset with each episode."""
+class SACConfig(AgentConfig):
+    """`agent=sac`: soft actor-critic (Haarnoja et al. 2018, the v2 without a state-value network)
+    through TorchRL's SACLoss: a ProbabilisticActor with a TanhNormal onto the rudder limits, twin
+    critics and their soft-updated targets, and the entropy temperature alpha learned towards
+    `target_entropy`. Explores by sampling its own policy (`exploration=auto` or `policy`); evaluates
+    and exports the distribution's deterministic action, the rudder limit times tanh of the mean.
+    The defaults are TorchRL's `sota-implementations/sac` settings (lr 3e-4, tau 5e-3) on this
+    project's batch, n-step targets and updates per frame."""
 
+    actor_lr: float = 3e-4
+    critic_lr: float = 3e-4
+    tau: float | None = 5e-3
+    alpha_init: float = 1.0  # the entropy temperature at the start
+    alpha_lr: float = 3e-4  # Adam on log(alpha)
+    # the entropy the temperature steers to; None: TorchRL's "auto", minus the action's dimension (-1)
+    target_entropy: float | None = None
+    scale_min: float = 1e-4  # lower bound of the Gaussian's std (pre-tanh), TorchRL's NormalParamExtractor's
+    policy_delay: int = 1  # critic updates per actor (and temperature, and target) update
+    preactivation_penalty: float = 0.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for key in ("alpha_init", "alpha_lr", "scale_min"):
+            _require(getattr(self, key) > 0, f"agent.{key}", "must be > 0", getattr(self, key))
+        _require(self.policy_delay >= 1, "agent.policy_delay", "must be >= 1", self.policy_delay)
+        _require(
+            self.preactivation_penalty == 0,
+            "agent.preactivation_penalty",
+            f"is DDPG's (agent=ddpg, agent=paper); {self.loss_name} has none, so it must be 0 here",
+            self.preactivation_penalty,
+        )
+
+    loss_name = "SACLoss"
+
+
+@dataclass
+class CrossQConfig(SACConfig):
+    """`agent=crossq`: CrossQ (Bhatt et al., ICLR 2024) through TorchRL's CrossQLoss: SAC without target
+    networks, the critic normalising the current and the next state-action batch together with
+    TorchRL's BatchRenorm1d after every hidden layer (the action joins the observation at the input),
+    and the actor updated once every `policy_delay` critic updates. The defaults are the paper's
+    (lr 1e-3, Adam beta1 0.5, policy delay 3) on this project's networks and batch; the actor has no
+    normalisation (ours: the fused collection and the export stay plain)."""
+
+    actor_lr: float = 1e-3
+    critic_lr: float = 1e-3
+    alpha_lr: float = 1e-3
+    tau: float | None = None  # no target networks
+    policy_delay: int = 3
+    adam_beta1: float = 0.5
+    batch_renorm_momentum: float = 0.01
+    # updates before BatchRenorm1d's running statistics take over from the batch's (plain batch norm before)
+    batch_renorm_warmup: int = 10_000
+
+    loss_name = "CrossQLoss"
+
+    def __post_init__(self) -> None:
+        if self.tau is not None:
+            raise ValueError(f"agent.tau does not apply to agent=crossq (it has no target networks), got {self.tau!r}")
+        self.tau = 1.0  # checked by the parent, then cleared: nothing soft-updates
+        try:
+            super().__post_init__()
+        finally:
+            self.tau = None
+        _require(0 <= self.adam_beta1 < 1, "agent.adam_beta1", "must be in [0, 1)", self.adam_beta1)
+        _require(
+            0 < self.batch_renorm_momentum <= 1,
+            "agent.batch_renorm_momentum",
+            "must be in (0, 1]",
+            self.batch_renorm_momentum,
+        )
+        _require(self.batch_renorm_warmup >= 0, "agent.batch_renorm_warmup", "must be >= 0", self.batch_renorm_warmup)
+
+
+def samples_own_actions(agent: AgentConfig) -> bool:
+    """Whether the agent explores by sampling its own stochastic policy (SAC, CrossQ), not with OU noise."""
+    return isinstance(agent, SACConfig)
+
+
+def agent_name(agent: AgentConfig) -> str:
+    """The agent's algorithm: ddpg (agent=ddpg and agent=paper), td3, sac or crossq."""
+    return {CrossQConfig: "crossq", SACConfig: "sac", TD3Config: "td3"}.get(type(agent), "ddpg")
+
+
+class ExplorationKind(Enum):
+    auto = "auto"  # the agent's own: OU noise for DDPG and TD3, the policy's sampling for SAC and CrossQ
+    ou = "ou"  # Ornstein-Uhlenbeck noise on the deterministic actor's command
+    policy = "policy"  # sampling the stochastic policy (SAC, CrossQ)
+
+
+@dataclass
+class ExplorationConfig:
+    """Ornstein-Uhlenbeck noise on the rudder command, reset with each episode (DDPG, TD3); SAC and
+    CrossQ explore by sampling their own policy and take none of these keys."""
+
+    kind: ExplorationKind = ExplorationKind.auto
     theta: float = 0.15  # 1/s, mean reversion
     sigma: float = 0.2  # rad/sqrt(s); stationary std sigma / sqrt(2 theta) ~ 21 deg of rudder
     dt: float = 1.0  # s, the control interval
@@ -126,6 +222,7 @@ class ExplorationConfig:
     annealing_frames: int | None = None
 
     def __post_init__(self) -> None:
+        self.kind = _enum("exploration.kind", ExplorationKind, self.kind)
         _require_finite(self, "exploration")
         _require(self.theta > 0, "exploration.theta", "must be > 0", self.theta)
         _require(self.sigma >= 0, "exploration.sigma", "must be >= 0", self.sigma)
@@ -272,7 +369,11 @@ def register_configs() -> None:
     cs.store(group="agent", name="ddpg", node=AgentConfig)
     cs.store(group="agent", name="paper", node=paper_agent())
     cs.store(group="agent", name="td3", node=TD3Config)
-    cs.store(group="exploration", name="ou", node=ExplorationConfig)
+    cs.store(group="agent", name="sac", node=SACConfig)
+    cs.store(group="agent", name="crossq", node=CrossQConfig)
+    cs.store(group="exploration", name="auto", node=ExplorationConfig)
+    cs.store(group="exploration", name="ou", node=ExplorationConfig(kind=ExplorationKind.ou))
+    cs.store(group="exploration", name="policy", node=ExplorationConfig(kind=ExplorationKind.policy))
     cs.store(group="train", name="default", node=TrainConfig)
     cs.store(group="eval", name="default", node=EvalConfig)
     cs.store(group="logger", name="default", node=LoggerConfig)
@@ -292,6 +393,7 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
         unknown = _leaf_keys(OmegaConf.to_container(cfg)) - structured
         if unknown:
             raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
+    check_exploration(obj.agent, obj.exploration)
     mariner = obj.vessel.name == VesselName.mariner
     _require(
         mariner or obj.env.U0 == EnvConfig().U0,
@@ -302,6 +404,28 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
     check_current_below_ship_speed(obj.env, obj.current, None if mariner else obj.vessel.nominal_speed(obj.env.U0))
     obj.guidance.los_config(obj.vessel.name.value, path_key(obj.env.path))  # a tuned entry exists, gains valid
     return obj
+
+
+def check_exploration(agent: AgentConfig, exploration: ExplorationConfig) -> None:
+    """The exploration fits the agent: OU noise for a deterministic actor, the policy's own sampling for
+    a stochastic one; `auto` picks it. A stochastic agent takes no OU key."""
+    name, own = agent_name(agent), samples_own_actions(agent)
+    if exploration.kind == ExplorationKind.ou and own:
+        raise ValueError(
+            f"agent={name} explores by sampling its own policy; exploration=ou (OU noise) does not apply to it: "
+            "use exploration=auto or exploration=policy"
+        )
+    if exploration.kind == ExplorationKind.policy and not own:
+        raise ValueError(
+            f"agent={name} has a deterministic actor with nothing to sample; exploration=policy does not apply to "
+            "it: use exploration=auto or exploration=ou"
+        )
+    if own:
+        default = ExplorationConfig(kind=exploration.kind)
+        changed = [f.name for f in fields(exploration) if getattr(exploration, f.name) != getattr(default, f.name)]
+        if changed:
+            keys = ", ".join(f"exploration.{key}" for key in changed)
+            raise ValueError(f"{keys}: OU noise settings, which do not apply to agent={name} (it samples its policy)")
 
 
 def frames_per_iteration(cfg: Config) -> int:

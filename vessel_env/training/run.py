@@ -28,7 +28,7 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from vessel_env.training.checkpoint import save_atomic
-from vessel_env.training.config import Config
+from vessel_env.training.config import Config, samples_own_actions
 
 METRIC_FIELDS = (
     "kind",
@@ -188,15 +188,24 @@ class StopSignals:
         )
 
 
+def metric_fields(cfg: Config) -> tuple[str, ...]:
+    """metrics.csv's columns: METRIC_FIELDS, and after q_mean the entropy temperature and the policy's
+    entropy for the agents that learn one (SAC, CrossQ; they have no q_mean)."""
+    if not samples_own_actions(cfg.agent):
+        return METRIC_FIELDS
+    at = METRIC_FIELDS.index("q_mean") + 1
+    return (*METRIC_FIELDS[:at], "alpha", "entropy", *METRIC_FIELDS[at:])
+
+
 class MetricsCSV:
     """metrics.csv: one row per iteration ("train") and per evaluation ("eval"); each new row also goes
     to a TorchRL logger when one is given (scalars named "<kind>/<field>", step = frames)."""
 
-    def __init__(self, path: Path, rows: list[dict], tracker=None) -> None:
+    def __init__(self, path: Path, rows: list[dict], tracker=None, fields: tuple[str, ...] = METRIC_FIELDS) -> None:
         self.rows = rows  # the run state's list: a checkpoint holds every row written
         self.tracker = tracker
         self._file = path.open("w", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=METRIC_FIELDS, extrasaction="ignore")
+        self._writer = csv.DictWriter(self._file, fieldnames=fields, extrasaction="ignore")
         self._writer.writeheader()
         for row in self.rows:
             self._writer.writerow(row)
@@ -342,7 +351,7 @@ class RunDirectory:
             tracker = get_logger(
                 self.cfg.logger.backend, logger_name=str(self.path / "logs"), experiment_name=self.path.name
             )
-        self.metrics = MetricsCSV(self.path / "metrics.csv", rows, tracker)
+        self.metrics = MetricsCSV(self.path / "metrics.csv", rows, tracker, metric_fields(self.cfg))
         return self.metrics
 
     def checkpoint(self, state: RunState) -> Path:

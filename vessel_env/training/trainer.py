@@ -43,7 +43,13 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.checkpoint import export_actor, init_from_run, load_checkpoint
-from vessel_env.training.config import Config, annealing_frames, to_config, updates_per_iteration
+from vessel_env.training.config import (
+    Config,
+    annealing_frames,
+    samples_own_actions,
+    to_config,
+    updates_per_iteration,
+)
 from vessel_env.training.run import (
     RunDirectory,
     RunState,
@@ -74,12 +80,17 @@ def train(
         _set_up_torch(cfg)
         env, eval_env = make_env(cfg), make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
         agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
-        frames = annealing_frames(cfg)
-        exploration, ou = make_exploration(agent.actor, cfg.exploration, env.action_spec_unbatched, frames)
+        modules = dict(loss=agent.loss)
+        ou = None  # a stochastic actor explores by sampling itself (SAC, CrossQ)
+        if not samples_own_actions(cfg.agent):
+            frames = annealing_frames(cfg)
+            modules["exploration"], ou = make_exploration(
+                agent.actor, cfg.exploration, env.action_spec_unbatched, frames
+            )
+        modules |= agent.optimizers
         buffer_rng = torch.Generator().manual_seed(cfg.train.seed)
         buffer = make_replay_buffer(cfg.train.buffer_size, cfg.train.device, buffer_rng)
         collector, postproc = make_collector(env, agent.actor, ou, cfg), make_multistep(cfg.agent)
-        modules = dict(loss=agent.loss, exploration=exploration, opt_actor=agent.opt_actor, opt_critic=agent.opt_critic)
         state = RunState(modules, buffer, buffer_rng, env.base_env.rng)
         if resume is not None:
             state.load_state_dict(resume)
@@ -107,12 +118,12 @@ def train(
                 batch = postproc(batch) if postproc is not None else batch
                 buffer.extend(batch.select(*replay_keys).reshape(-1))
             progress.iteration, progress.frames = progress.iteration + 1, progress.frames + batch.numel()
-            ou.step(batch.numel())  # anneal the OU noise
+            if ou is not None:
+                ou.step(batch.numel())  # anneal the OU noise
             if not update_warm:  # after the first collection (a resumed run: its first here), the buffer has data
                 update_warm = _compile_update(agent, buffer, buffer_rng, cfg, run, clock)
             with clock("updates"):
-                updaters = agent.target_updater, agent.opt_actor, agent.opt_critic
-                losses = _update(agent.loss_fn, *updaters, buffer, n_updates, cfg, progress)
+                losses = _update(agent.loss_fn, agent, buffer, n_updates, cfg, progress)
             progress.wall_time_s = time.perf_counter() - t_start
             train_return = float(_step_rewards(batch).sum(-2).mean())
             metrics.write({"kind": "train", **progress.row(), **losses, "train_return": train_return})
@@ -236,9 +247,14 @@ def _warm_up_update(agent, buffer, buffer_rng: torch.Generator, batch_size: int,
     """
     rng, torch_rng = buffer_rng.get_state(), torch.get_rng_state()  # TD3's loss draws its smoothing noise
     batch = buffer.sample(batch_size=2 * batch_size).to(device).split(batch_size)[0]
+    training = [m.training for m in agent.loss.modules()]  # CrossQ's batch renorm: its statistics stay
+    running = {k: v.clone() for k, v in agent.loss.state_dict().items()}
     ddpg_objective(agent.loss_fn(batch)).backward()
-    for opt in (agent.opt_actor, agent.opt_critic):
+    for opt in agent.optimizers.values():
         opt.zero_grad(set_to_none=True)
+    agent.loss.load_state_dict(running)
+    for module, mode in zip(agent.loss.modules(), training, strict=True):
+        module.train(mode)
     buffer_rng.set_state(rng)
     torch.set_rng_state(torch_rng)
 
@@ -252,16 +268,26 @@ def _step_rewards(batch) -> torch.Tensor:
 SAMPLE_CHUNK = 100  # updates whose replay batches are drawn at once
 
 
-def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Config, progress) -> dict:
-    """`n` actor-critic updates; raises on a non-finite loss (no checkpoint is written).
+def _update(loss, agent, buffer, n: int, cfg: Config, progress) -> dict:
+    """`n` actor-critic updates with `loss` (the agent's loss or its compiled form); raises on a
+    non-finite loss (no checkpoint is written).
 
-    Every update steps the critic; the actor and the target networks step on every update for DDPG
-    and on one in `agent.policy_delay` for TD3 (counted over the run, so a resumed run keeps the
-    rhythm). Nothing is read back to the host inside the loop: the losses of every update are kept
-    on the device and checked once at the end, which names the first update that went non-finite.
+    Every update steps the critic; the actor, the temperature (SAC, CrossQ) and the target networks
+    step on every update for DDPG and on one in `agent.policy_delay` for the others (counted over the
+    run, so a resumed run keeps the rhythm). Nothing is read back to the host inside the loop: the
+    losses of every update are kept on the device and checked once at the end, which names the first
+    update that went non-finite.
     """
     batch_size, delay = cfg.agent.batch_size, getattr(cfg.agent, "policy_delay", 1)
-    stats = torch.empty(n, 4, device=cfg.train.device)  # objective, loss_actor, loss_value, mean Q
+    target_updater, opt_actor, opt_critic, opt_alpha = (
+        agent.target_updater,
+        agent.opt_actor,
+        agent.opt_critic,
+        agent.opt_alpha,
+    )
+    # objective, loss_actor, loss_value, then mean Q (DDPG, TD3) or the temperature and entropy (SAC, CrossQ)
+    diagnostics = ("alpha", "entropy") if opt_alpha is not None else ("q_mean",)
+    stats = torch.empty(n, 3 + len(diagnostics), device=cfg.train.device)
     for i in range(n):
         if i % SAMPLE_CHUNK == 0:
             # the batches of the next SAMPLE_CHUNK updates in one draw (each is still an i.i.d.
@@ -274,14 +300,19 @@ def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Co
         objective = ddpg_objective(loss_td) if update_actor else critic_objective(loss_td)
         opt_actor.zero_grad(set_to_none=True)
         opt_critic.zero_grad(set_to_none=True)
+        if opt_alpha is not None:
+            opt_alpha.zero_grad(set_to_none=True)
         objective.backward()
         opt_critic.step()
         if update_actor:
             opt_actor.step()
-            target_updater.step()
+            if opt_alpha is not None:
+                opt_alpha.step()
+            if target_updater is not None:
+                target_updater.step()
         with torch.no_grad():
-            q_mean = loss_td["pred_value"].mean()
-            stats[i] = torch.stack([objective, loss_td["loss_actor"], critic_objective(loss_td), q_mean])
+            extra = [loss_td[k] for k in diagnostics] if opt_alpha is not None else [loss_td["pred_value"].mean()]
+            stats[i] = torch.stack([objective, loss_td["loss_actor"], critic_objective(loss_td), *extra])
     finite = torch.isfinite(stats).all(-1)
     if not bool(finite.all()):
         first = int((~finite).nonzero()[0])
@@ -292,7 +323,7 @@ def _update(loss, target_updater, opt_actor, opt_critic, buffer, n: int, cfg: Co
         )
     progress.updates += n
     means = stats[:, 1:].mean(0).tolist()
-    return dict(zip(("loss_actor", "loss_value", "q_mean"), means, strict=True)) if n else {}
+    return dict(zip(("loss_actor", "loss_value", *diagnostics), means, strict=True)) if n else {}
 
 
 def evaluate(
