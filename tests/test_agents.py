@@ -1,4 +1,5 @@
-"""The agent group: agent=ddpg (the default), agent=paper and agent=td3 through the whole pipeline."""
+"""The agent group: agent=ddpg (the default), agent=paper, agent=td3, agent=sac and agent=crossq through
+the whole pipeline."""
 
 from __future__ import annotations
 
@@ -9,14 +10,20 @@ import pytest
 import torch
 from hydra.errors import ConfigCompositionException
 from interrupting import signal_at
+from tensordict import TensorDict
 from test_training import TINY, compose_cfg, read_metrics
-from torchrl.objectives import TD3Loss
+from torchrl.collectors import Collector
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.objectives import CrossQLoss, SACLoss, TD3Loss
 
 from vessel_env.compiling import CompileFallbackWarning
+from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs
+from vessel_env.study.scenarios import ScenarioConfig
 from vessel_env.training import trainer as trainer_module
-from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_env, make_replay_buffer
-from vessel_env.training.checkpoint import load_actor
-from vessel_env.training.config import TD3Config, to_config
+from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector, make_env, make_replay_buffer
+from vessel_env.training.checkpoint import export_actor, load_actor
+from vessel_env.training.collection import COLLECTED_KEYS
+from vessel_env.training.config import CrossQConfig, ExplorationKind, SACConfig, TD3Config, to_config
 from vessel_env.training.run import Progress, TrainingInterrupted
 from vessel_env.training.trainer import train
 
@@ -94,3 +101,127 @@ def test_td3_trains_compiled_resumes_exactly_and_exports(tmp_path):
     actor = load_actor(tmp_path / "full" / "actor")
     command = actor(torch.zeros(3, 6))
     assert command.shape == (3, 1) and (command.abs() <= 0.6981318).all()
+
+
+STOCHASTIC = ("sac", "crossq")
+
+
+def test_sac_and_crossq_compose_with_their_own_keys_and_refuse_others():
+    sac = to_config(compose_cfg(["agent=sac"]))
+    assert isinstance(sac.agent, SACConfig) and sac.exploration.kind == ExplorationKind.auto
+    assert (sac.agent.actor_lr, sac.agent.tau, sac.agent.alpha_init, sac.agent.policy_delay) == (3e-4, 5e-3, 1.0, 1)
+    crossq = to_config(compose_cfg(["agent=crossq", "agent.batch_renorm_warmup=50"])).agent
+    assert isinstance(crossq, CrossQConfig) and crossq.tau is None
+    assert (crossq.policy_delay, crossq.adam_beta1, crossq.batch_renorm_warmup) == (3, 0.5, 50)
+    for agent, key in (("ddpg", "alpha_init"), ("sac", "batch_renorm_warmup"), ("sac", "policy_noise")):
+        with pytest.raises(ConfigCompositionException, match=rf"agent\.{key}"):
+            compose_cfg([f"agent={agent}", f"agent.{key}=0.5"])
+
+
+@pytest.mark.parametrize(
+    ("overrides", "match"),
+    [
+        (["agent=sac", "agent.alpha_init=0"], "agent.alpha_init must be > 0"),
+        (["agent=sac", "agent.target_entropy=nan"], "agent.target_entropy must be finite"),
+        (["agent=sac", "agent.preactivation_penalty=0.01"], r"agent.preactivation_penalty is DDPG's .*SACLoss"),
+        (["agent=crossq", "agent.tau=0.005"], "agent.tau does not apply to agent=crossq"),
+        (["agent=crossq", "agent.adam_beta1=1"], r"agent.adam_beta1 must be in \[0, 1\)"),
+        (["agent=crossq", "agent.policy_delay=0"], "agent.policy_delay must be >= 1"),
+        (["agent=td3", "agent.tau=0"], r"agent.tau must be in \(0, 1\]"),
+        (["agent=sac", "exploration=ou"], "agent=sac explores by sampling its own policy; exploration=ou"),
+        (["agent=crossq", "exploration.sigma=0.3"], "exploration.sigma: OU noise settings, .* agent=crossq"),
+        (["agent=ddpg", "exploration=policy"], "agent=ddpg has a deterministic actor .* exploration=policy"),
+    ],
+)
+def test_bad_agent_and_exploration_settings_are_named_before_training(overrides, match, tmp_path, monkeypatch):
+    monkeypatch.setattr(trainer_module, "make_env", lambda *a, **k: pytest.fail("an env was built"))
+    with pytest.raises(ValueError, match=match):
+        train(compose_cfg([*TINY, *overrides]), output_dir=tmp_path)
+
+
+@pytest.mark.parametrize("name", STOCHASTIC)
+def test_the_fused_collection_samples_the_policy_as_torchrls_collector_does(name):
+    """The fused collector's samples of the TanhNormal policy are TorchRL's Collector's with the
+    ProbabilisticActor in RANDOM mode (eagerly, the same numbers), through partial resets."""
+    cfg = to_config(compose_cfg([*TINY, f"agent={name}", "env.num_envs=4", "env.episode_length=40", "env.corridor=30"]))
+    torch.manual_seed(0)
+    env = make_env(cfg)
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
+    collector = Collector(
+        env,
+        agent.actor,
+        frames_per_batch=160,
+        total_frames=-1,
+        reset_at_each_iter=True,
+        exploration_type=ExplorationType.RANDOM,
+    )
+    torch.manual_seed(1)
+    env.base_env.set_seed(3)
+    reference = next(iter(collector))
+    collector.shutdown()
+    env2 = make_env(cfg)
+    torch.manual_seed(1)
+    env2.base_env.set_seed(3)
+    ours = make_collector(env2, agent.actor, None, cfg).collect()
+    assert reference["next", "terminated"].sum() > 4  # partial resets happened
+    limit = float(env.action_spec_unbatched.space.high)
+    assert ours["action"].std() > 0.1 * limit and ours["action"].abs().max() < limit  # sampled, inside the bounds
+    for key in COLLECTED_KEYS:
+        assert torch.equal(ours[key], reference[key]), key
+
+
+@pytest.mark.parametrize("name", STOCHASTIC)
+def test_stochastic_agents_export_their_deterministic_action(name, tmp_path):
+    cfg = to_config(compose_cfg([*TINY, f"agent={name}"]))
+    env = make_env(cfg)
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
+    loss = agent.loss
+    assert isinstance(loss, CrossQLoss if name == "crossq" else SACLoss) and loss.num_qvalue_nets == 2
+    assert (agent.target_updater is None) == (name == "crossq") and agent.opt_alpha is not None
+    observation = torch.randn(5, 6) * torch.tensor([30.0, 2.0, 1.0, 0.01, 0.5, 0.5])
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        expected = agent.actor(TensorDict({"observation": observation}, [5]))["action"]
+        sampled = [agent.actor(TensorDict({"observation": observation}, [5]))["action"] for _ in range(2)]
+    export_actor(agent.actor, env.action_spec_unbatched, tmp_path)
+    torch.testing.assert_close(load_actor(tmp_path)(observation), expected)
+    assert torch.equal(sampled[0], sampled[1])  # deterministic outside exploration
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", STOCHASTIC)
+def test_stochastic_agents_train_compiled_resume_exactly_and_evaluate(name, tmp_path):
+    """The compiled SAC / CrossQ update and the compiled sampling collector through a SIGTERM and
+    `train.resume`, against the same run left alone; `train.init_from`; then the exported policy in
+    the evaluation pipeline (scenarios A and B, with SSE)."""
+    run = [
+        *[o for o in TINY if not o.startswith(("env.compile", "train.compile_update", "train.iterations"))],
+        f"agent={name}",
+        "env.compile=true",
+        "train.compile_update=true",
+        "train.iterations=4",
+        "agent.updates_per_frame=0.5",
+        "train.eval_interval=2",
+        "logger=none",
+    ]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", CompileFallbackWarning)  # the losses compile: no eager fallback
+        final = train(compose_cfg(run), output_dir=tmp_path / "full")
+        with pytest.MonkeyPatch.context() as patch:
+            signal_at(patch.setattr, signal.SIGTERM, "updates", 2)
+            with pytest.raises(TrainingInterrupted):
+                train(compose_cfg(run), output_dir=tmp_path / "cut")
+        train(compose_cfg([*run, f"train.resume={tmp_path / 'cut'}"]), output_dir=tmp_path / "cut")
+    assert final["updates"] == 4 * 6
+    full, resumed = read_metrics(tmp_path / "full"), read_metrics(tmp_path / "cut")
+    assert [{**r, "wall_time_s": None} for r in resumed] == [{**r, "wall_time_s": None} for r in full]
+    trains = [r for r in full if r["kind"] == "train"]
+    assert all(0 < float(r["alpha"]) < 1.1 and r["q_mean"] == "" for r in trains)  # the temperature, no Q column
+    eager = [o for o in run if not o.startswith(("env.compile", "train.compile_update", "train.iterations"))]
+    more = train(compose_cfg([*eager, "train.iterations=1", f"train.init_from={tmp_path / 'full'}"]), tmp_path / "more")
+    assert more["updates"] == 6
+    short = ScenarioConfig(waypoints=[[0.0, 0.0], [600.0, 0.0]], start=[0.0, 40.0, 0.0], duration=20)
+    result = evaluate_runs(
+        EvaluateConfig(runs=[str(tmp_path / "full")], scenario_a=short, scenario_b=short, compile=False, rerun=False),
+        tmp_path / "eval",
+    )
+    assert any(name.startswith("DRL") for name in result["results"]["A"])

@@ -63,7 +63,7 @@ GROUPS = {
     "current": ["none", "fixed", "random"],
     "sse": ["off", "integral"],
     "agent": ["ddpg", "paper", "td3"],
-    "exploration": ["ou"],
+    "exploration": ["auto", "ou"],
     "train": ["default"],
     "eval": ["default"],
     "logger": ["default", "none"],

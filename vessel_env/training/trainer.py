@@ -151,7 +151,8 @@ def train(
 
 def _compile_env(eval_env, collector, run: RunDirectory, clock) -> None:
     """The env step and the collection step compiled before the run needs them (status lines)."""
-    run.say("compiling the env step and the collection step (actor + OU noise + env), once per process ...")
+    policy = "OU noise" if collector.ou is not None else "the policy's sampling"
+    run.say(f"compiling the env step and the collection step (actor + {policy} + env), once per process ...")
     with clock("compile"):
         _warm_up_env(eval_env)
         collector.warm_up()
