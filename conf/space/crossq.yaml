@@ -1,0 +1,14 @@
+# @package _global_
+# The search space of agent=crossq (pipelines/search.py), in Hydra's Optuna sweeper syntax:
+# interval(low, high), tag(log, interval(...)) for a log-uniform range, choice(a, b, ...).
+hydra:
+  sweeper:
+    params:
+      agent.actor_lr: tag(log, interval(1e-4, 3e-3))
+      agent.critic_lr: tag(log, interval(1e-4, 3e-3))
+      agent.alpha_init: tag(log, interval(1e-3, 1.0))
+      agent.batch_size: choice(64, 128, 256)
+      agent.n_steps: choice(1, 3, 5, 10)
+      agent.updates_per_frame: choice(0.03125, 0.0625, 0.125)
+      agent.policy_delay: choice(1, 3)
+      agent.adam_beta1: choice(0.5, 0.9)

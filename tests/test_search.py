@@ -1,0 +1,145 @@
+"""The learners' search: pipelines/search.py with Hydra's Optuna sweeper (the project's TolerantOptunaSweeper)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import optuna
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.core.utils import JobReturn, JobStatus
+from optuna.trial import TrialState
+from test_training import CONF
+
+from hydra_plugins.vessel_env_sweeper.tolerant_optuna import _TolerantImpl
+from vessel_env.study.search import (
+    SearchConfig,
+    TrialFailed,
+    check_search_space,
+    parse_search_space,
+    study_table,
+    training_config,
+)
+from vessel_env.training.config import register_configs, to_config
+
+ROOT = Path(__file__).resolve().parents[1]
+register_configs()
+ConfigStore.instance().store(name="search_base_config", node=SearchConfig)
+
+
+def _search_cfg(overrides=(), hydra: bool = True):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="search", overrides=list(overrides), return_hydra_config=hydra)
+
+
+def _groups(name: str) -> list:
+    defaults = yaml.safe_load((CONF / name).read_text())["defaults"]
+    return [d for d in defaults if isinstance(d, dict) and not any(str(k).startswith("override") for k in d)]
+
+
+def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
+    assert _groups("search.yaml")[:-1] == _groups("config.yaml") and _groups("search.yaml")[-1] == {"space": "${agent}"}
+    for agent in ("ddpg", "paper", "td3", "sac", "crossq"):
+        cfg = _search_cfg([f"agent={agent}"])
+        assert cfg.hydra.sweeper.study_name == f"{agent}_mariner_line" and cfg.hydra.sweeper.params
+        distributions, _ = parse_search_space([f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()])
+        check_search_space(distributions, cfg)  # every agent's space is valid at both ends of each range
+    trial = training_config(to_config(_search_cfg(["agent=sac"], hydra=False)), seed=101)
+    # 4000 updates at 1000 per iteration, one evaluation at the end on the search's own starts
+    assert (trial.train.seed, trial.train.iterations, trial.train.eval_interval, trial.eval.seed) == (101, 4, 4, 7)
+    assert not trial.logger.rerun
+
+
+@pytest.mark.parametrize(
+    ("params", "match"),
+    [
+        ([], r"hydra.sweeper.params is empty"),
+        (["agent.actor_lrr=interval(1e-4, 1e-3)"], r"params.agent.actor_lrr: the config has no key"),
+        (["agent.actor_lr=interval(1e-3, 1e-3)"], r"params.agent.actor_lr: empty or inverted range"),
+        (
+            ["agent.tau=tag(log, interval(1e-2, 1e-3))"],
+            r"params.agent.tau: tag\(log, interval\(1e-2, 1e-3\)\) is refused",
+        ),
+        (
+            ["agent.batch_size=choice(0, 64)"],
+            r"params.agent.batch_size: the value 0 is refused: agent.batch_size must be",
+        ),
+        (["agent.policy_delay=choice(1, 3)"], r"params.agent.policy_delay: the config has no key"),  # agent=ddpg
+    ],
+)
+def test_a_bad_search_space_is_refused_by_key(params, match):
+    cfg = _search_cfg()
+    with pytest.raises(ValueError, match=match):
+        distributions, _ = parse_search_space(params)
+        check_search_space(distributions, cfg)
+
+
+def _returned(value=None, error=None) -> JobReturn:
+    ret = JobReturn()
+    ret.status, ret._return_value = (JobStatus.FAILED, error) if error else (JobStatus.COMPLETED, value)
+    return ret
+
+
+def test_a_diverged_trial_fails_with_its_reason_and_the_study_goes_on():
+    study = optuna.create_study(direction="maximize")
+    told = [
+        _returned(error=TrialFailed("seed 101: non-finite loss at update 7")),
+        _returned(error=FloatingPointError("non-finite loss at update 3")),
+        _returned(value=float("nan")),
+        _returned(value=512.5),
+    ]
+    for ret in told:
+        _TolerantImpl._tell(study, study.ask(), ret)
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.FAIL] * 3 + [TrialState.COMPLETE]
+    assert trials[0].user_attrs["failure"] == "TrialFailed: seed 101: non-finite loss at update 7"
+    assert "FloatingPointError" in trials[1].user_attrs["failure"] and "non-finite" in trials[2].user_attrs["failure"]
+    assert study.best_value == 512.5 and "3 failed" in study_table(study)
+    with pytest.raises(KeyError):  # anything else is a bug, not a trial's outcome: the sweep stops
+        _TolerantImpl._tell(study, study.ask(), _returned(error=KeyError("agent.x")))
+    assert study.get_trials()[-1].state == TrialState.FAIL
+
+
+TINY_SEARCH = [
+    "agent=sac",
+    "env.num_envs=2",
+    "env.episode_length=40",
+    "env.compile=false",
+    "train.compile_update=false",
+    "train.buffer_size=1000",
+    "eval.num_envs=2",
+    "search.seeds=[100]",
+    "search.updates=4",
+]
+
+
+@pytest.mark.slow
+def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp_path):
+    db, sweep = tmp_path / "db" / "studies.db", tmp_path / "sweep"
+
+    def search(n_trials: int) -> str:
+        where = [
+            f"hydra.sweeper.storage=sqlite:///{db}",
+            f"hydra.sweep.dir={sweep}",
+            f"hydra.sweeper.n_trials={n_trials}",
+        ]
+        cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, *where]
+        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+        assert done.returncode == 0, done.stderr[-3000:]
+        return done.stdout + done.stderr
+
+    assert "0 trials finished, 2 to go" in search(2)
+    assert "2 trials finished, 1 to go" in search(3)  # resumed: only the missing trial
+    study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
+    trials = study.get_trials()
+    assert [t.number for t in trials] == [0, 1, 2] and all(t.state == TrialState.COMPLETE for t in trials)
+    assert len({tuple(sorted(t.params.items())) for t in trials}) == 3  # the resumed sampler proposed anew
+    for t in trials:  # job directories are numbered by trial; each records its training
+        record = json.loads((sweep / str(t.number) / "trial.json").read_text())
+        assert record["objective"] == pytest.approx(t.value) and record["seeds"] == [100]
+    assert "3 trials (3 complete, 0 failed)" in (sweep / "study.md").read_text()

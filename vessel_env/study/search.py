@@ -1,0 +1,183 @@
+"""The learners' hyperparameter search: one Optuna trial is one job of `pipelines/search.py -m`.
+
+A trial trains the configured agent on `search.seeds` (3 seeds, none of the benchmark's 0-4) for
+`search.updates` updates each and returns the mean over seeds of the final evaluation return, on
+evaluation starts drawn with `search.eval_seed` (7, the LOS tuning's seed), never the benchmark's
+and the reproduction's (2018). Hydra's Optuna sweeper (`hydra/sweeper=optuna`, with the sweeper class
+`hydra_plugins.vessel_env_sweeper.TolerantOptunaSweeper`) proposes the settings and keeps the study
+in sqlite, so a search resumes; a trial whose training diverges ends as a failed trial with its
+reason, and the study goes on.
+
+    SearchSettings     the trial's seeds, update budget and evaluation seed (`search.*`)
+    SearchConfig       the training config plus `search` (the schema of conf/search.yaml)
+    run_trial          a trial: its trainings, its objective; TrialFailed on divergence
+    parse_search_space the sweeper's params as Optuna distributions, a refused range naming its key
+    check_search_space the swept keys exist, their ranges are not empty or inverted, both ends valid
+    study_table        the markdown table of a study (docs/learners/)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig, OmegaConf, open_dict, read_write
+
+from vessel_env.task.config import _require
+from vessel_env.training.config import Config, LoggerConfig, to_config, updates_per_iteration
+
+
+@dataclass
+class SearchSettings:
+    seeds: list[int] = field(default_factory=lambda: [100, 101, 102])
+    updates: int = 4000  # updates per training; the iterations follow from agent.updates_per_frame
+    eval_seed: int = 7  # the evaluation starts of a trial (the benchmark and the reproduction use 2018)
+
+    def __post_init__(self) -> None:
+        _require(len(self.seeds) >= 1, "search.seeds", "must list at least one seed", self.seeds)
+        _require(len(set(self.seeds)) == len(self.seeds), "search.seeds", "must not repeat a seed", self.seeds)
+        _require(self.updates >= 1, "search.updates", "must be >= 1", self.updates)
+        _require(self.eval_seed != 2018, "search.eval_seed", "must not be the evaluation's seed (2018)", self.eval_seed)
+
+
+@dataclass
+class SearchConfig(Config):
+    search: SearchSettings = field(default_factory=SearchSettings)
+
+
+class TrialFailed(Exception):
+    """A trial that cannot give an objective (a training diverged); the sweeper records its reason."""
+
+
+def training_config(cfg: SearchConfig, seed: int) -> Config:
+    """One training of a trial: the trial's config on `seed`, `search.updates` updates, one evaluation
+    at the end on the search's evaluation starts, no recordings."""
+    plain = Config(**{f.name: getattr(cfg, f.name) for f in fields(Config)})
+    per_iteration = updates_per_iteration(plain)
+    upf = cfg.agent.updates_per_frame
+    _require(per_iteration >= 1, "agent.updates_per_frame", "gives no update per iteration", upf)
+    iterations = max(1, math.ceil(cfg.search.updates / per_iteration))
+    train = replace(
+        plain.train,
+        seed=seed,
+        iterations=iterations,
+        eval_interval=iterations,
+        checkpoint_interval=iterations,
+        progress=False,
+        resume=None,
+    )
+    logger = LoggerConfig(rerun=False, learning_curve=False)
+    return replace(plain, train=train, eval=replace(plain.eval, seed=cfg.search.eval_seed), logger=logger)
+
+
+def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
+    """Train every seed of the trial; the mean final evaluation return over them. Writes trial.json."""
+    from vessel_env.training.trainer import train  # the search module is imported by the sweeper process
+
+    typed = cfg if isinstance(cfg, SearchConfig) else to_config(cfg)
+    returns, record = [], {"seeds": typed.search.seeds, "returns": [], "updates": [], "wall_time_s": []}
+    for seed in typed.search.seeds:
+        try:
+            final = train(training_config(typed, seed), output_dir=out_dir / f"seed{seed}")
+        except FloatingPointError as err:  # the training diverged: the trial fails, the study goes on
+            record["failure"] = f"seed {seed}: {err}"
+            (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
+            raise TrialFailed(record["failure"]) from err
+        returns.append(final["return"])
+        for key, value in (("returns", final["return"]), ("updates", final["updates"])):
+            record[key].append(value)
+        record["wall_time_s"].append(final["wall_time_s"])
+    record["objective"] = sum(returns) / len(returns)
+    (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
+    return record["objective"]
+
+
+def parse_search_space(params: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The sweeper's `key=value` strings as Optuna distributions and fixed values (upstream's
+    `create_params_from_overrides`), one at a time, so that a range Optuna refuses names its key."""
+    from hydra_plugins.hydra_optuna_sweeper._impl import create_params_from_overrides
+
+    distributions, fixed = {}, {}
+    for param in params:
+        try:
+            dist, value = create_params_from_overrides([param])
+        except (ValueError, TypeError) as err:
+            key = param.split("=", 1)[0]
+            raise ValueError(f"hydra.sweeper.params.{key}: {param.split('=', 1)[-1]} is refused ({err})") from None
+        distributions |= dist
+        fixed |= value
+    for name in fixed:
+        distributions.pop(name, None)
+    return distributions, fixed
+
+
+def check_search_space(distributions: dict[str, Any], config: DictConfig) -> None:
+    """Refuse, naming the key, an empty search space, a key the config does not have, an empty or
+    inverted range, and a range whose ends the config's checks refuse (`to_config` on each end)."""
+    from optuna.distributions import CategoricalDistribution
+
+    if not distributions:
+        raise ValueError("hydra.sweeper.params is empty: give at least one key to search (see docs/learners.md)")
+    for key, dist in distributions.items():
+        if OmegaConf.select(config, key, default=_MISSING) is _MISSING:
+            raise ValueError(f"hydra.sweeper.params.{key}: the config has no key {key}")
+        if isinstance(dist, CategoricalDistribution):
+            ends = list(dist.choices)
+            if not ends:
+                raise ValueError(f"hydra.sweeper.params.{key}: no choices")
+        else:
+            if not dist.low < dist.high:
+                raise ValueError(f"hydra.sweeper.params.{key}: empty or inverted range [{dist.low}, {dist.high}]")
+            ends = [dist.low, dist.high]
+        for value in ends:
+            trial = config.copy()
+            with read_write(trial), open_dict(trial):
+                if "hydra" in trial:
+                    del trial["hydra"]  # as Hydra hands a job its config
+                OmegaConf.update(trial, key, value, merge=False)
+            try:
+                typed = to_config(trial)
+                training_config(typed, typed.search.seeds[0])
+            except (ValueError, KeyError, TypeError) as err:
+                raise ValueError(f"hydra.sweeper.params.{key}: the value {value!r} is refused: {err}") from None
+
+
+_MISSING = object()
+
+
+def study_table(study) -> str:
+    """A study as markdown: its best trial, then every trial (number, state, objective, parameters,
+    failure reason), best first."""
+    from optuna.trial import TrialState
+
+    trials = study.get_trials(deepcopy=False)
+    done = [t for t in trials if t.state == TrialState.COMPLETE]
+    keys = sorted({k for t in trials for k in t.params})
+    lines = [
+        f"Study `{study.study_name}`: {len(trials)} trials ({len(done)} complete, "
+        f"{sum(t.state == TrialState.FAIL for t in trials)} failed).",
+        "",
+    ]
+    if done:
+        best = max(done, key=lambda t: t.value)
+        lines += [
+            f"Best: trial {best.number}, objective {best.value:.1f}: "
+            + ", ".join(f"`{k}={_fmt(v)}`" for k, v in best.params.items()),
+            "",
+        ]
+    lines += ["| trial | state | objective | " + " | ".join(f"`{k}`" for k in keys) + " | note |"]
+    lines += ["|" + "---|" * (len(keys) + 4)]
+    order = sorted(trials, key=lambda t: (t.state != TrialState.COMPLETE, -(t.value or 0.0), t.number))
+    for t in order:
+        value = f"{t.value:.1f}" if t.value is not None else ""
+        note = t.user_attrs.get("failure", "")
+        cells = [str(t.number), t.state.name.lower(), value, *(_fmt(t.params.get(k, "")) for k in keys), note]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _fmt(value) -> str:
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
