@@ -134,12 +134,16 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
         return done.stdout + done.stderr
 
     assert "0 trials finished, 2 to go" in search(2)
-    assert "2 trials finished, 1 to go" in search(3)  # resumed: only the missing trial
+    study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
+    study.ask()  # a trial a stopped sweep left running
+    assert "3 trials finished, 1 to go" in search(4)  # resumed: the stale trial failed, only the missing one runs
     study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
     trials = study.get_trials()
-    assert [t.number for t in trials] == [0, 1, 2] and all(t.state == TrialState.COMPLETE for t in trials)
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL, TrialState.COMPLETE]
+    assert trials[2].user_attrs["failure"].startswith("interrupted")
+    trials = [t for t in trials if t.state == TrialState.COMPLETE]
     assert len({tuple(sorted(t.params.items())) for t in trials}) == 3  # the resumed sampler proposed anew
     for t in trials:  # job directories are numbered by trial; each records its training
         record = json.loads((sweep / str(t.number) / "trial.json").read_text())
         assert record["objective"] == pytest.approx(t.value) and record["seeds"] == [100]
-    assert "3 trials (3 complete, 0 failed)" in (sweep / "study.md").read_text()
+    assert "4 trials (3 complete, 1 failed)" in (sweep / "study.md").read_text()

@@ -8,7 +8,8 @@ and its loop (ask a batch of n_jobs trials, launch them, tell their values), and
   with the reason in its `failure` user attribute, and the study goes on (upstream re-raises and the
   sweep stops); any other error still stops the sweep, after telling its trial FAIL;
 - `n_trials` is the study's total: a resumed study runs only the trials it still lacks, and its
-  sampler is reseeded with `seed + finished trials`, so it does not re-propose its first points;
+  sampler is reseeded with `seed + finished trials`, so it does not re-propose its first points; a
+  trial left running by a stopped sweep is told FAIL ("interrupted"), so one sweep runs a study at a time;
 - the search space is checked before any job runs (`vessel_env.study.search.check_search_space`):
   empty, unknown keys, empty or inverted ranges, and range ends the config refuses, by key;
 - the jobs are numbered by their trials (a resumed study's jobs do not overwrite the first ones), and
@@ -68,6 +69,10 @@ class _TolerantImpl(OptunaSweeperImpl):
             directions=directions,
             load_if_exists=True,
         )
+        existing = study.get_trials(deepcopy=False)
+        for stale in (t for t in existing if t.state == TrialState.RUNNING):  # its sweep was stopped
+            optuna.Trial(study, stale._trial_id).set_user_attr("failure", "interrupted: its sweep stopped first")
+            study.tell(stale.number, state=TrialState.FAIL)
         existing = study.get_trials(deepcopy=False)
         finished = sum(t.state.is_finished() for t in existing)
         self.job_idx = len(existing)  # job numbers (the sweep's subdirectories) are the trials' numbers
