@@ -1,0 +1,206 @@
+"""The learner benchmark: agents x vessels x path kinds x seeds at one budget, side by side.
+
+    python benchmarks/learners.py --out outputs/bench_learners [--agents ddpg td3 sac crossq]
+        [--vessels mariner container tanker] [--paths line curved] [--seeds 0 1 2 3 4]
+        [--iterations 10] [--jobs 2] [--report docs/learners] [-- extra overrides]
+
+Each training is `pipelines/train.py agent=<a> vessel=<v> path=<p> train.seed=<s>` with an evaluation
+after every iteration (`train.eval_interval=1`: every 1000 updates at the default 1/16 update per
+frame, the resolution of "updates to beat LOS") and no recordings, in `<out>/<a>/<v>_<p>/seed_<s>/`,
+as its own process with one torch thread. A training whose final_metrics.json exists is not redone,
+so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core).
+
+Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
+bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above that vessel's LOS
+(the run's `los` bar: the tuned LOS, `guidance=tuned`), the updates and the wall seconds (compiling
+included) to the first evaluation above LOS (median and worst over the seeds that get there), and the
+settled |y_e| (mean over each ship's last 200 s) of the final evaluation. Writes `<out>/summary.json`,
+and with `--report DIR` DIR/benchmark.md and DIR/learning_curves.png (median and band of the
+evaluation return against updates, per agent, one panel per vessel:path).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from vessel_env.study.stats import fmt_ci, mean_ci  # noqa: E402
+
+
+def run_one(run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterations: int, extra: list[str]) -> Path:
+    if (run_dir / "final_metrics.json").exists():
+        return run_dir
+    run_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [
+        sys.executable,
+        str(ROOT / "pipelines" / "train.py"),
+        f"agent={agent}",
+        f"vessel={vessel}",
+        f"path={path}",
+        f"train.seed={seed}",
+        f"train.iterations={iterations}",
+        "train.eval_interval=1",
+        "train.progress=false",
+        "logger.rerun=false",
+        f"hydra.run.dir={run_dir}",
+        *extra,
+    ]
+    t0 = time.perf_counter()
+    with (run_dir / "stdout.log").open("w") as log:
+        subprocess.run(cmd, cwd=ROOT, env=os.environ | {"PYTHONPATH": str(ROOT)}, stdout=log, stderr=subprocess.STDOUT)
+    (run_dir / "process_wall_s.json").write_text(json.dumps({"process_wall_s": time.perf_counter() - t0}))
+    return run_dir
+
+
+def read_run(run_dir: Path) -> dict | None:
+    """The evaluations of one training (updates, wall time, return), its LOS bar and final metrics."""
+    if not (run_dir / "final_metrics.json").exists():
+        return None
+    with (run_dir / "metrics.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    los = next(float(r["return"]) for r in rows if r["kind"] == "los")
+    evals = [
+        {"updates": int(r["updates"]), "wall_time_s": float(r["wall_time_s"]), "return": float(r["return"])}
+        for r in rows
+        if r["kind"] == "eval"
+    ]
+    beats = next((e for e in evals if e["return"] > los), None)
+    final = json.loads((run_dir / "final_metrics.json").read_text())
+    return {
+        "los": los,
+        "evals": evals,
+        "final": evals[-1]["return"],
+        "best": max(e["return"] for e in evals),
+        "beats_los_updates": beats["updates"] if beats else None,
+        "beats_los_wall_s": beats["wall_time_s"] if beats else None,
+        "steady_abs_y_e": float(final["steady_abs_y_e"]),
+        "wall_time_s": float(final["wall_time_s"]),
+    }
+
+
+def cell_summary(runs: list[dict]) -> dict:
+    reached = [r for r in runs if r["beats_los_updates"] is not None]
+    to_beat = {}
+    for key in ("beats_los_updates", "beats_los_wall_s"):
+        values = [r[key] for r in reached]
+        to_beat[key] = {"median": statistics.median(values), "worst": max(values)} if values else None
+    return {
+        "seeds": len(runs),
+        "los": runs[0]["los"],
+        "final": mean_ci([r["final"] for r in runs]),
+        "best": mean_ci([r["best"] for r in runs]),
+        "final_above_los": sum(r["final"] > r["los"] for r in runs),
+        "reached_los": len(reached),
+        **to_beat,
+        "steady_abs_y_e": mean_ci([r["steady_abs_y_e"] for r in runs]),
+        "wall_time_s": statistics.median(r["wall_time_s"] for r in runs),
+    }
+
+
+def report_markdown(summary: dict, header: str) -> str:
+    lines = [
+        header,
+        "",
+        "| agent | vessel:path | final return | best return | LOS | seeds ending above LOS | "
+        "updates to beat LOS (median / worst) | s to beat LOS (median / worst) | settled abs(y_e) (m) |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for agent, cells in summary.items():
+        for cell, s in cells.items():
+            u, w = s["beats_los_updates"], s["beats_los_wall_s"]
+            upd = f"{u['median']:.0f} / {u['worst']:.0f}" if u else "never"
+            sec = f"{w['median']:.0f} / {w['worst']:.0f}" if w else "never"
+            upd += f" ({s['reached_los']} of {s['seeds']})" if u and s["reached_los"] < s["seeds"] else ""
+            lines.append(
+                f"| {agent} | {cell} | {fmt_ci(s['final'], 1)} | {fmt_ci(s['best'], 1)} | {s['los']:.1f} | "
+                f"{s['final_above_los']} of {s['seeds']} | {upd} | {sec} | {fmt_ci(s['steady_abs_y_e'], 2)} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def plot_curves(results: dict, out: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    cells = list(dict.fromkeys(c for per_agent in results.values() for c in per_agent))
+    fig, axes = plt.subplots(1, len(cells), figsize=(5 * len(cells), 4), squeeze=False)
+    for ax, cell in zip(axes[0], cells, strict=True):
+        los = None
+        for agent, per_agent in results.items():
+            runs = per_agent.get(cell, [])
+            if not runs:
+                continue
+            n = min(len(r["evals"]) for r in runs)
+            updates = np.array([e["updates"] for e in runs[0]["evals"][:n]])
+            returns = np.array([[e["return"] for e in r["evals"][:n]] for r in runs])
+            (line,) = ax.plot(updates, np.median(returns, 0), label=f"{agent} (median, {len(runs)} seeds)")
+            ax.fill_between(updates, returns.min(0), returns.max(0), color=line.get_color(), alpha=0.15)
+            los = runs[0]["los"]
+        if los is not None:
+            ax.axhline(los, color="k", ls="--", lw=1, label="LOS, tuned")
+        ax.set(title=cell, xlabel="updates", ylabel="evaluation return per ship")
+        ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("Evaluation return against updates: median, band from the worst to the best seed")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--agents", nargs="+", default=["ddpg", "td3", "sac", "crossq"])
+    parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
+    parser.add_argument("--paths", nargs="+", default=["line", "curved"])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    parser.add_argument("--iterations", type=int, default=10)
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--report", type=Path, default=None, help="write benchmark.md and the figure here")
+    parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
+    args = parser.parse_args()
+    cells = [(v, p) for v in args.vessels for p in args.paths]
+    # seed-major, so that an interrupted benchmark has every cell at a few seeds rather than a few cells
+    jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in args.agents]
+    out = args.out.resolve()
+    with ThreadPoolExecutor(args.jobs) as pool:
+        for job in jobs:
+            a, v, p, s = job
+            pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", a, v, p, s, args.iterations, args.overrides)
+    results = {a: {} for a in args.agents}
+    for a, v, p, s in jobs:
+        run = read_run(out / a / f"{v}_{p}" / f"seed_{s}")
+        if run is not None:
+            results[a].setdefault(f"{v}:{p}", []).append(run)
+        else:
+            print(f"{a} {v}:{p} seed {s}: no result (see {out / a / f'{v}_{p}' / f'seed_{s}' / 'stdout.log'})")
+    summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
+    (out / "summary.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=2))
+    header = (
+        f"{args.iterations} iterations of 16 ships x 1000 s and each agent's updates per iteration; an "
+        f"evaluation after every iteration; seeds {', '.join(map(str, args.seeds))}; extra overrides: "
+        f"{' '.join(args.overrides) or 'none'}. Intervals: 95 % bootstrap over seeds."
+    )
+    text = report_markdown(summary, header)
+    print(text)
+    if args.report is not None:
+        args.report.mkdir(parents=True, exist_ok=True)
+        (args.report / "benchmark.md").write_text(text)
+        plot_curves(results, args.report / "learning_curves.png")
+
+
+if __name__ == "__main__":
+    main()
