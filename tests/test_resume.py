@@ -88,7 +88,7 @@ def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrup
     assert done.returncode == 0, done.stderr[-3000:]
     assert full.wait(timeout=600) == 0
     resumed, uninterrupted = read_metrics(run), read_metrics(tmp_path / "full")
-    assert len(uninterrupted) == 1 + 10 + 5  # los, train rows, eval rows
+    assert len(uninterrupted) == 2 + 10 + 5  # los and los_paper, train rows, eval rows
     assert _without_timing(resumed) == _without_timing(uninterrupted)
     log = (run / "train.log").read_text()
     resumed_at = [int(line.split("at iteration ")[1].split()[0]) for line in log.splitlines() if "resuming" in line]
