@@ -109,7 +109,7 @@ STOCHASTIC = ("sac", "crossq")
 def test_sac_and_crossq_compose_with_their_own_keys_and_refuse_others():
     sac = to_config(compose_cfg(["agent=sac"]))
     assert isinstance(sac.agent, SACConfig) and sac.exploration.kind == ExplorationKind.auto
-    assert (sac.agent.actor_lr, sac.agent.tau, sac.agent.alpha_init, sac.agent.policy_delay) == (3e-4, 5e-3, 1.0, 1)
+    assert sac.agent.tau > 0 and sac.agent.policy_delay == 1 and sac.agent.preactivation_penalty == 0
     crossq = to_config(compose_cfg(["agent=crossq", "agent.batch_renorm_warmup=50"])).agent
     assert isinstance(crossq, CrossQConfig) and crossq.tau is None
     assert (crossq.policy_delay, crossq.adam_beta1, crossq.batch_renorm_warmup) == (3, 0.5, 50)

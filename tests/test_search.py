@@ -14,12 +14,13 @@ from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.utils import JobReturn, JobStatus
 from optuna.trial import TrialState
-from test_training import CONF
+from test_training import CONF, compose_cfg
 
 from hydra_plugins.vessel_env_sweeper.tolerant_optuna import _TolerantImpl
 from vessel_env.study.search import (
     SearchConfig,
     TrialFailed,
+    best_params,
     check_search_space,
     parse_search_space,
     study_table,
@@ -50,8 +51,8 @@ def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
         distributions, _ = parse_search_space([f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()])
         check_search_space(distributions, cfg)  # every agent's space is valid at both ends of each range
     trial = training_config(to_config(_search_cfg(["agent=sac"], hydra=False)), seed=101)
-    # 4000 updates at 1000 per iteration, one evaluation at the end on the search's own starts
-    assert (trial.train.seed, trial.train.iterations, trial.train.eval_interval, trial.eval.seed) == (101, 4, 4, 7)
+    # 4000 updates at the preset's 500 per iteration, one evaluation at the end on the search's own starts
+    assert (trial.train.seed, trial.train.iterations, trial.train.eval_interval, trial.eval.seed) == (101, 8, 8, 7)
     assert not trial.logger.rerun
 
 
@@ -147,3 +148,13 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
         record = json.loads((sweep / str(t.number) / "trial.json").read_text())
         assert record["objective"] == pytest.approx(t.value) and record["seeds"] == [100]
     assert "4 trials (3 complete, 1 failed)" in (sweep / "study.md").read_text()
+
+
+def test_the_sac_preset_is_the_best_trial_of_its_committed_study():
+    """agent=sac's defaults are the best trial of `sac_mariner_line` in docs/learners/studies.db (to 3
+    significant digits): a study that finds better settings fails this until the preset follows it."""
+    params = best_params(f"sqlite:///{ROOT / 'docs' / 'learners' / 'studies.db'}", "sac_mariner_line")
+    agent = to_config(compose_cfg(["agent=sac"])).agent
+    assert params and all(key.startswith("agent.") for key in params)
+    for key, value in params.items():
+        assert getattr(agent, key.removeprefix("agent.")) == pytest.approx(value, rel=5e-3), key

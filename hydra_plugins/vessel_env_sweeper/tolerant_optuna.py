@@ -51,7 +51,7 @@ class TolerantOptunaSweeper(OptunaSweeper):
 
 class _TolerantImpl(OptunaSweeperImpl):
     def sweep(self, arguments: list[str]) -> None:
-        from vessel_env.study.search import check_search_space, parse_search_space, study_table
+        from vessel_env.study.search import check_search_space, fail_interrupted, parse_search_space, study_table
 
         assert self.config is not None and self.launcher is not None
         self._process_searchspace_config()
@@ -69,10 +69,7 @@ class _TolerantImpl(OptunaSweeperImpl):
             directions=directions,
             load_if_exists=True,
         )
-        existing = study.get_trials(deepcopy=False)
-        for stale in (t for t in existing if t.state == TrialState.RUNNING):  # its sweep was stopped
-            optuna.Trial(study, stale._trial_id).set_user_attr("failure", "interrupted: its sweep stopped first")
-            study.tell(stale.number, state=TrialState.FAIL)
+        fail_interrupted(study)  # trials a stopped sweep left running
         existing = study.get_trials(deepcopy=False)
         finished = sum(t.state.is_finished() for t in existing)
         self.job_idx = len(existing)  # job numbers (the sweep's subdirectories) are the trials' numbers

@@ -181,3 +181,49 @@ def study_table(study) -> str:
 
 def _fmt(value) -> str:
     return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def fail_interrupted(study) -> int:
+    """Tell FAIL ("interrupted") every trial still running: one sweep runs a study at a time, so a
+    running trial at the start of a sweep was left by a stopped one. Returns how many there were."""
+    import optuna
+    from optuna.trial import TrialState
+
+    stale = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
+    for trial in stale:
+        optuna.Trial(study, trial._trial_id).set_user_attr("failure", "interrupted: its sweep stopped first")
+        study.tell(trial.number, state=TrialState.FAIL)
+    return len(stale)
+
+
+def best_params(storage: str, study_name: str) -> dict[str, Any]:
+    """The parameters of a study's best complete trial."""
+    import optuna
+
+    return dict(optuna.load_study(study_name=study_name, storage=storage).best_trial.params)
+
+
+def main() -> None:
+    """`python -m vessel_env.study.search --storage URL --out DIR [--close-interrupted]`: every study's
+    table to DIR/<study>.md."""
+    import argparse
+
+    import optuna
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("--storage", default="sqlite:///outputs/search/studies.db")
+    parser.add_argument("--out", type=Path, default=Path("docs/learners"))
+    parser.add_argument("--close-interrupted", action="store_true", help="fail the trials a stopped sweep left")
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    for summary in optuna.get_all_study_summaries(storage=args.storage):
+        study = optuna.load_study(study_name=summary.study_name, storage=args.storage)
+        if args.close_interrupted:
+            fail_interrupted(study)
+        path = args.out / f"{summary.study_name}.md"
+        path.write_text(f"# Search: `{summary.study_name}`\n\n" + study_table(study))
+        print(path)
+
+
+if __name__ == "__main__":
+    main()

@@ -122,13 +122,19 @@ class SACConfig(AgentConfig):
     critics and their soft-updated targets, and the entropy temperature alpha learned towards
     `target_entropy`. Explores by sampling its own policy (`exploration=auto` or `policy`); evaluates
     and exports the distribution's deterministic action, the rudder limit times tanh of the mean.
-    The defaults are TorchRL's `sota-implementations/sac` settings (lr 3e-4, tau 5e-3) on this
-    project's batch, n-step targets and updates per frame."""
+    The preset is the best trial of the search `sac_mariner_line` (docs/learners/, 3 significant
+    digits; tests/test_search.py checks it against docs/learners/studies.db): learning rates, the
+    initial temperature, tau, batch, n-step targets and updates per frame; the rest is TorchRL's
+    `sota-implementations/sac` (alpha lr 3e-4, target entropy -1) and the project's networks."""
 
-    actor_lr: float = 3e-4
-    critic_lr: float = 3e-4
-    tau: float | None = 5e-3
-    alpha_init: float = 1.0  # the entropy temperature at the start
+    actor_lr: float = 1.37e-4
+    critic_lr: float = 1.12e-3
+    tau: float | None = 1.52e-2
+    alpha_init: float = 0.0374  # the entropy temperature at the start
+    batch_size: int = 64
+    n_steps: int = 10
+    # 500 updates after each 16-ship episode: the search's best, at the low end of its range
+    updates_per_frame: float = 0.03125
     alpha_lr: float = 3e-4  # Adam on log(alpha)
     # the entropy the temperature steers to; None: TorchRL's "auto", minus the action's dimension (-1)
     target_entropy: float | None = None
