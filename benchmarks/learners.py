@@ -155,7 +155,7 @@ def plot_curves(results: dict, out: Path) -> None:
         ax.set(title=cell, xlabel="updates", ylabel="evaluation return per ship")
         ax.grid(alpha=0.3)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle("Evaluation return against updates: median, band from the worst to the best seed")
+    fig.suptitle("Evaluation return against updates:\nmedian, band from the worst to the best seed", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
 
