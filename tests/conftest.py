@@ -32,3 +32,12 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "gpu" in item.keywords:
             item.add_marker(skip)
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _fresh_dynamo_per_module():
+    """Each test module starts with an empty torch.compile cache: the compiled control step recompiles
+    once per configuration (vessel, path kind, observation), and the modules together compile more
+    configurations than dynamo's per-code-object recompile limit (8) allows one process."""
+    torch._dynamo.reset()
+    yield
