@@ -23,6 +23,7 @@ from tensordict import TensorDict
 from torchrl.objectives import SoftUpdate
 
 from vessel_env.study.recording import evaluation_recorder
+from vessel_env.task.config import VESSEL_TASKS
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import (
     REPLAY_KEYS,
@@ -90,7 +91,8 @@ def test_every_group_option_composes(group, option):
     cfg = to_config(compose_cfg([f"{group}={option}"]))
     assert cfg.agent.actor_hidden == [400, 300] and cfg.agent.critic_hidden == [400, 300]
     assert (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau, cfg.agent.gamma) == (1e-4, 1e-3, 1e-3, 0.99)
-    assert cfg.agent.batch_size == 64 and cfg.env.episode_length == 1000.0
+    assert cfg.agent.batch_size == 64
+    assert cfg.env.episode_length == VESSEL_TASKS[cfg.vessel.name.value].episode_length
 
 
 def test_group_options_carry_their_values():

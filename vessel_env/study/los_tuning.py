@@ -23,6 +23,7 @@ from enum import StrEnum
 from pathlib import Path
 
 from vessel_env.task.config import (
+    VESSEL_TASKS,
     CurrentConfig,
     CurrentKind,
     EnvConfig,
@@ -78,7 +79,9 @@ class TuneLOSConfig:
     trials: int = 60  # finished trials the study should hold (a resumed study runs only the missing ones)
     ships: int = 64  # episodes per trial, all from the training start distribution
     seed: int = 7  # the tuning episodes' seed (the training evaluation uses 2018)
-    episode_length: float = 1000.0  # s, the training's episode
+    # s, each tuning episode (None: the vessel's task, VESSEL_TASKS, as its training's episode); the
+    # start distribution and corridor are always the vessel's task
+    episode_length: float | None = None
     storage: str = "sqlite:///outputs/tune_los/studies.db"
     space: SearchSpace = field(default_factory=SearchSpace)
     write: bool = True  # store the best values in vessel_env/task/tuned_guidance.json
@@ -90,8 +93,22 @@ class TuneLOSConfig:
         self.controller = _enum("controller", Controller, self.controller)
         _require(self.trials >= 1, "trials", "must be >= 1", self.trials)
         _require(self.ships >= 1, "ships", "must be >= 1", self.ships)
-        _require(self.episode_length > 0, "episode_length", "must be > 0 s", self.episode_length)
+        if self.episode_length is not None:
+            _require(
+                math.isfinite(self.episode_length) and self.episode_length > 0,
+                "episode_length",
+                "must be finite and > 0 s",
+                self.episode_length,
+            )
         _require(self.seed != 2018, "seed", "must differ from the training evaluation's seed 2018", self.seed)
+
+    @property
+    def task(self) -> dict[str, float]:
+        """The tuning episodes' task: the vessel's (VESSEL_TASKS), with `episode_length` where given."""
+        task = VESSEL_TASKS[self.vessel.value].env_values()
+        if self.episode_length is not None:
+            task["episode_length"] = self.episode_length
+        return task
 
     @property
     def study_name(self) -> str:
@@ -104,7 +121,7 @@ OBJECTIVE = "mean over the tuning ships of (boundary return + Gaussian return) /
 def tuning_env(cfg: TuneLOSConfig) -> ShipPathEnv:
     """The training's task (start distribution, corridor, reward terms) for the tuning ships."""
     path = curved_path() if cfg.path_kind == PathName.curved else PathConfig()
-    env_cfg = EnvConfig(num_envs=cfg.ships, episode_length=cfg.episode_length, compile=cfg.compile, path=path)
+    env_cfg = EnvConfig(num_envs=cfg.ships, compile=cfg.compile, path=path, **cfg.task)
     current = CurrentConfig(kind=CurrentKind.random if cfg.controller == Controller.ilos else CurrentKind.none)
     return ShipPathEnv(env_cfg, RewardConfig(), current, SSEConfig(), vessel=VesselConfig(name=cfg.vessel), seed=0)
 
@@ -180,7 +197,8 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         "best_trial": best.number,
         "tuning_seed": cfg.seed,
         "ships": cfg.ships,
-        "episode_length_s": cfg.episode_length,
+        "episode_length_s": cfg.task["episode_length"],
+        "task": cfg.task,
         "current": "random 0-2 m/s" if cfg.controller == Controller.ilos else "none",
         "objective_name": OBJECTIVE,
         "space": {k: list(v) for k, v in vars(cfg.space).items()},
@@ -199,7 +217,8 @@ def study_settings(cfg: TuneLOSConfig) -> dict:
     return {
         "ships": cfg.ships,
         "seed": cfg.seed,
-        "episode_length": cfg.episode_length,
+        "episode_length": cfg.task["episode_length"],
+        **({} if cfg.task == VESSEL_TASKS["mariner"].env_values() else {"task": cfg.task}),
         "space": {k: list(v) for k, v in vars(cfg.space).items()},
         "objective": OBJECTIVE,
     }

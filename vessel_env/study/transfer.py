@@ -47,7 +47,8 @@ class TransferConfig:
     finetune_iterations: int = 5  # iterations of the default run (16 ships x 1000 s each) per target
     eval_num_envs: int = 16
     eval_seed: int = 2018
-    eval_episode_length: float = 1000.0  # s, each evaluation episode (the training's episode length)
+    # s, each evaluation episode (None: the target vessel's task, VESSEL_TASKS, as its training's)
+    eval_episode_length: float | None = None
     # compile the evaluation envs' control step: ~30 s once per vessel x path, then ~10x faster episodes
     compile: bool = True
     # where the fine-tuning runs go (finished ones are skipped, so an interrupted study resumes)
@@ -59,8 +60,9 @@ class TransferConfig:
             parse_target(target)
         _require(self.finetune_iterations >= 1, "finetune_iterations", "must be >= 1", self.finetune_iterations)
         _require(self.eval_num_envs >= 1, "eval_num_envs", "must be >= 1", self.eval_num_envs)
+        length = self.eval_episode_length
         _require(
-            math.isfinite(self.eval_episode_length) and self.eval_episode_length > 0,
+            length is None or (math.isfinite(length) and length > 0),
             "eval_episode_length",
             "must be a finite number of seconds > 0",
             self.eval_episode_length,
@@ -82,9 +84,10 @@ def run_target(config: dict) -> str:
 
 
 def target_env(
-    target: str, config: dict, num_envs: int, seed: int, compile: bool = False, episode_length: float = 1000.0
+    target: str, config: dict, num_envs: int, seed: int, compile: bool = False, episode_length: float | None = None
 ):
-    """The evaluation env of a target for a run: the target's vessel and path, the run's reward,
+    """The evaluation env of a target for a run: the target's vessel, path and task (start distribution,
+    corridor and, unless `episode_length` is given, episode length: `VESSEL_TASKS`), the run's reward,
     current and observation layout."""
     from torchrl.envs import InitTracker, TransformedEnv
 
@@ -92,13 +95,14 @@ def target_env(
     from vessel_env.training.config import curved_path
 
     vessel, path = parse_target(target)
-    env_cfg = EnvConfig(
+    env_cfg = EnvConfig.for_vessel(
+        vessel,
         num_envs=num_envs,
         observe_rudder=bool(config["env"].get("observe_rudder", False)),
         observe_previous_action=bool(config["env"].get("observe_previous_action", False)),
         compile=compile,
-        episode_length=episode_length,
         path=curved_path() if path == "curved" else EnvConfig().path,
+        **({} if episode_length is None else {"episode_length": episode_length}),
     )
     reward = RewardConfig(**config["reward"])
     current = CurrentConfig(**config["current"])
@@ -179,10 +183,12 @@ def _fmt(metrics: dict | None, key: str) -> str:
 
 
 def write_table(cfg: TransferConfig, results: dict, out_dir: Path) -> Path:
+    episodes = "the target vessel's task" if cfg.eval_episode_length is None else f"{cfg.eval_episode_length:g} s"
     lines = [
         "# Policy transfer: trained-on x evaluated-on",
         "",
-        f"{cfg.eval_num_envs} ships per target, {cfg.eval_episode_length:g} s episodes, random starts drawn with "
+        f"{cfg.eval_num_envs} ships per target, episodes of {episodes}, starts and corridor of the target's task "
+        "(VESSEL_TASKS), random starts drawn with "
         f"seed {cfg.eval_seed} (the training's evaluation). Fine-tuned: {cfg.finetune_iterations} iterations from "
         "the run's networks (`train.init_from`). One training run per row: a single seed, not a distribution.",
         "",

@@ -10,7 +10,7 @@ naming its key. Degrees appear only here, with a `_deg` suffix; everything insid
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
 from enum import Enum, StrEnum
 
 from vessel_env.ships import tanker
@@ -341,6 +341,13 @@ class EnvConfig:
         )
         _require(self.corridor > 0, "env.corridor", "must be > 0 m", self.corridor)
 
+    @classmethod
+    def for_vessel(cls, name: str, **values) -> EnvConfig:
+        """The env config of a vessel's task (`VESSEL_TASKS`), other keys from `values` or the defaults."""
+        if name not in VESSEL_TASKS:
+            raise ValueError(f"vessel.name must be one of {sorted(VESSEL_TASKS)}, got {name!r}")
+        return cls(**{**VESSEL_TASKS[name].env_values(), **values})
+
     @property
     def substeps(self) -> int:
         return round(self.control_interval / self.sub_step)
@@ -350,6 +357,56 @@ class EnvConfig:
         """Control steps of one episode: episode_length / control_interval, rounded up (the last step may
         run past the length); the tolerance keeps 2.1 s / 0.7 s at 3 steps (the division gives 3.0000000000000004)."""
         return math.ceil(self.episode_length / self.control_interval - 1e-9)
+
+
+@dataclass(frozen=True)
+class VesselTask:
+    """A vessel's task: its start distribution, corridor and episode length (the `env.*` keys of the
+    same names; `vessel=<name>` sets them, `EnvConfig.for_vessel` gives them to Python users).
+
+    The Mariner's are the paper's setting, EnvConfig's defaults. A vessel keeps them where they fit,
+    that is where its own LOS recovers from the worst start (a heading error away from the path at the
+    largest offset) inside the corridor. The container does (its worst start peaks at 485 m of 500).
+    The tanker does not: from 100 m and 45 deg it peaks at ~865 m and needs ~870 s to settle, and a
+    quarter of its ships left the 500 m corridor under any LOS. Its task is the Mariner's in its own
+    units: distances in ship lengths, the episode in yaw time constants (Nomoto T, the one its heading
+    autopilot is placed on), and the largest start heading error (in 5 deg steps) that keeps the
+    corridor at least 1.59x the worst start's peak |y_e|, the Mariner's margin. The measurement:
+    `python -m vessel_env.study.recovery`, docs/vessels/task.md.
+    """
+
+    start_cross_track_max: float  # m
+    start_heading_error_max_deg: float  # deg
+    corridor: float  # m
+    episode_length: float  # s
+
+    def env_values(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _in_own_units(name: str, start_heading_error_max_deg: float) -> VesselTask:
+    """The Mariner's task with distances in the vessel's lengths and the episode in its Nomoto T."""
+    base, mariner, vessel = EnvConfig(), VESSELS["mariner"], VESSELS[name]
+    length, time = vessel.length / mariner.length, vessel.nomoto_T / mariner.nomoto_T
+    return VesselTask(
+        start_cross_track_max=round(base.start_cross_track_max * length, 1),
+        start_heading_error_max_deg=start_heading_error_max_deg,
+        corridor=round(base.corridor * length, 1),
+        episode_length=float(round(base.episode_length * time)),
+    )
+
+
+def _mariners() -> VesselTask:
+    base = EnvConfig()
+    return VesselTask(base.start_cross_track_max, base.start_heading_error_max_deg, base.corridor, base.episode_length)
+
+
+VESSEL_TASKS: dict[str, VesselTask] = {
+    "mariner": _mariners(),
+    "container": _mariners(),
+    # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
+    "tanker": _in_own_units("tanker", 25.0),
+}
 
 
 def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig, ship_speed: float | None = None) -> None:

@@ -19,6 +19,7 @@ from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
 from vessel_env.task.config import (
+    VESSEL_TASKS,
     CurrentConfig,
     CurrentKind,
     EnvConfig,
@@ -362,9 +363,11 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
-    cs.store(group="vessel", name="mariner", node=VesselConfig(name=VesselName.mariner))
-    cs.store(group="vessel", name="container", node=VesselConfig(name=VesselName.container))
-    cs.store(group="vessel", name="tanker", node=VesselConfig(name=VesselName.tanker))
+    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length:
+    # VESSEL_TASKS), so these options write two packages; `env.*` overrides still come after them
+    for name in VesselName:
+        node = {"vessel": VesselConfig(name=name), "env": VESSEL_TASKS[name.value].env_values()}
+        cs.store(group="vessel", name=name.value, node=node, package="_global_")
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
     cs.store(group="path", name="line", node=PathConfig(), package="env.path")
     cs.store(group="path", name="curved", node=curved_path(), package="env.path")

@@ -1,0 +1,72 @@
+"""Each vessel's task (start distribution, corridor, episode length): the Mariner's exactly as the
+paper's, the tanker's the Mariner's in its own units, and every entry point using the vessel's."""
+
+from __future__ import annotations
+
+import pytest
+from test_training import compose_cfg
+
+from vessel_env.ships.vessels import VESSELS
+from vessel_env.study.los_tuning import TuneLOSConfig, check_study_settings
+from vessel_env.study.transfer import target_env
+from vessel_env.task.config import VESSEL_TASKS, EnvConfig
+from vessel_env.training.config import to_config
+
+TASK_KEYS = ("start_cross_track_max", "start_heading_error_max_deg", "corridor", "episode_length")
+
+
+def _task(env) -> tuple[float, ...]:
+    return tuple(getattr(env, k) for k in TASK_KEYS)
+
+
+def test_the_mariners_task_is_the_papers_and_the_container_keeps_it():
+    assert _task(EnvConfig()) == (100.0, 45.0, 500.0, 1000.0)
+    for name in ("mariner", "container"):
+        assert _task(VESSEL_TASKS[name]) == (100.0, 45.0, 500.0, 1000.0)
+        assert _task(to_config(compose_cfg([f"vessel={name}"])).env) == (100.0, 45.0, 500.0, 1000.0)
+
+
+def test_the_tankers_task_is_the_mariners_in_its_lengths_and_yaw_time_constants():
+    tanker, mariner = VESSELS["tanker"], VESSELS["mariner"]
+    task = VESSEL_TASKS["tanker"]
+    assert task.start_cross_track_max == pytest.approx(100.0 * tanker.length / mariner.length, abs=0.05)
+    assert task.corridor == pytest.approx(500.0 * tanker.length / mariner.length, abs=0.05)
+    assert task.episode_length == pytest.approx(1000.0 * tanker.nomoto_T / mariner.nomoto_T, abs=0.5)
+    assert task.start_heading_error_max_deg == 25.0  # what the tanker recovers from (vessel_env.study.recovery)
+    assert _task(to_config(compose_cfg(["vessel=tanker"])).env) == _task(task)
+    # an env.* override still wins over the vessel's task
+    cfg = to_config(compose_cfg(["vessel=tanker", "env.episode_length=1000", "env.corridor=600"]))
+    assert (cfg.env.episode_length, cfg.env.corridor) == (1000.0, 600.0)
+    assert cfg.env.start_cross_track_max == task.start_cross_track_max
+
+
+def test_python_users_get_a_vessels_task_and_a_bad_name_is_refused():
+    env = EnvConfig.for_vessel("tanker", num_envs=3, corridor=1200.0)
+    assert env.num_envs == 3 and env.corridor == 1200.0 and env.episode_length == VESSEL_TASKS["tanker"].episode_length
+    with pytest.raises(ValueError, match=r"vessel.name must be one of .* got .ferry."):
+        EnvConfig.for_vessel("ferry")
+
+
+def test_los_tuning_and_transfer_run_on_the_vessels_task(tmp_path):
+    cfg = TuneLOSConfig(vessel="tanker")
+    assert cfg.task == VESSEL_TASKS["tanker"].env_values()
+    assert TuneLOSConfig(vessel="tanker", episode_length=900.0).task["episode_length"] == 900.0
+    with pytest.raises(ValueError, match=r"episode_length must be finite and > 0 s, got -1\.0"):
+        TuneLOSConfig(episode_length=-1.0)
+
+    class Study:  # the part of an Optuna study that check_study_settings uses
+        def __init__(self):
+            self.user_attrs = {}
+
+        def set_user_attr(self, key, value):
+            self.user_attrs[key] = value
+
+    study = Study()
+    check_study_settings(study, TuneLOSConfig(vessel="tanker", episode_length=1000.0))
+    with pytest.raises(ValueError, match=r"was started with .*episode_length=1000\.0"):
+        check_study_settings(study, cfg)  # a study of another task is not resumed
+
+    config = {"env": {}, "reward": {"kind": "boundary"}, "current": {"kind": "none"}}
+    env = target_env("tanker:line", config, num_envs=2, seed=0).base_env
+    assert _task(env.env_cfg) == _task(VESSEL_TASKS["tanker"])
+    assert target_env("tanker:line", config, 2, 0, episode_length=50.0).base_env.env_cfg.episode_length == 50.0
