@@ -7,6 +7,9 @@ import pytest
 import torch
 from tensordict.nn import TensorDictModule
 
+# one torch thread per test process: `make test` runs one pytest-xdist worker per core
+torch.set_num_threads(1)
+
 MSS_REFS = Path(__file__).parent / "data" / "mss"
 STATE_COLUMNS = ("u_mps", "v_mps", "r_radps", "x_m", "y_m", "psi_rad", "delta_rad")
 
