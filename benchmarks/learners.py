@@ -2,13 +2,17 @@
 
     python benchmarks/learners.py --out outputs/bench_learners [--agents ddpg td3 sac crossq]
         [--vessels mariner container tanker] [--paths line curved] [--seeds 0 1 2 3 4]
-        [--iterations 10] [--jobs 2] [--report docs/learners] [-- extra overrides]
+        [--iterations 10] [--vessel-iterations tanker=6] [--jobs 2] [--report docs/learners]
+        [-- extra overrides]
 
 Each training is `pipelines/train.py agent=<a> vessel=<v> path=<p> train.seed=<s>` with an evaluation
 after every iteration (`train.eval_interval=1`: every 1000 updates at the default 1/16 update per
 frame, the resolution of "updates to beat LOS") and no recordings, in `<out>/<a>/<v>_<p>/seed_<s>/`,
-as its own process with one torch thread. A training whose final_metrics.json exists is not redone,
-so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core).
+as its own process with one torch thread, on that vessel's task (`vessel=<v>`: its start
+distribution, corridor and episode length, VESSEL_TASKS). `--iterations` is the budget, in
+iterations of one episode per ship; `--vessel-iterations tanker=6` gives a vessel its own (the
+tanker's episodes are 2307 s, the others' 1000 s). A training whose final_metrics.json exists is not
+redone, so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core).
 
 Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
 bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above that vessel's LOS
@@ -31,6 +35,8 @@ import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+from omegaconf import OmegaConf
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -77,7 +83,11 @@ def read_run(run_dir: Path) -> dict | None:
     ]
     beats = next((e for e in evals if e["return"] > los), None)
     final = json.loads((run_dir / "final_metrics.json").read_text())
+    config = OmegaConf.load(run_dir / "config_resolved.yaml")
     return {
+        "iterations": int(final["iteration"]),
+        "episode_length_s": float(config["env"]["episode_length"]),
+        "updates": int(final["updates"]),
         "los": los,
         "evals": evals,
         "final": evals[-1]["return"],
@@ -97,6 +107,7 @@ def cell_summary(runs: list[dict]) -> dict:
         to_beat[key] = {"median": statistics.median(values), "worst": max(values)} if values else None
     return {
         "seeds": len(runs),
+        "budget": f"{runs[0]['iterations']} x {runs[0]['episode_length_s']:g} s, {runs[0]['updates']} updates",
         "los": runs[0]["los"],
         "final": mean_ci([r["final"] for r in runs]),
         "best": mean_ci([r["best"] for r in runs]),
@@ -112,9 +123,10 @@ def report_markdown(summary: dict, header: str) -> str:
     lines = [
         header,
         "",
-        "| agent | vessel:path | final return | best return | LOS | seeds ending above LOS | "
-        "updates to beat LOS (median / worst) | s to beat LOS (median / worst) | settled abs(y_e) (m) |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| agent | vessel:path | budget (iterations x episode) | final return | best return | LOS | "
+        "seeds ending above LOS | updates to beat LOS (median / worst) | s to beat LOS (median / worst) | "
+        "settled abs(y_e) (m) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for agent, cells in summary.items():
         for cell, s in cells.items():
@@ -123,7 +135,8 @@ def report_markdown(summary: dict, header: str) -> str:
             sec = f"{w['median']:.0f} / {w['worst']:.0f}" if w else "never"
             upd += f" ({s['reached_los']} of {s['seeds']})" if u and s["reached_los"] < s["seeds"] else ""
             lines.append(
-                f"| {agent} | {cell} | {fmt_ci(s['final'], 1)} | {fmt_ci(s['best'], 1)} | {s['los']:.1f} | "
+                f"| {agent} | {cell} | {s['budget']} | {fmt_ci(s['final'], 1)} | {fmt_ci(s['best'], 1)} | "
+                f"{s['los']:.1f} | "
                 f"{s['final_above_los']} of {s['seeds']} | {upd} | {sec} | {fmt_ci(s['steady_abs_y_e'], 2)} |"
             )
     return "\n".join(lines) + "\n"
@@ -168,10 +181,19 @@ def main() -> None:
     parser.add_argument("--paths", nargs="+", default=["line", "curved"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument("--iterations", type=int, default=10)
+    parser.add_argument(
+        "--vessel-iterations", nargs="+", default=[], metavar="VESSEL=N", help="a vessel's own budget, in iterations"
+    )
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--report", type=Path, default=None, help="write benchmark.md and the figure here")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
+    budget = {v: args.iterations for v in args.vessels}
+    for item in args.vessel_iterations:
+        vessel, _, n = item.partition("=")
+        if vessel not in budget or not n.isdigit() or int(n) < 1:
+            parser.error(f"--vessel-iterations takes VESSEL=N for a benchmarked vessel and N >= 1, got {item!r}")
+        budget[vessel] = int(n)
     cells = [(v, p) for v in args.vessels for p in args.paths]
     # seed-major, so that an interrupted benchmark has every cell at a few seeds rather than a few cells
     jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in args.agents]
@@ -179,7 +201,7 @@ def main() -> None:
     with ThreadPoolExecutor(args.jobs) as pool:
         for job in jobs:
             a, v, p, s = job
-            pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", a, v, p, s, args.iterations, args.overrides)
+            pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", a, v, p, s, budget[v], args.overrides)
     results = {a: {} for a in args.agents}
     for a, v, p, s in jobs:
         run = read_run(out / a / f"{v}_{p}" / f"seed_{s}")
@@ -190,8 +212,9 @@ def main() -> None:
     summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
     (out / "summary.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=2))
     header = (
-        f"{args.iterations} iterations of 16 ships x 1000 s and each agent's updates per iteration; an "
-        f"evaluation after every iteration; seeds {', '.join(map(str, args.seeds))}; extra overrides: "
+        "Each cell: its budget in iterations of 16 ships x one episode of the vessel's task, and each agent's "
+        "updates per iteration; an evaluation after every iteration; seeds "
+        f"{', '.join(map(str, args.seeds))}; extra overrides: "
         f"{' '.join(args.overrides) or 'none'}. Intervals: 95 % bootstrap over seeds."
     )
     text = report_markdown(summary, header)

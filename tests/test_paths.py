@@ -83,7 +83,8 @@ def test_los_follows_a_curved_path_through_its_arcs(vessel):
 
     # 2 km: the tanker cannot hold a 1 km arc at speed (vessel_env.training.config.curved_path)
     path = PathConfig(kind="waypoints", waypoints=WAYPOINTS, turn_radius=2000.0)
-    cfg = EnvConfig(num_envs=2, path=path, episode_length=900.0)
+    # 0.5 s RK4 sub-steps: the path logic under test is per control step, and eager 0.1 s steps cost 5x
+    cfg = EnvConfig(num_envs=2, path=path, episode_length=900.0, sub_step=0.5)
     env = TransformedEnv(
         MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=vessel)), InitTracker()
     )

@@ -185,7 +185,8 @@ def test_current_carries_the_ship_with_it(name):
 
 @pytest.mark.parametrize("name", ["container", "tanker"])
 def test_env_specs_and_a_los_episode(name):
-    env = TransformedEnv(MarinerPathEnv(EnvConfig(num_envs=4), vessel=VesselConfig(name=name)), InitTracker())
+    cfg = EnvConfig(num_envs=4, sub_step=0.5)  # the RK4 sub-step is checked against MSS above; 5x cheaper eager
+    env = TransformedEnv(MarinerPathEnv(cfg, vessel=VesselConfig(name=name)), InitTracker())
     check_env_specs(env)
     assert env.action_spec.space.high.max() == pytest.approx(VESSELS[name].delta_max)
     m = episode_metrics(run_episode(env, los_policy(vessel=name), seed=3))
