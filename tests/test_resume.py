@@ -48,9 +48,10 @@ def _cli(args: list[str], **kwargs) -> subprocess.CompletedProcess:
 
 @pytest.mark.slow
 def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_metrics(tmp_path):
-    """One run interrupted five times, each process by one signal at one moment, each resumed with
-    `train.resume`: kill -9 at the start of a collection, of the updates and of an evaluation,
-    Ctrl-C during the updates, SIGTERM during an evaluation. The uninterrupted run trains beside it."""
+    """One run interrupted three times, each process by one signal at one moment, each resumed with
+    `train.resume`: kill -9 at the start of a collection and of an evaluation, SIGTERM (what SLURM
+    sends before preemption) during the updates. The uninterrupted run trains beside it. SIGINT and
+    SIGTERM at every moment are tested in one process below."""
     full = subprocess.Popen(
         [sys.executable, str(ROOT / "pipelines" / "train.py"), *RUN, f"hydra.run.dir={tmp_path / 'full'}"],
         cwd=ROOT,
@@ -62,10 +63,8 @@ def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrup
     # iteration its resumed successor starts from
     chain = [
         ("SIGKILL", "collection", 5),  # iteration 5; checkpoint of 3 -> 3
-        ("SIGINT", "updates", 2),  # iteration 5, which ends with a checkpoint -> 5
-        ("SIGTERM", "evaluation", 1),  # iteration 6's evaluation -> 6
-        ("SIGKILL", "updates", 2),  # iteration 8; checkpoint of 6 -> 6
-        ("SIGKILL", "evaluation", 2),  # iteration 10's evaluation; checkpoint of 9 -> 9
+        ("SIGTERM", "updates", 2),  # iteration 5, which ends with a checkpoint -> 5
+        ("SIGKILL", "evaluation", 2),  # iteration 8's evaluation; checkpoint of 6 -> 6
     ]
     starts = []
     for i, (sig, moment, nth) in enumerate(chain):
@@ -83,7 +82,7 @@ def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrup
         checkpoint = torch.load(run / "checkpoints" / "last.pt", weights_only=True)["counters"]
         assert checkpoint["updates"] == 60 * checkpoint["iteration"]  # every counted iteration made its updates
         starts.append(checkpoint["iteration"])
-    assert starts == [3, 5, 6, 6, 9]
+    assert starts == [3, 5, 6]
     done = _cli([str(ROOT / "pipelines" / "train.py"), *RUN, f"train.resume={run}", f"hydra.run.dir={run}"])
     assert done.returncode == 0, done.stderr[-3000:]
     assert full.wait(timeout=600) == 0

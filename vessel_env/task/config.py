@@ -367,7 +367,7 @@ class VesselTask:
     The Mariner's are the paper's setting, EnvConfig's defaults. A vessel keeps them where they fit,
     that is where its own LOS recovers from the worst start (a heading error away from the path at the
     largest offset) inside the corridor. The container does (its worst start peaks at 485 m of 500).
-    The tanker does not: from 100 m and 45 deg it peaks at ~865 m and needs ~870 s to settle, and a
+    The tanker does not: from 100 m and 45 deg it peaks at 865 m and needs 774-870 s to settle, and a
     quarter of its ships left the 500 m corridor under any LOS. Its task is the Mariner's in its own
     units: distances in ship lengths, the episode in yaw time constants (Nomoto T, the one its heading
     autopilot is placed on), and the largest start heading error (in 5 deg steps) that keeps the
