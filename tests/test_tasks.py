@@ -70,3 +70,12 @@ def test_los_tuning_and_transfer_run_on_the_vessels_task(tmp_path):
     env = target_env("tanker:line", config, num_envs=2, seed=0).base_env
     assert _task(env.env_cfg) == _task(VESSEL_TASKS["tanker"])
     assert target_env("tanker:line", config, 2, 0, episode_length=50.0).base_env.env_cfg.episode_length == 50.0
+
+
+def test_the_gymnasium_adapter_completes_a_dict_from_the_vessels_task():
+    from vessel_env.task.gym_env import MarinerGymEnv
+
+    env = MarinerGymEnv(env={"corridor": 1200.0}, vessel={"name": "tanker"}).task.env_cfg
+    assert env.corridor == 1200.0 and env.episode_length == VESSEL_TASKS["tanker"].episode_length
+    given = MarinerGymEnv(env=EnvConfig(), vessel={"name": "tanker"}).task.env_cfg  # an EnvConfig is as given
+    assert _task(given) == (100.0, 45.0, 500.0, 1000.0)

@@ -47,7 +47,8 @@ class MarinerGymEnv(gym.Env):
 
     Args:
         env, reward, current, sse: `vessel_env.task.config` dataclasses or dicts of their fields
-            (`env.num_envs` is forced to 1).
+            (`env.num_envs` is forced to 1; the keys an `env` dict leaves out, or all of them with
+            None, are the vessel's task: `VESSEL_TASKS`, `EnvConfig.for_vessel`).
         compile: compile the control step (~20 s the first time on a machine, ~4 s once Inductor's
             on-disk cache holds it; then ~10x faster steps).
         device: where the ship is simulated.
@@ -69,14 +70,19 @@ class MarinerGymEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
-        env_cfg = _typed(EnvConfig, env)
+        vessel_cfg = _typed(VesselConfig, vessel)
+        # a dict (or None) is completed from the vessel's task; an EnvConfig is taken as it is
+        if env is None or isinstance(env, dict):
+            env_cfg = EnvConfig.for_vessel(vessel_cfg.name.value, **(env or {}))
+        else:
+            env_cfg = _typed(EnvConfig, env)
         env_cfg = EnvConfig(**{**vars(env_cfg), "num_envs": 1, "compile": compile})
         self.task = ShipPathEnv(
             env_cfg,
             _typed(RewardConfig, reward),
             _typed(CurrentConfig, current),
             _typed(SSEConfig, sse),
-            vessel=_typed(VesselConfig, vessel),
+            vessel=vessel_cfg,
             device=device,
         )
         n_obs = len(observation_names(env_cfg.observe_rudder, env_cfg.observe_previous_action))
