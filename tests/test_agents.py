@@ -118,6 +118,18 @@ def test_sac_and_crossq_compose_with_their_own_keys_and_refuse_others():
             compose_cfg([f"agent={agent}", f"agent.{key}=0.5"])
 
 
+@pytest.mark.parametrize(("vessel", "sac", "crossq"), [("mariner", -1.0, -1.3593), ("tanker", -2.3863, -2.7456)])
+def test_the_entropy_target_is_the_same_share_of_every_vessels_rudder_range(vessel, sac, crossq):
+    """SAC's preset asks for the -1 nats (in rad) its search ran with on the Mariner's +-40 deg rudder, and
+    the same per normalised action elsewhere: ln(10/40) less on a +-10 deg rudder. CrossQ: -1 per
+    normalised action (TorchRL's "auto"), -1 + ln(rudder limit) in rad."""
+    for name, expected in (("sac", sac), ("crossq", crossq)):
+        cfg = to_config(compose_cfg([*TINY, f"agent={name}", f"vessel={vessel}", "env.episode_length=6"]))
+        env = make_env(cfg)
+        loss = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict()).loss
+        assert float(loss.target_entropy) == pytest.approx(expected, abs=1e-4)
+
+
 @pytest.mark.parametrize(
     ("overrides", "match"),
     [

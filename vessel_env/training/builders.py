@@ -287,11 +287,25 @@ def make_collector(
     return FusedCollector(env, net, env.action_spec_unbatched, ou, compile=cfg.env.compile)
 
 
+def entropy_target(agent: SACConfig, action_spec) -> float:
+    """The entropy (nats) SAC's temperature steers the policy to, in the action's own units (rad).
+
+    `agent.target_entropy` is per action normalised to [-1, 1] (None: -dim(A), TorchRL's "auto", which
+    assumes such actions). The policy's TanhNormal maps [-1, 1] onto [low, high], which adds
+    ln((high - low) / 2) per action to its entropy: without it, -1 nats asks a +-10 deg rudder
+    (ln 0.175 = -1.75 for a uniform one) for more spread than it has, and the temperature grows without
+    bound (the container's and the tanker's SAC runs did so, docs/learners.md)."""
+    dims = action_spec.shape[-1]
+    per_action = -float(dims) if agent.target_entropy is None else agent.target_entropy * dims
+    high, low = (x.reshape(-1, dims)[0].double() for x in (action_spec.space.high, action_spec.space.low))
+    return per_action + float(torch.log((high - low) / 2).sum())
+
+
 def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss | TD3Loss, SoftUpdate | None]:
     """The agent's TorchRL loss with a TD(0) target on the (n-step) batch, and its soft target update
     (None for CrossQ, which has no target networks)."""
     if isinstance(agent, SACConfig):
-        entropy = "auto" if agent.target_entropy is None else agent.target_entropy
+        entropy = entropy_target(agent, action_spec)
         kwargs = dict(num_qvalue_nets=2, loss_function="l2", alpha_init=agent.alpha_init, target_entropy=entropy)
         if isinstance(agent, CrossQConfig):
             loss = CrossQLoss(actor, critic, action_spec=action_spec, **kwargs)

@@ -10,6 +10,7 @@ batch 64, Ornstein-Uhlenbeck exploration.
 from __future__ import annotations
 
 import importlib.util
+import math
 from dataclasses import dataclass, field, fields
 from enum import Enum
 from typing import Any
@@ -18,6 +19,7 @@ import torch
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig, OmegaConf
 
+from vessel_env.ships import mariner
 from vessel_env.task.config import (
     VESSEL_TASKS,
     CurrentConfig,
@@ -36,6 +38,10 @@ from vessel_env.task.config import (
     check_current_below_ship_speed,
 )
 from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
+
+# the entropy target the SAC search ran with: -1 nats in rad on the Mariner's +-40 deg rudder, in nats per
+# action normalised to [-1, 1] (SACConfig.target_entropy)
+SEARCHED_TARGET_ENTROPY = -1.0 - math.log(mariner.DELTA_MAX)
 
 
 @dataclass
@@ -137,8 +143,11 @@ class SACConfig(AgentConfig):
     # 500 updates after each 16-ship episode: the search's best, at the low end of its range
     updates_per_frame: float = 0.03125
     alpha_lr: float = 3e-4  # Adam on log(alpha)
-    # the entropy the temperature steers to; None: TorchRL's "auto", minus the action's dimension (-1)
-    target_entropy: float | None = None
+    # the entropy the temperature steers to, in nats per action normalised to [-1, 1]: the action is the
+    # rudder angle in rad, so the loss is given this plus ln(half the rudder range) (builders.entropy_target),
+    # the same share of every vessel's range. None: TorchRL's "auto", -dim(A), meant for actions in [-1, 1].
+    # The preset -1 - ln(40 deg in rad) = -0.641 is the -1 nats in rad its search ran with on the Mariner
+    target_entropy: float | None = SEARCHED_TARGET_ENTROPY
     scale_min: float = 1e-4  # lower bound of the Gaussian's std (pre-tanh), TorchRL's NormalParamExtractor's
     policy_delay: int = 1  # critic updates per actor (and temperature, and target) update
     preactivation_penalty: float = 0.0
@@ -170,6 +179,7 @@ class CrossQConfig(SACConfig):
     actor_lr: float = 1e-3
     critic_lr: float = 1e-3
     alpha_lr: float = 1e-3
+    target_entropy: float | None = None  # the paper's -dim(A) on the normalised action
     tau: float | None = None  # no target networks
     policy_delay: int = 3
     adam_beta1: float = 0.5
