@@ -12,7 +12,8 @@ as its own process with one torch thread, on that vessel's task (`vessel=<v>`: i
 distribution, corridor and episode length, VESSEL_TASKS). `--iterations` is the budget, in
 iterations of one episode per ship; `--vessel-iterations tanker=6` gives a vessel its own (the
 tanker's episodes are 2307 s, the others' 1000 s). A training whose final_metrics.json exists is not
-redone, so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core).
+redone, so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
+reports what is finished and starts nothing.
 
 Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
 bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above that vessel's LOS
@@ -186,6 +187,7 @@ def main() -> None:
     )
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--report", type=Path, default=None, help="write benchmark.md and the figure here")
+    parser.add_argument("--no-train", action="store_true", help="report the finished trainings, start none")
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
     budget = {v: args.iterations for v in args.vessels}
@@ -199,7 +201,7 @@ def main() -> None:
     jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in args.agents]
     out = args.out.resolve()
     with ThreadPoolExecutor(args.jobs) as pool:
-        for job in jobs:
+        for job in [] if args.no_train else jobs:
             a, v, p, s = job
             pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", a, v, p, s, budget[v], args.overrides)
     results = {a: {} for a in args.agents}
@@ -209,6 +211,7 @@ def main() -> None:
             results[a].setdefault(f"{v}:{p}", []).append(run)
         else:
             print(f"{a} {v}:{p} seed {s}: no result (see {out / a / f'{v}_{p}' / f'seed_{s}' / 'stdout.log'})")
+    results = {a: per for a, per in results.items() if per}
     summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
     (out / "summary.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=2))
     header = (
