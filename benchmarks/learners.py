@@ -20,8 +20,8 @@ bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above
 (the run's `los` bar: the tuned LOS, `guidance=tuned`), the updates and the wall seconds (compiling
 included) to the first evaluation above LOS (median and worst over the seeds that get there), and the
 settled |y_e| (mean over each ship's last 200 s) of the final evaluation. Writes `<out>/summary.json`,
-and with `--report DIR` DIR/benchmark.md and DIR/learning_curves.png (median and band of the
-evaluation return against updates, per agent, one panel per vessel:path).
+and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json) and DIR/learning_curves.png
+(median and band of the evaluation return against updates, per agent, one panel per vessel:path).
 """
 
 from __future__ import annotations
@@ -151,8 +151,12 @@ def plot_curves(results: dict, out: Path) -> None:
     import numpy as np
 
     cells = list(dict.fromkeys(c for per_agent in results.values() for c in per_agent))
-    fig, axes = plt.subplots(1, len(cells), figsize=(5 * len(cells), 4), squeeze=False)
-    for ax, cell in zip(axes[0], cells, strict=True):
+    ncols = min(3, len(cells))
+    nrows = -(-len(cells) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(5 * ncols, 4 * nrows), squeeze=False)
+    for ax in axes.flat[len(cells) :]:
+        ax.set_visible(False)
+    for ax, cell in zip(axes.flat, cells, strict=False):
         los = None
         for agent, per_agent in results.items():
             runs = per_agent.get(cell, [])
@@ -225,6 +229,7 @@ def main() -> None:
     if args.report is not None:
         args.report.mkdir(parents=True, exist_ok=True)
         (args.report / "benchmark.md").write_text(text)
+        (args.report / "benchmark.json").write_text((out / "summary.json").read_text())
         plot_curves(results, args.report / "learning_curves.png")
 
 
