@@ -172,7 +172,7 @@ def plot_curves(results: dict, out: Path) -> None:
             ax.axhline(los, color="k", ls="--", lw=1, label="LOS, tuned")
         ax.set(title=cell, xlabel="updates", ylabel="evaluation return per ship")
         ax.grid(alpha=0.3)
-    axes[0][0].legend(fontsize=8)
+        ax.legend(fontsize=8)  # per panel: the seed counts differ while a benchmark is under way
     fig.suptitle("Evaluation return against updates:\nmedian, band from the worst to the best seed", fontsize=10)
     fig.tight_layout()
     fig.savefig(out, dpi=120)
