@@ -12,6 +12,7 @@ from test_training import CONF, TINY, read_metrics
 
 from vessel_env.study.los_tuning import SearchSpace, TuneLOSConfig, tune, write_tuned
 from vessel_env.task import guidance as guidance_module
+from vessel_env.task.config import VESSEL_TASKS
 from vessel_env.task.guidance import (
     PAPER_GUIDANCE,
     GuidanceConfig,
@@ -52,6 +53,9 @@ def test_every_vessel_and_path_has_a_tuned_los_and_ilos_from_a_finished_study(ve
                 continue
             low, high = entry["space"][key]
             assert low <= entry[key] <= high, (controller, key)
+        # tuned on the vessel's own task (start distribution, corridor, episode length)
+        assert entry.get("task", VESSEL_TASKS["mariner"].env_values()) == VESSEL_TASKS[vessel].env_values()
+        assert entry["episode_length_s"] == VESSEL_TASKS[vessel].episode_length
         # the tuned controller is at least as good as the paper's on the tuning episodes it was chosen on
         assert entry["objective"] >= entry["paper"]["objective"] - 1e-6
         cfg = GuidanceConfig().los_config(vessel, path, controller)
