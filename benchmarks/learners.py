@@ -12,7 +12,8 @@ as its own process with one torch thread, on that vessel's task (`vessel=<v>`: i
 distribution, corridor and episode length, VESSEL_TASKS). `--iterations` is the budget, in
 iterations of one episode per ship; `--vessel-iterations tanker=6` gives a vessel its own (the
 tanker's episodes are 2307 s, the others' 1000 s). A training whose final_metrics.json exists is not
-redone, so an interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
+redone, and one with a checkpoint but no final metrics continues from it (`train.resume`), so an
+interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
 reports what is finished and starts nothing.
 
 Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
@@ -63,6 +64,8 @@ def run_one(run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterat
         f"hydra.run.dir={run_dir}",
         *extra,
     ]
+    if (run_dir / "checkpoints" / "last.pt").is_file():  # an interrupted training continues, exactly
+        cmd.append(f"train.resume={run_dir}")
     t0 = time.perf_counter()
     with (run_dir / "stdout.log").open("w") as log:
         subprocess.run(cmd, cwd=ROOT, env=os.environ | {"PYTHONPATH": str(ROOT)}, stdout=log, stderr=subprocess.STDOUT)
