@@ -294,7 +294,7 @@ def entropy_target(agent: SACConfig, action_spec) -> float:
     assumes such actions). The policy's TanhNormal maps [-1, 1] onto [low, high], which adds
     ln((high - low) / 2) per action to its entropy: without it, -1 nats asks a +-10 deg rudder
     (ln 0.175 = -1.75 for a uniform one) for more spread than it has, and the temperature grows without
-    bound (the container's and the tanker's SAC runs did so, docs/learners.md)."""
+    bound (the container's SAC runs did so, docs/learners.md)."""
     dims = action_spec.shape[-1]
     per_action = -float(dims) if agent.target_entropy is None else agent.target_entropy * dims
     high, low = (x.reshape(-1, dims)[0].double() for x in (action_spec.space.high, action_spec.space.low))
