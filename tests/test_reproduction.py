@@ -341,8 +341,11 @@ def test_study_seeds_and_variants():
     main = ReproduceConfig()
     assert main.seeds_of("boundary_rudder") == list(range(10)) and main.seeds_of("gaussian") == list(range(10))
     assert main.seeds_of("gaussian_rudder") == [0, 1, 2, 3, 4] and main.seeds_of("paper_ddpg") == [0, 1, 2, 3, 4]
-    assert ReproduceConfig(extra_seeds={}).seeds_of("boundary") == [0, 1, 2, 3, 4]
+    assert ReproduceConfig(more_seeds=False).seeds_of("boundary") == [0, 1, 2, 3, 4]
+    assert ReproduceConfig(extra_seeds={"boundary": [5, 6]}).seeds_of("boundary") == [0, 1, 2, 3, 4, 5, 6]
     assert ReproduceConfig(only=["gaussian_rudder"]).extra_seeds == {}
+    with pytest.raises(ValueError, match=r"extra_seeds names no variant of study=main .*\['gausian'\]"):
+        ReproduceConfig(extra_seeds={"gausian": [5]})
     with pytest.raises(ValueError, match=r"extra_seeds\.boundary must not repeat seeds"):
         ReproduceConfig(extra_seeds={"boundary": [4, 5]})
     rudder = ReproduceConfig(study="rudder")
@@ -394,6 +397,7 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
         sys.executable,
         str(ROOT / "pipelines" / "reproduce.py"),
         "seeds=[3]",
+        "more_seeds=false",  # not study=main's seeds 5-9 of boundary
         "only=[boundary]",
         f"train_root={tmp_path / 'train'}",
         f"hydra.run.dir={tmp_path / 'out'}",

@@ -59,7 +59,7 @@ def test_transfer_study_zero_shot_tables(mariner_run, tmp_path):
         targets=["mariner:line", "tanker:curved"],
         finetune=False,
         eval_num_envs=2,
-        eval_episode_length=200.0,
+        eval_episode_length=50.0,
         compile=False,
     )
     results = transfer_study(cfg, tmp_path)

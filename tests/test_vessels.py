@@ -55,7 +55,10 @@ class TestAgainstMSS:
         np.testing.assert_allclose(U.numpy(), d["U"], rtol=1e-12)
 
     def test_rk4_trajectory_matches(self, name):
+        """MSS's interface and `rk4_step` over the manoeuvre's first 100 s (the env test below follows
+        the whole manoeuvre through the env, with the same model and integrator)."""
         ref, d = _trajectory_states(name)
+        ref = ref[:101]
         ui = torch.tensor(
             [d[c][0] for c in ("delta_c_rad", "n_c_rpm", "h_m") if c in d.dtype.names], dtype=torch.float64
         )
@@ -195,6 +198,8 @@ def test_env_specs_and_a_los_episode(name):
 
 @pytest.mark.parametrize("name", ["container", "tanker"])
 def test_documented_nomoto_models_are_the_fit(name):
-    K, T = fit_nomoto(VesselConfig(name=name))
+    # the documented values are the fit at the env's 0.1 s sub-step, rounded to 4 digits; RK4 at 0.5 s
+    # gives the same K and T to 3e-4 (and 5x fewer eager steps)
+    K, T = fit_nomoto(VesselConfig(name=name), sub_step=0.5)
     assert pytest.approx(VESSELS[name].nomoto_K, rel=2e-3) == K
     assert pytest.approx(VESSELS[name].nomoto_T, rel=2e-3) == T

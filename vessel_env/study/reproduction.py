@@ -332,8 +332,10 @@ class ReproduceConfig:
     variants: dict[str, list[str]] = field(default_factory=dict)  # empty: the study's own (Python use)
     only: list[str] = field(default_factory=list)  # train and evaluate only these of the variants
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2, 3, 4])  # train.seed of each training
-    # seeds added for some variants; null: the study's own (study=main: MORE_SEEDS), {} none
-    extra_seeds: dict[str, list[int]] | None = None
+    # seeds added to some variants, {variant: [seeds]} (CLI: +extra_seeds.gaussian=[10,11]); a variant
+    # named here gets these instead of the study's own (study=main: MORE_SEEDS)
+    extra_seeds: dict[str, list[int]] = field(default_factory=dict)
+    more_seeds: bool = True  # study=main's seeds 5-9 of the variants five seeds left undecided; false: none
     train_overrides: list[str] = field(default_factory=list)  # appended to every training
     # where trainings live, <train_root>/<variant>/seed_<k>; shared by the studies, so a training both
     # need runs once. A finished training (final_metrics.json) is skipped, a started one resumed
@@ -349,15 +351,17 @@ class ReproduceConfig:
         _require(len(set(self.seeds)) == len(self.seeds), "seeds", "must not repeat", self.seeds)
         if not self.variants:
             self.variants = main_variants() if self.study == Study.main else rudder_variants()
-        unknown = [name for name in self.only if name not in self.variants]
-        _require(
-            not unknown, "only", f"names no variant of study={self.study.value} ({sorted(self.variants)})", unknown
-        )
+        for key, names in (("only", self.only), ("extra_seeds", list(self.extra_seeds))):
+            unknown = [name for name in names if name not in self.variants]
+            _require(
+                not unknown, key, f"names no variant of study={self.study.value} ({sorted(self.variants)})", unknown
+            )
         if self.only:
             self.variants = {name: self.variants[name] for name in self.only}
-        if self.extra_seeds is None:
-            self.extra_seeds = dict(MORE_SEEDS) if self.study == Study.main else {}
-        self.extra_seeds = {k: list(v) for k, v in self.extra_seeds.items() if k in self.variants}
+        # a dict from the command line merges into the default (Hydra), so the study's own seeds are
+        # switched off with a flag rather than by an empty extra_seeds
+        own = MORE_SEEDS if self.more_seeds and self.study == Study.main else {}
+        self.extra_seeds = {k: list(v) for k, v in {**own, **self.extra_seeds}.items() if k in self.variants}
         for name, seeds in self.extra_seeds.items():
             _require(not set(seeds) & set(self.seeds), f"extra_seeds.{name}", "must not repeat seeds", seeds)
 

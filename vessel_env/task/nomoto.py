@@ -20,12 +20,22 @@ from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, VesselC
 FIT_DURATION = {"mariner": 800.0, "container": 800.0, "tanker": 1500.0}  # s, long enough for r to settle
 
 
-def step_response(vessel: VesselConfig, delta_deg: float, duration: float) -> tuple[np.ndarray, ...]:
+def step_response(
+    vessel: VesselConfig, delta_deg: float, duration: float, sub_step: float = 0.1
+) -> tuple[np.ndarray, ...]:
     """t (s), yaw rate r (rad/s) and the actual rudder (rad, command sign) of the ship under a held
-    rudder command of +-delta_deg (rows 0 and 1), float64, control interval 1 s, RK4 at 0.1 s."""
+    rudder command of +-delta_deg (rows 0 and 1), float64, control interval 1 s, RK4 at `sub_step` s
+    (the env's default 0.1 s)."""
     from vessel_env.task.env import ShipPathEnv
 
-    cfg = EnvConfig(num_envs=2, dtype="float64", episode_length=duration, corridor=1e12, path=PathConfig(length=1e7))
+    cfg = EnvConfig(
+        num_envs=2,
+        dtype="float64",
+        episode_length=duration,
+        corridor=1e12,
+        sub_step=sub_step,
+        path=PathConfig(length=1e7),
+    )
     env = ShipPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=vessel)
     td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, waypoints=[[0.0, 0.0], [1e7, 0.0]]), set_state=True)
     action = torch.tensor([[math.radians(delta_deg)], [-math.radians(delta_deg)]], dtype=torch.float64)
@@ -39,12 +49,15 @@ def step_response(vessel: VesselConfig, delta_deg: float, duration: float) -> tu
     return np.array(t), np.array(r), np.array(rudder)
 
 
-def fit_nomoto(vessel: VesselConfig, delta_deg: float = 2.0, duration: float | None = None) -> tuple[float, float]:
-    """(K 1/s, T s) of the first-order Nomoto model fitted to the vessel's +-delta_deg rudder steps."""
+def fit_nomoto(
+    vessel: VesselConfig, delta_deg: float = 2.0, duration: float | None = None, sub_step: float = 0.1
+) -> tuple[float, float]:
+    """(K 1/s, T s) of the first-order Nomoto model fitted to the vessel's +-delta_deg rudder steps,
+    simulated with RK4 at `sub_step` s."""
     from scipy.optimize import least_squares
 
     duration = FIT_DURATION[vessel.name.value] if duration is None else duration
-    t, r, rudder = step_response(vessel, delta_deg, duration)
+    t, r, rudder = step_response(vessel, delta_deg, duration, sub_step)
     r_anti = (r[:, 0] - r[:, 1]) / 2
     delta = (rudder[:, 0] - rudder[:, 1]) / 2
     h = t[1] - t[0]
