@@ -81,7 +81,7 @@ class TestPath:
         path = PathConfig(
             kind="waypoints", waypoints=[[0.0, 0.0], [1500.0, 0.0], [1500.0, 3000.0]], switch_radius=300.0
         )
-        env = make_env(num_envs=1, path=path, episode_length=600.0)
+        env = make_env(num_envs=1, path=path, episode_length=600.0, sub_step=0.5)
         td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0), set_state=True)
         roll = env.rollout(600, constant_policy(math.radians(-1.1078)), tensordict=td, auto_reset=False)
         k = roll["next", "wp_index"][0]
@@ -231,7 +231,8 @@ class TestCurrentInEnv:
         runs = {}
         for V in (0.0, V_c):
             current = CurrentConfig(kind="fixed", speed=V, direction_deg=60.0)
-            env = make_env(num_envs=1, current=current, dtype="float64", corridor=1e6)
+            # RK4 at 0.5 s: the current's drift is exact at any step (a constant velocity added)
+            env = make_env(num_envs=1, current=current, dtype="float64", corridor=1e6, sub_step=0.5)
             td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0), set_state=True)
             # both start at rest in the water: over ground, the one in current moves with it
             torch.testing.assert_close(td["ship", "u"], torch.full((1,), V * math.cos(beta_c), dtype=torch.float64))
@@ -261,13 +262,13 @@ class TestDeterminismAndBatching:
         assert not torch.allclose(rolls[0]["next", "observation"], rolls[2]["next", "observation"])
 
     def test_batched_equals_one_by_one(self):
-        env = make_env(num_envs=4, path=PathConfig(), current=CurrentConfig(), seed=3)
+        env = make_env(num_envs=4, path=PathConfig(), current=CurrentConfig(), seed=3, sub_step=0.5)
         td = env.reset()
         scenario = td.select(*("ship", "current", "waypoints", "wp_index"))
         policy = constant_policy(0.2)
         batched = env.rollout(50, policy, tensordict=env.reset(scenario.clone(), set_state=True), auto_reset=False)
         for i in range(4):
-            single_env = make_env(num_envs=1, path=PathConfig(), current=CurrentConfig())
+            single_env = make_env(num_envs=1, path=PathConfig(), current=CurrentConfig(), sub_step=0.5)
             single = single_env.rollout(
                 50, policy, tensordict=single_env.reset(scenario[i : i + 1].clone(), set_state=True), auto_reset=False
             )

@@ -16,7 +16,7 @@ from hydra.core.utils import JobReturn, JobStatus
 from optuna.trial import TrialState
 from test_training import CONF, compose_cfg
 
-from hydra_plugins.vessel_env_sweeper.tolerant_optuna import _TolerantImpl
+from hydra_plugins.vessel_env_sweeper._tolerant_impl import TolerantImpl
 from vessel_env.study.search import (
     SearchConfig,
     TrialFailed,
@@ -95,14 +95,14 @@ def test_a_diverged_trial_fails_with_its_reason_and_the_study_goes_on():
         _returned(value=512.5),
     ]
     for ret in told:
-        _TolerantImpl._tell(study, study.ask(), ret)
+        TolerantImpl._tell(study, study.ask(), ret)
     trials = study.get_trials()
     assert [t.state for t in trials] == [TrialState.FAIL] * 3 + [TrialState.COMPLETE]
     assert trials[0].user_attrs["failure"] == "TrialFailed: seed 101: non-finite loss at update 7"
     assert "FloatingPointError" in trials[1].user_attrs["failure"] and "non-finite" in trials[2].user_attrs["failure"]
     assert study.best_value == 512.5 and "3 failed" in study_table(study)
     with pytest.raises(KeyError):  # anything else is a bug, not a trial's outcome: the sweep stops
-        _TolerantImpl._tell(study, study.ask(), _returned(error=KeyError("agent.x")))
+        TolerantImpl._tell(study, study.ask(), _returned(error=KeyError("agent.x")))
     assert study.get_trials()[-1].state == TrialState.FAIL
 
 
