@@ -10,10 +10,10 @@ defaults:
   - reward: boundary
   - current: none
   - sse: "off"
-  - vessel: mariner
   - path: line
   - guidance: tuned
   - agent: ddpg
+  - vessel: mariner  # after agent: the vessel's task sets agent.gamma
   - exploration: auto
   - train: default
   - eval: default

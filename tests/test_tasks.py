@@ -1,4 +1,4 @@
-"""Each vessel's task (start distribution, corridor, episode length): the Mariner's exactly as the
+"""Each vessel's task (start distribution, corridor, episode length, discount): the Mariner's exactly as the
 paper's, the tanker's the Mariner's in its own units, and every entry point using the vessel's."""
 
 from __future__ import annotations
@@ -38,6 +38,18 @@ def test_the_tankers_task_is_the_mariners_in_its_lengths_and_yaw_time_constants(
     cfg = to_config(compose_cfg(["vessel=tanker", "env.episode_length=1000", "env.corridor=600"]))
     assert (cfg.env.episode_length, cfg.env.corridor) == (1000.0, 600.0)
     assert cfg.env.start_cross_track_max == task.start_cross_track_max
+
+
+@pytest.mark.parametrize("agent", ["ddpg", "paper", "sac"])
+def test_the_discount_horizon_is_the_mariners_in_a_slower_vessels_yaw_time_constant(agent):
+    horizon = 1 / (1 - 0.99)  # s: the paper's gamma at the 1 s control step
+    tanker = VESSELS["tanker"].nomoto_T / VESSELS["mariner"].nomoto_T
+    assert VESSEL_TASKS["tanker"].gamma == pytest.approx(1 - 1 / (horizon * tanker), abs=5e-5)  # 0.9957
+    assert VESSEL_TASKS["mariner"].gamma == VESSEL_TASKS["container"].gamma == 0.99  # a faster one keeps 0.99
+    for name in ("mariner", "container", "tanker"):
+        assert to_config(compose_cfg([f"agent={agent}", f"vessel={name}"])).agent.gamma == VESSEL_TASKS[name].gamma
+    assert to_config(compose_cfg([f"agent={agent}", "vessel=tanker", "agent.gamma=0.99"])).agent.gamma == 0.99
+    assert "gamma" not in VESSEL_TASKS["tanker"].env_values()
 
 
 def test_python_users_get_a_vessels_task_and_a_bad_name_is_refused():

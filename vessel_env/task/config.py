@@ -373,26 +373,40 @@ class VesselTask:
     autopilot is placed on), and the largest start heading error (in 5 deg steps) that keeps the
     corridor at least 1.59x the worst start's peak |y_e|, the Mariner's margin. The measurement:
     `python -m vessel_env.study.recovery`, docs/vessels/task.md.
+
+    `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
+    for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
+    Mariner's T. A vessel with a longer T gets the same horizon in its own T (the tanker's 0.9957, about
+    2.3 T of 100 s); a shorter one keeps 0.99, since a horizon shortened to the container's T learned
+    worse on each of 3 seeds (docs/learners.md).
     """
 
     start_cross_track_max: float  # m
     start_heading_error_max_deg: float  # deg
     corridor: float  # m
     episode_length: float  # s
+    gamma: float = 0.99  # discount per control step: agent.gamma
 
     def env_values(self) -> dict[str, float]:
-        return asdict(self)
+        """The `env.*` keys of the task."""
+        return {k: v for k, v in asdict(self).items() if k != "gamma"}
+
+
+MARINER_GAMMA = 0.99  # the paper's discount (Martinsen & Lekkas 2018), agent.gamma's default
 
 
 def _in_own_units(name: str, start_heading_error_max_deg: float) -> VesselTask:
-    """The Mariner's task with distances in the vessel's lengths and the episode in its Nomoto T."""
+    """The Mariner's task with distances in the vessel's lengths, the episode in its Nomoto T, and the
+    discount horizon in its T where that is longer than the Mariner's."""
     base, mariner, vessel = EnvConfig(), VESSELS["mariner"], VESSELS[name]
     length, time = vessel.length / mariner.length, vessel.nomoto_T / mariner.nomoto_T
+    horizon = 1.0 / (1.0 - MARINER_GAMMA)  # control steps
     return VesselTask(
         start_cross_track_max=round(base.start_cross_track_max * length, 1),
         start_heading_error_max_deg=start_heading_error_max_deg,
         corridor=round(base.corridor * length, 1),
         episode_length=float(round(base.episode_length * time)),
+        gamma=round(1.0 - 1.0 / (horizon * max(time, 1.0)), 4),
     )
 
 

@@ -373,10 +373,12 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
-    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length:
-    # VESSEL_TASKS), so these options write two packages; `env.*` overrides still come after them
+    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length and
+    # the learner's discount: VESSEL_TASKS), so these options write three packages; they come after
+    # `agent` in the defaults lists (conf/config.yaml), and `env.*` / `agent.*` overrides after them
     for name in VesselName:
-        node = {"vessel": VesselConfig(name=name), "env": VESSEL_TASKS[name.value].env_values()}
+        task = VESSEL_TASKS[name.value]
+        node = {"vessel": VesselConfig(name=name), "env": task.env_values(), "agent": {"gamma": task.gamma}}
         cs.store(group="vessel", name=name.value, node=node, package="_global_")
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
     cs.store(group="path", name="line", node=PathConfig(), package="env.path")
