@@ -90,9 +90,10 @@ def read_metrics(run_dir: Path) -> list[dict]:
 def test_every_group_option_composes(group, option):
     cfg = to_config(compose_cfg([f"{group}={option}"]))
     assert cfg.agent.actor_hidden == [400, 300] and cfg.agent.critic_hidden == [400, 300]
-    assert (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau, cfg.agent.gamma) == (1e-4, 1e-3, 1e-3, 0.99)
+    assert (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau) == (1e-4, 1e-3, 1e-3)
     assert cfg.agent.batch_size == 64
-    assert cfg.env.episode_length == VESSEL_TASKS[cfg.vessel.name.value].episode_length
+    task = VESSEL_TASKS[cfg.vessel.name.value]  # the vessel's task: 0.99 but on the tanker (test_tasks.py)
+    assert (cfg.env.episode_length, cfg.agent.gamma) == (task.episode_length, task.gamma)
 
 
 def test_group_options_carry_their_values():
