@@ -406,6 +406,7 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
     first = subprocess.run([*base, f"train_overrides=[{tiny}]"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert first.returncode == 0, first.stderr[-2000:]
     assert "boundary seed 3: " in first.stdout and (tmp_path / "train/boundary/seed_3/final_metrics.json").is_file()
+    assert sorted(p.name for p in (tmp_path / "train/boundary").iterdir()) == ["seed_3"]  # more_seeds=false
     again = subprocess.run([*base, f"train_overrides=[{tiny}]"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert again.returncode == 0 and "boundary seed 3: done before" in again.stdout
     other = subprocess.run(
