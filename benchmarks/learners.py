@@ -3,7 +3,7 @@
     python benchmarks/learners.py --out outputs/bench_learners [--agents ddpg td3 sac crossq]
         [--vessels mariner container tanker] [--paths line curved] [--seeds 0 1 2 3 4]
         [--iterations 10] [--vessel-iterations tanker=6] [--jobs 2] [--report docs/learners]
-        [-- extra overrides]
+        [--variant ddpg-target ddpg eval.actor=target] [-- extra overrides]
 
 Each training is `pipelines/train.py agent=<a> vessel=<v> path=<p> train.seed=<s>` with an evaluation
 after every iteration (`train.eval_interval=1`: every 1000 updates at the default 1/16 update per
@@ -11,7 +11,8 @@ frame, the resolution of "updates to beat LOS") and no recordings, in `<out>/<a>
 as its own process with one torch thread, on that vessel's task (`vessel=<v>`: its start
 distribution, corridor and episode length, VESSEL_TASKS). `--iterations` is the budget, in
 iterations of one episode per ship; `--vessel-iterations tanker=6` gives a vessel its own (the
-tanker's episodes are 2307 s, the others' 1000 s). A training whose final_metrics.json exists is not
+tanker's episodes are 2307 s, the others' 1000 s). `--variant LABEL AGENT OVERRIDE...` adds an agent
+with its own overrides, reported (and stored under --out) as LABEL. A training whose final_metrics.json exists is not
 redone, and one with a checkpoint but no final metrics continues from it (`train.resume`), so an
 interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
 reports what is finished and starts nothing.
@@ -185,6 +186,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--agents", nargs="+", default=["ddpg", "td3", "sac", "crossq"])
+    parser.add_argument(
+        "--variant",
+        nargs="+",
+        action="append",
+        default=[],
+        metavar=("LABEL AGENT", "OVERRIDE"),
+        help="also run agent AGENT with these overrides, reported as LABEL (its directory under --out); repeatable",
+    )
     parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     parser.add_argument("--paths", nargs="+", default=["line", "curved"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
@@ -203,15 +212,22 @@ def main() -> None:
         if vessel not in budget or not n.isdigit() or int(n) < 1:
             parser.error(f"--vessel-iterations takes VESSEL=N for a benchmarked vessel and N >= 1, got {item!r}")
         budget[vessel] = int(n)
+    # label -> (agent, its own overrides)
+    agents = {a: (a, []) for a in args.agents}
+    for variant in args.variant:
+        if len(variant) < 2 or variant[0] in agents or "/" in variant[0]:
+            parser.error(f"--variant takes LABEL AGENT [OVERRIDE ...] with a new label (no '/'), got {variant}")
+        agents[variant[0]] = (variant[1], variant[2:])
     cells = [(v, p) for v in args.vessels for p in args.paths]
     # seed-major, so that an interrupted benchmark has every cell at a few seeds rather than a few cells
-    jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in args.agents]
+    jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in agents]
     out = args.out.resolve()
     with ThreadPoolExecutor(args.jobs) as pool:
         for job in [] if args.no_train else jobs:
             a, v, p, s = job
-            pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", a, v, p, s, budget[v], args.overrides)
-    results = {a: {} for a in args.agents}
+            agent, own = agents[a]
+            pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", agent, v, p, s, budget[v], [*own, *args.overrides])
+    results = {a: {} for a in agents}
     for a, v, p, s in jobs:
         run = read_run(out / a / f"{v}_{p}" / f"seed_{s}")
         if run is not None:
@@ -227,6 +243,9 @@ def main() -> None:
         f"{', '.join(map(str, args.seeds))}; extra overrides: "
         f"{' '.join(args.overrides) or 'none'}. Intervals: 95 % bootstrap over seeds."
     )
+    for label, (agent, own) in agents.items():
+        if own:
+            header += f" {label}: agent={agent} {' '.join(own)}."
     text = report_markdown(summary, header)
     print(text)
     if args.report is not None:

@@ -21,7 +21,7 @@ from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs
 from vessel_env.study.scenarios import ScenarioConfig
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector, make_env, make_replay_buffer
-from vessel_env.training.checkpoint import export_actor, load_actor
+from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
 from vessel_env.training.config import CrossQConfig, ExplorationKind, SACConfig, TD3Config, to_config
 from vessel_env.training.run import Progress, TrainingInterrupted
@@ -86,6 +86,7 @@ def test_td3_trains_compiled_resumes_exactly_and_exports(tmp_path):
         "agent.updates_per_frame=1",
         "train.eval_interval=2",
         "logger=none",
+        "eval.actor=target",
     ]
     with warnings.catch_warnings():
         warnings.simplefilter("error", CompileFallbackWarning)  # TD3Loss compiles: no eager fallback
@@ -101,6 +102,43 @@ def test_td3_trains_compiled_resumes_exactly_and_exports(tmp_path):
     actor = load_actor(tmp_path / "full" / "actor")
     command = actor(torch.zeros(3, 6))
     assert command.shape == (3, 1) and (command.abs() <= 0.6981318).all()
+    # eval.actor=target: the exported actor is the loss's target actor, not the online one
+    online, target = saved_actor_commands(compose_cfg(run), tmp_path / "full")
+    assert torch.allclose(actor(OBSERVATION), target, atol=1e-6)
+    assert not torch.allclose(online, target, atol=1e-5)
+
+
+OBSERVATION = torch.tensor([[30.0, -0.5, 0.3, 0.01, 0.2, -0.1]])
+
+
+def saved_actor_commands(cfg, run_dir) -> tuple[torch.Tensor, torch.Tensor]:
+    """The commands of the online and of the target actor in a run's last checkpoint, on OBSERVATION."""
+    cfg = to_config(cfg)
+    cfg.env.compile, cfg.train.compile_update = False, False
+    env = make_env(cfg)
+    agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
+    agent.loss.load_state_dict(load_checkpoint(run_dir)["loss"])
+    td = TensorDict({"observation": OBSERVATION}, batch_size=[1])
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        online = agent.actor(td.clone())["action"]
+        with agent.loss.target_actor_network_params.to_module(agent.actor):
+            target = agent.actor(td.clone())["action"]
+    return online, target
+
+
+def test_evaluating_the_target_actor_leaves_the_training_as_it_was(tmp_path):
+    """eval.actor=target: the same training (collection, updates), evaluated and exported with the
+    target actor's weights, and the online actor's own weights untouched by the swap."""
+    for which in ("online", "target"):
+        train(compose_cfg([*TINY, "train.iterations=3", f"eval.actor={which}"]), output_dir=tmp_path / which)
+    online, target = read_metrics(tmp_path / "online"), read_metrics(tmp_path / "target")
+    trained = [[r for r in rows if r["kind"] in ("los", "train")] for rows in (online, target)]
+    assert [{**r, "wall_time_s": None} for r in trained[0]] == [{**r, "wall_time_s": None} for r in trained[1]]
+    evaluated = [[r["rms_y_e"] for r in rows if r["kind"] == "eval"] for rows in (online, target)]
+    assert all(a != b for a, b in zip(*evaluated, strict=True))
+    for which, expected in zip(("online", "target"), saved_actor_commands(compose_cfg(TINY), tmp_path / "target")):
+        assert torch.allclose(load_actor(tmp_path / which / "actor")(OBSERVATION), expected, atol=1e-6), which
+    assert "target actor" in (tmp_path / "target" / "actor" / "actor.json").read_text()
 
 
 STOCHASTIC = ("sac", "crossq")
@@ -143,6 +181,8 @@ def test_the_entropy_target_is_the_same_share_of_every_vessels_rudder_range(vess
         (["agent=sac", "exploration=ou"], "agent=sac explores by sampling its own policy; exploration=ou"),
         (["agent=crossq", "exploration.sigma=0.3"], "exploration.sigma: OU noise settings, .* agent=crossq"),
         (["agent=ddpg", "exploration=policy"], "agent=ddpg has a deterministic actor .* exploration=policy"),
+        (["agent=sac", "eval.actor=target"], "agent=sac keeps no target actor .* eval.actor=target"),
+        (["agent=crossq", "eval.actor=target"], "agent=crossq keeps no target actor .* eval.actor=target"),
     ],
 )
 def test_bad_agent_and_exploration_settings_are_named_before_training(overrides, match, tmp_path, monkeypatch):

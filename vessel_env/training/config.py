@@ -295,12 +295,22 @@ class TrainConfig:
         )
 
 
+class EvalActor(Enum):
+    online = "online"  # the actor the optimiser steps
+    # the Polyak average of the actor (rate agent.tau per actor update) that DDPG and TD3 keep as
+    # their target actor: it averages the last ~1/tau updates, so one evaluation is not one draw of
+    # the online actor's update-to-update swing
+    target = "target"
+
+
 @dataclass
 class EvalConfig:
-    """Deterministic evaluation on fixed scenarios (the same seed every time)."""
+    """Deterministic evaluation on fixed scenarios (the same seed every time), of the actor `actor`
+    names; that actor is also the one exported (actor/, actor_best/)."""
 
     num_envs: int = 16
     seed: int = 2018
+    actor: EvalActor = EvalActor.online
 
     def __post_init__(self) -> None:
         _require_finite(self, "eval")
@@ -415,6 +425,7 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
         if unknown:
             raise KeyError(f"unknown config key(s): {', '.join(sorted(unknown))}")
     check_exploration(obj.agent, obj.exploration)
+    check_eval_actor(obj.agent, obj.eval)
     mariner = obj.vessel.name == VesselName.mariner
     _require(
         mariner or obj.env.U0 == EnvConfig().U0,
@@ -425,6 +436,20 @@ def to_config(cfg: DictConfig | Config | Any) -> Config:
     check_current_below_ship_speed(obj.env, obj.current, None if mariner else obj.vessel.nominal_speed(obj.env.U0))
     obj.guidance.los_config(obj.vessel.name.value, path_key(obj.env.path))  # a tuned entry exists, gains valid
     return obj
+
+
+def has_target_actor(agent: AgentConfig) -> bool:
+    """Whether the agent's loss keeps a target actor, a Polyak average of its actor (DDPG, TD3)."""
+    return agent_name(agent) in ("ddpg", "td3")
+
+
+def check_eval_actor(agent: AgentConfig, evaluation: EvalConfig) -> None:
+    """eval.actor=target needs an agent with a target actor."""
+    if evaluation.actor == EvalActor.target and not has_target_actor(agent):
+        raise ValueError(
+            f"agent={agent_name(agent)} keeps no target actor (only target critics, or none); eval.actor=target "
+            "does not apply to it: use eval.actor=online"
+        )
 
 
 def check_exploration(agent: AgentConfig, exploration: ExplorationConfig) -> None:

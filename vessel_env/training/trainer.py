@@ -15,6 +15,7 @@ directory's lock, signals, status lines, metrics file and resume checks are `ves
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import time
@@ -45,6 +46,7 @@ from vessel_env.training.builders import (
 from vessel_env.training.checkpoint import export_actor, init_from_run, load_checkpoint
 from vessel_env.training.config import (
     Config,
+    EvalActor,
     annealing_frames,
     samples_own_actions,
     to_config,
@@ -64,6 +66,7 @@ from vessel_env.training.run import (
 # passes `vessel_env.study.recording.evaluation_recorder(cfg)`, which writes a rerun recording)
 EvaluationHook = Callable[[TensorDictBase, int, Path], None]
 ACTOR_EXTRA = {"config": "config_resolved.yaml"}  # what actor.json points to
+TARGET_WEIGHTS = "the target actor: the Polyak average of the trained actor (eval.actor=target)"
 
 
 def train(
@@ -109,6 +112,7 @@ def train(
             run.checkpoint(state)
         n_updates, latest_eval = updates_per_iteration(cfg), {}
         fields = observation_names(cfg.env.observe_rudder, cfg.env.observe_previous_action)
+        extra = ACTOR_EXTRA | ({"weights": TARGET_WEIGHTS} if cfg.eval.actor == EvalActor.target else {})
         update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
         replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
         run.start_bar(progress.iteration, clock)
@@ -129,15 +133,15 @@ def train(
             metrics.write({"kind": "train", **progress.row(), **losses, "train_return": train_return})
             last = progress.iteration == cfg.train.iterations
             if progress.iteration % cfg.train.eval_interval == 0 or last:
-                with clock("evaluation"):
+                with clock("evaluation"), evaluated_weights(agent, cfg.eval.actor):
                     latest_eval = evaluate(agent.actor, eval_env, cfg.eval.seed, progress.iteration, path, on_evaluate)
                 metrics.write({"kind": "eval", **progress.row()} | latest_eval)
                 if cfg.logger.learning_curve:
                     plot_learning_curve(metrics.rows, path / "learning_curve.png")
                 if latest_eval["return"] > progress.best_return:  # the evaluation fluctuates: keep the best actor
                     progress.best_return, progress.best_iteration = latest_eval["return"], progress.iteration
-                    with clock("checkpoints"):
-                        export_actor(agent.actor, env.action_spec_unbatched, path / "actor_best", ACTOR_EXTRA, fields)
+                    with clock("checkpoints"), evaluated_weights(agent, cfg.eval.actor):
+                        export_actor(agent.actor, env.action_spec_unbatched, path / "actor_best", extra, fields)
                 if latest_eval["return"] > progress.los_return and progress.beats_los_wall_time_s < 0:
                     progress.beats_los_wall_time_s = progress.wall_time_s
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
@@ -145,8 +149,17 @@ def train(
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
             if run.stop.received is not None and not last:
                 raise TrainingInterrupted(run.stop.received, progress.iteration, run.checkpoint(state))
-        export_actor(agent.actor, env.action_spec_unbatched, path / "actor", ACTOR_EXTRA, fields)
+        with evaluated_weights(agent, cfg.eval.actor):
+            export_actor(agent.actor, env.action_spec_unbatched, path / "actor", extra, fields)
         return _finish(path, state, latest_eval, time.perf_counter() - t_start, run.say)
+
+
+def evaluated_weights(agent, which: EvalActor):
+    """A context in which `agent.actor` carries the weights `eval.actor` names: its own (online), or
+    its loss's target actor (the Polyak average SoftUpdate keeps, DDPG and TD3)."""
+    if which == EvalActor.target:
+        return agent.loss.target_actor_network_params.to_module(agent.actor)
+    return contextlib.nullcontext()
 
 
 def _compile_env(eval_env, collector, run: RunDirectory, clock) -> None:
