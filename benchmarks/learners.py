@@ -185,7 +185,7 @@ def plot_curves(results: dict, out: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", type=Path, required=True)
-    parser.add_argument("--agents", nargs="+", default=["ddpg", "td3", "sac", "crossq"])
+    parser.add_argument("--agents", nargs="*", default=["ddpg", "td3", "sac", "crossq"])
     parser.add_argument(
         "--variant",
         nargs="+",
