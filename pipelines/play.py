@@ -21,7 +21,6 @@ from pathlib import Path
 
 import hydra
 import numpy as np
-import yaml
 from hydra.core.config_store import ConfigStore
 from matplotlib.animation import writers
 from omegaconf import DictConfig, OmegaConf
@@ -36,7 +35,7 @@ from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
 from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import make_env
 from vessel_env.training.checkpoint import actor_file, load_actor
-from vessel_env.training.config import Config, to_config
+from vessel_env.training.run import run_config
 
 ACTORS = {"final": "actor", "best": "actor_best"}
 
@@ -66,17 +65,6 @@ class PlayConfig:
 
 
 ConfigStore.instance().store(name="play_schema", node=PlayConfig)
-
-
-def run_config(run: Path) -> Config:
-    path = run / "config_resolved.yaml"
-    if not path.is_file():
-        raise FileNotFoundError(f"run={run}: no config_resolved.yaml (is it a training run directory?)")
-    saved = yaml.safe_load(path.read_text())
-    if not isinstance(saved, dict):
-        raise ValueError(f"{path} is not a training run's resolved config (empty or damaged)")
-    merged = OmegaConf.merge(OmegaConf.structured(Config), saved)
-    return to_config(merged)
 
 
 @hydra.main(config_path="../conf", config_name="play", version_base="1.3")

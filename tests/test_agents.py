@@ -136,7 +136,8 @@ def test_evaluating_the_target_actor_leaves_the_training_as_it_was(tmp_path):
     assert [{**r, "wall_time_s": None} for r in trained[0]] == [{**r, "wall_time_s": None} for r in trained[1]]
     evaluated = [[r["rms_y_e"] for r in rows if r["kind"] == "eval"] for rows in (online, target)]
     assert all(a != b for a, b in zip(*evaluated, strict=True))
-    for which, expected in zip(("online", "target"), saved_actor_commands(compose_cfg(TINY), tmp_path / "target")):
+    commands = saved_actor_commands(compose_cfg(TINY), tmp_path / "target")
+    for which, expected in zip(("online", "target"), commands, strict=True):
         assert torch.allclose(load_actor(tmp_path / which / "actor")(OBSERVATION), expected, atol=1e-6), which
     assert "target actor" in (tmp_path / "target" / "actor" / "actor.json").read_text()
 

@@ -24,11 +24,12 @@ from pathlib import Path
 from typing import Any
 
 import torch
+import yaml
 from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from vessel_env.training.checkpoint import save_atomic
-from vessel_env.training.config import Config, samples_own_actions
+from vessel_env.training.config import Config, samples_own_actions, to_config
 
 METRIC_FIELDS = (
     "kind",
@@ -434,6 +435,17 @@ RESUME_MAY_CHANGE = (
     "env.validate_actions",
     "logger.",
 )
+
+
+def run_config(run: Path) -> Config:
+    """A training run's saved config (config_resolved.yaml), on today's schema and checked."""
+    path = Path(run) / "config_resolved.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(f"run={run}: no config_resolved.yaml (is it a training run directory?)")
+    saved = yaml.safe_load(path.read_text())
+    if not isinstance(saved, dict):
+        raise ValueError(f"{path} is not a training run's resolved config (empty or damaged)")
+    return to_config(OmegaConf.merge(OmegaConf.structured(Config), saved))
 
 
 def check_resume_config(saved: dict, cfg: Config, run: str) -> None:
