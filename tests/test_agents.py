@@ -3,11 +3,13 @@ the whole pipeline."""
 
 from __future__ import annotations
 
+import dataclasses
 import signal
 import warnings
 
 import pytest
 import torch
+import yaml
 from hydra.errors import ConfigCompositionException
 from interrupting import signal_at
 from tensordict import TensorDict
@@ -19,12 +21,13 @@ from torchrl.objectives import CrossQLoss, SACLoss, TD3Loss
 from vessel_env.compiling import CompileFallbackWarning
 from vessel_env.study.reproduction import EvaluateConfig, evaluate_runs
 from vessel_env.study.scenarios import ScenarioConfig
+from vessel_env.study.transfer import agent_overrides
 from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector, make_env, make_replay_buffer
 from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
 from vessel_env.training.config import CrossQConfig, ExplorationKind, SACConfig, TD3Config, to_config
-from vessel_env.training.run import Progress, TrainingInterrupted
+from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
 
 
@@ -272,6 +275,11 @@ def test_stochastic_agents_train_compiled_resume_exactly_and_evaluate(name, tmp_
     eager = [o for o in run if not o.startswith(("env.compile", "train.compile_update", "train.iterations"))]
     more = train(compose_cfg([*eager, "train.iterations=1", f"train.init_from={tmp_path / 'full'}"]), tmp_path / "more")
     assert more["updates"] == 6
+    # the saved config reads back as this agent (play, eval_actor), and transfer's fine-tune rebuilds it
+    assert run_config(tmp_path / "full").agent == to_config(compose_cfg(run)).agent
+    saved = yaml.safe_load((tmp_path / "full" / "config_resolved.yaml").read_text())["agent"]
+    rebuilt = to_config(compose_cfg(["vessel=tanker", *agent_overrides(saved)])).agent
+    assert rebuilt == dataclasses.replace(to_config(compose_cfg(run)).agent, gamma=0.9957)  # the tanker's own gamma
     short = ScenarioConfig(waypoints=[[0.0, 0.0], [600.0, 0.0]], start=[0.0, 40.0, 0.0], duration=20)
     result = evaluate_runs(
         EvaluateConfig(runs=[str(tmp_path / "full")], scenario_a=short, scenario_b=short, compile=False, rerun=False),

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
 import torch
+import yaml
 from test_training import TINY, compose_cfg
 
-from vessel_env.study.transfer import TransferConfig, parse_target, run_target, transfer_study
+from vessel_env.study.transfer import TransferConfig, agent_overrides, parse_target, run_target, transfer_study
 from vessel_env.training.builders import make_agent, make_env
 from vessel_env.training.checkpoint import init_from_run
 from vessel_env.training.config import to_config
@@ -72,6 +74,18 @@ def test_transfer_study_zero_shot_tables(mariner_run, tmp_path):
     assert set(results["los_tuned"]) == {"mariner:line", "tanker:curved"}
     assert "LOS, tuned (each vessel:path's own)" in table and "LOS, 3 ship lengths" in table and "zero-shot" in table
     assert (tmp_path / "transfer.png").stat().st_size > 1000
+
+
+def test_fine_tuning_rebuilds_the_source_runs_agent(mariner_run):
+    """transfer's fine-tune trains the source run's agent with its settings (here DDPG's), on the target
+    vessel's task: its gamma is the target's."""
+    saved = yaml.safe_load((mariner_run / "config_resolved.yaml").read_text())["agent"]
+    overrides = agent_overrides(saved)
+    assert overrides[0] == "agent=ddpg" and not any(o.startswith("agent.gamma=") for o in overrides)
+    source = to_config(compose_cfg(TINY)).agent
+    for vessel, gamma in (("mariner", 0.99), ("tanker", 0.9957)):
+        rebuilt = to_config(compose_cfg([f"vessel={vessel}", *overrides])).agent
+        assert rebuilt == dataclasses.replace(source, gamma=gamma)
 
 
 def test_targets_are_checked():

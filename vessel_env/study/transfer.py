@@ -13,6 +13,7 @@ rudder rate|, deg/s), and the fraction of ships that left the corridor.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import subprocess
@@ -26,6 +27,7 @@ from vessel_env.study.scenarios import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
 from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, los_policy
 from vessel_env.task.rollout import episode_metrics, run_episode
+from vessel_env.training.config import saved_agent_schema
 
 PATHS = ("line", "curved")
 DEFAULT_TARGETS = [f"{v.value}:{p}" for p in PATHS for v in VesselName]
@@ -121,6 +123,14 @@ def evaluate_on(policy, target: str, config: dict, cfg: TransferConfig) -> dict[
     return episode_metrics(run_episode(env, policy, seed=cfg.eval_seed))
 
 
+def agent_overrides(saved_agent: dict) -> list[str]:
+    """The train.py overrides that rebuild a saved run's agent: its option (agent=sac, ...) and every
+    setting of it but gamma, which stays the target vessel's task's (`vessel=tanker` sets its own)."""
+    name, schema = saved_agent_schema(saved_agent)
+    keys = {f.name for f in dataclasses.fields(schema)} - {"gamma"}
+    return [f"agent={name}"] + [f"agent.{k}={json.dumps(v)}" for k, v in saved_agent.items() if k in keys]
+
+
 def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
     """Train `finetune_iterations` iterations from the run's networks on the target (skipped if done)."""
     loaded = load_policy(run)
@@ -131,6 +141,7 @@ def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
     c = loaded.config
     overrides = [
         f"train.init_from={run}",
+        *agent_overrides(c["agent"]),
         f"vessel={vessel}",
         f"path={path}",
         f"reward={c['reward']['kind']}",

@@ -212,6 +212,19 @@ def samples_own_actions(agent: AgentConfig) -> bool:
     return isinstance(agent, SACConfig)
 
 
+# the agent group's options by the keys only their schema has (a saved config does not name its agent)
+AGENT_SCHEMAS = (
+    ("crossq", "batch_renorm_warmup", CrossQConfig),
+    ("sac", "alpha_init", SACConfig),
+    ("td3", "policy_noise", TD3Config),
+)
+
+
+def saved_agent_schema(saved_agent: dict) -> tuple[str, type[AgentConfig]]:
+    """The agent (its name and schema) a saved config's `agent` node was trained with."""
+    return next(((name, cls) for name, key, cls in AGENT_SCHEMAS if key in saved_agent), ("ddpg", AgentConfig))
+
+
 def agent_name(agent: AgentConfig) -> str:
     """The agent's algorithm: ddpg (agent=ddpg and agent=paper), td3, sac or crossq."""
     return {CrossQConfig: "crossq", SACConfig: "sac", TD3Config: "td3"}.get(type(agent), "ddpg")

@@ -29,7 +29,7 @@ from omegaconf import OmegaConf
 from tqdm import tqdm
 
 from vessel_env.training.checkpoint import save_atomic
-from vessel_env.training.config import Config, samples_own_actions, to_config
+from vessel_env.training.config import Config, samples_own_actions, saved_agent_schema, to_config
 
 METRIC_FIELDS = (
     "kind",
@@ -445,7 +445,8 @@ def run_config(run: Path) -> Config:
     saved = yaml.safe_load(path.read_text())
     if not isinstance(saved, dict):
         raise ValueError(f"{path} is not a training run's resolved config (empty or damaged)")
-    return to_config(OmegaConf.merge(OmegaConf.structured(Config), saved))
+    _, agent = saved_agent_schema(saved.get("agent") or {})
+    return to_config(OmegaConf.merge(OmegaConf.structured(Config(agent=agent())), saved))
 
 
 def check_resume_config(saved: dict, cfg: Config, run: str) -> None:
