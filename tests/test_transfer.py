@@ -47,6 +47,8 @@ def test_init_from_refuses_another_observation_layout(mariner_run, tmp_path):
         train(compose_cfg([*TINY, "env.observe_rudder=true", f"train.init_from={mariner_run}"]), output_dir=tmp_path)
     with pytest.raises(ValueError, match=r"train\.init_from"):
         to_config(compose_cfg([*TINY, f"train.resume={mariner_run}", f"train.init_from={mariner_run}"]))
+    with pytest.raises(ValueError, match=r"train\.init_from=.*: that run trained agent=ddpg, this one is agent=td3"):
+        train(compose_cfg([*TINY, "agent=td3", f"train.init_from={mariner_run}"]), output_dir=tmp_path / "td3")
 
 
 def test_a_run_started_from_another_trains_on_its_own_vessel(mariner_run, tmp_path):

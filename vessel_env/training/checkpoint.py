@@ -12,6 +12,7 @@ from torch import nn
 
 from vessel_env.task.env import OBSERVATION_NAMES, PREVIOUS_ACTION_OBSERVATION, RUDDER_OBSERVATION
 from vessel_env.training.builders import actor_backbone, observation_size
+from vessel_env.training.config import saved_agent_schema
 
 
 def save_atomic(state: dict, path: Path) -> Path:
@@ -54,13 +55,17 @@ def load_checkpoint(run_dir: str | Path, key: str = "train.resume") -> dict:
 _BOUND_SUFFIXES = (".action_low", ".action_high")
 
 
-def init_from_run(loss: nn.Module, run_dir: str | Path) -> dict:
-    """Load another run's actor, critic and target networks into `loss` (DDPGLoss) for `train.init_from`.
+def init_from_run(loss: nn.Module, run_dir: str | Path, agent: str | None = None) -> dict:
+    """Load another run's actor, critic and target networks into `loss` for `train.init_from`.
 
-    Every weight must fit: a different observation layout (env.observe_rudder) or network size gives
-    one error naming the mismatching entries. Returns the source run's saved config.
+    The source must have trained the same agent (`agent`, agent_name's ddpg/td3/sac/crossq, when
+    given), and every weight must fit: a different observation layout (env.observe_rudder) or network
+    size gives one error naming the mismatching entries. Returns the source run's saved config.
     """
     source = load_checkpoint(run_dir, key="train.init_from")
+    trained, _ = saved_agent_schema(source["config"].get("agent", {}))
+    if agent is not None and trained != agent:
+        raise ValueError(f"train.init_from={run_dir!s}: that run trained agent={trained}, this one is agent={agent}")
     weights = {k: v for k, v in source["loss"].items() if not k.endswith(_BOUND_SUFFIXES)}
     own = loss.state_dict()
     bad = [

@@ -47,6 +47,7 @@ from vessel_env.training.checkpoint import export_actor, init_from_run, load_che
 from vessel_env.training.config import (
     Config,
     EvalActor,
+    agent_name,
     annealing_frames,
     samples_own_actions,
     to_config,
@@ -99,7 +100,7 @@ def train(
             state.load_state_dict(resume)
             run.say(f"resuming {source} at iteration {state.progress.iteration} of {cfg.train.iterations}")
         elif cfg.train.init_from:
-            _start_from(agent.loss, cfg.train.init_from, run.say)
+            _start_from(agent.loss, cfg.train.init_from, agent_name(cfg.agent), run.say)
         progress, clock, metrics = state.progress, state.clock, run.open_metrics(state.metrics)
         if cfg.train.iterations - progress.iteration < 1:
             raise ValueError(f"train.iterations={cfg.train.iterations} but the resumed run is at {progress.iteration}")
@@ -213,9 +214,9 @@ def _set_up_torch(cfg: Config) -> None:
     torch.manual_seed(cfg.train.seed)
 
 
-def _start_from(loss, run_dir: str, say) -> None:
-    """`train.init_from`: another run's networks (and targets) start this one."""
-    source = init_from_run(loss, run_dir)
+def _start_from(loss, run_dir: str, agent: str, say) -> None:
+    """`train.init_from`: another run's networks (and targets) of the same agent start this one."""
+    source = init_from_run(loss, run_dir, agent)
     vessel, path = source.get("vessel", {}).get("name", "mariner"), source["env"]["path"]["kind"]
     say(f"starting from {run_dir} (trained on vessel={vessel}, path kind {path})")
 
