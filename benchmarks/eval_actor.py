@@ -2,13 +2,15 @@
 checkpoint, on the evaluation scenarios and on held-out ones.
 
     python benchmarks/eval_actor.py outputs/bench_learners/ddpg/tanker_line [more cells or runs]
-        [--held-out-seed 12345] [--out docs/learners/eval_actor.json]
+        [--held-out-seed 12345] [--held-out-ships 64] [--out docs/learners/eval_actor.json]
 
 A cell is a directory of seed_* runs (or one run directory). Each run's last checkpoint holds both
 actors: the online one the optimiser steps, and the target one, the Polyak average SoftUpdate keeps
 (rate agent.tau per actor update). Both run the run's own evaluation (eval.seed: the scenarios every
-evaluation of the training saw) and a held-out draw of as many starts from the same distribution
-(--held-out-seed), beside the run's LOS bar (its `guidance`) on the same starts. Training is not
+evaluation of the training saw, eval.num_envs ships) and a held-out draw of --held-out-ships starts
+from the same distribution (--held-out-seed), beside the run's LOS bar (its `guidance`) on the same
+starts. A ship lost out of the corridor costs the rest of its episode, so on 16 starts one ship moves
+the mean return by up to 1/16 of an episode; the held-out draw is larger to resolve the difference. Training is not
 repeated: the collection and updates of an eval.actor=target run are the online run's, so the final
 numbers here are the ones `eval.actor=target` gives at the same seed. Prints one table per cell.
 """
@@ -25,6 +27,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from vessel_env.study.stats import fmt_ci, mean_ci  # noqa: E402
 from vessel_env.task.guidance import path_key  # noqa: E402
 from vessel_env.task.rollout import episode_metrics, run_episode  # noqa: E402
 from vessel_env.training.builders import make_agent, make_env  # noqa: E402
@@ -33,7 +36,7 @@ from vessel_env.training.config import has_target_actor  # noqa: E402
 from vessel_env.training.run import run_config  # noqa: E402
 
 
-def compare_run(run: Path, held_out_seed: int) -> dict:
+def compare_run(run: Path, held_out_seed: int, held_out_ships: int) -> dict:
     """Return per ship of the online actor, the target actor and LOS, on the eval and held-out starts."""
     cfg = run_config(run)
     if not has_target_actor(cfg.agent):
@@ -44,8 +47,8 @@ def compare_run(run: Path, held_out_seed: int) -> dict:
     agent.loss.load_state_dict(load_checkpoint(run)["loss"])
     los = cfg.guidance.policy(cfg.vessel.name.value, path_key(cfg.env.path), cfg.env.control_interval)
     result = {}
-    for name, seed in (("eval", cfg.eval.seed), ("held_out", held_out_seed)):
-        eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=seed)
+    for name, seed, ships in (("eval", cfg.eval.seed, cfg.eval.num_envs), ("held_out", held_out_seed, held_out_ships)):
+        eval_env = make_env(cfg, num_envs=ships, seed=seed)
         returns = {"online": episode_metrics(run_episode(eval_env, agent.actor, seed=seed))["return"]}
         with agent.loss.target_actor_network_params.to_module(agent.actor):
             returns["target"] = episode_metrics(run_episode(eval_env, agent.actor, seed=seed))["return"]
@@ -70,6 +73,8 @@ def table(cell: str, runs: dict[str, dict]) -> str:
             above = sum(r[s][k] > r[s]["los"] for r in runs.values())
             counts.append(f"{above} of {len(runs)}")
     lines.append(f"| above LOS | {counts[0]} | {counts[1]} | | {counts[2]} | {counts[3]} | |")
+    gains = [fmt_ci(mean_ci([r[s]["target"] - r[s]["online"] for r in runs.values()]), 1) for s in ("eval", "held_out")]
+    lines.append(f"| target - online | | {gains[0]} | | | {gains[1]} | |")
     return "\n".join(lines) + "\n"
 
 
@@ -77,17 +82,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("cells", nargs="+", type=Path)
     parser.add_argument("--held-out-seed", type=int, default=12345)
+    parser.add_argument("--held-out-ships", type=int, default=64)
     parser.add_argument("--out", type=Path, default=None, help="write every number as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(1)
     results = {}
     for cell in args.cells:
         runs = sorted(cell.glob("seed_*")) or [cell]
-        results[str(cell)] = {run.name: compare_run(run, args.held_out_seed) for run in runs}
+        results[str(cell)] = {run.name: compare_run(run, args.held_out_seed, args.held_out_ships) for run in runs}
         print(table(str(cell), results[str(cell)]), flush=True)
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"held_out_seed": args.held_out_seed, "cells": results}, indent=2))
+        held_out = {"held_out_seed": args.held_out_seed, "held_out_ships": args.held_out_ships}
+        args.out.write_text(json.dumps(held_out | {"cells": results}, indent=2))
 
 
 if __name__ == "__main__":
