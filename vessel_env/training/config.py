@@ -21,6 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from vessel_env.ships import mariner
 from vessel_env.task.config import (
+    MARINER_GAMMA,
     VESSEL_TASKS,
     CurrentConfig,
     CurrentKind,
@@ -53,7 +54,7 @@ class AgentConfig:
     actor_lr: float = 1e-4
     critic_lr: float = 1e-3
     tau: float | None = 1e-3  # soft target update rate (None only for agent=crossq, which has no targets)
-    gamma: float = 0.99  # discount per control step
+    gamma: float = MARINER_GAMMA  # discount per control step (the paper's; vessel=tanker sets its own)
     batch_size: int = 64
     # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With tau = 1e-3
     # the target network moves ~1/1000 per update, so a 1-step value needs ~10^5 updates to see the
