@@ -1,0 +1,109 @@
+"""Where the returns go, ship by ship: trained actors against the tuned LOS on the same starts.
+
+    python benchmarks/per_ship.py outputs/bench_learners/ddpg/container_line/seed_{0,1,2,3,4}
+        [--actor actor] [--seed 2018] [--ships 16]
+
+Every run must be of one vessel and path kind; the env is the first run's (its task, reward and
+current), on its evaluation starts (eval.seed, eval.num_envs) unless --seed/--ships say otherwise. Per
+policy (the run's guidance, i.e. the tuned LOS, then each run's exported actor, `--actor actor` or
+`actor_best`) and per ship:
+
+    return   the episode's reward, counted up to the ship's termination (as episode_metrics does)
+    first    s to the first step inside the boundary band |y_e| < reward.b
+    after    s outside the band after that first entry (overshoot, or drifting out again)
+    lost     whether the ship left the corridor (terminated)
+
+and at the end the mean return of taking, on each ship, the best of all these policies: the room above
+LOS that these controllers show on this task.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import torch
+from tensordict.nn import TensorDictModule
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from vessel_env.task.guidance import path_key  # noqa: E402
+from vessel_env.task.rollout import alive_mask, run_episode  # noqa: E402
+from vessel_env.training.builders import make_env  # noqa: E402
+from vessel_env.training.checkpoint import load_actor  # noqa: E402
+from vessel_env.training.run import run_config  # noqa: E402
+
+
+def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
+    alive = alive_mask(rollout)
+    y_e = rollout["next", "y_e"]
+    y_e = y_e[..., 0] if y_e.ndim == 3 else y_e
+    reward = rollout["next", "reward"][..., 0]
+    inside = (y_e.abs() < band) & alive
+    steps = inside.shape[-1]
+    first = torch.where(inside.any(-1), inside.float().argmax(-1), torch.full(inside.shape[:1], steps))
+    after_entry = torch.arange(steps).unsqueeze(0) >= first.unsqueeze(-1)
+    return {
+        "return": (reward * alive).sum(-1),
+        "first": first * dt,
+        "after": ((~inside) & alive & after_entry).sum(-1) * dt,
+        "lost": rollout["next", "terminated"][..., 0].any(-1),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--actor", choices=("actor", "actor_best"), default="actor")
+    parser.add_argument("--seed", type=int, default=None, help="the starts' seed (default: the run's eval.seed)")
+    parser.add_argument("--ships", type=int, default=None, help="how many starts (default: eval.num_envs)")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    cfg = run_config(args.runs[0])
+    cfg.train.device = "cpu"
+    task = (cfg.vessel.name, path_key(cfg.env.path))
+    for run in args.runs[1:]:
+        other = run_config(run)
+        if (other.vessel.name, path_key(other.env.path)) != task:
+            parser.error(
+                f"{run} is of {other.vessel.name.value}:{path_key(other.env.path)}, not {task[0].value}:{task[1]}"
+            )
+    seed = cfg.eval.seed if args.seed is None else args.seed
+    env = make_env(cfg, num_envs=args.ships or cfg.eval.num_envs, seed=seed)
+    policies = {
+        "LOS (" + cfg.guidance.label() + ")": cfg.guidance.policy(task[0].value, task[1], cfg.env.control_interval)
+    }
+    for run in args.runs:
+        module = load_actor(run / args.actor)
+        policies[f"{run.parent.name}/{run.name}"] = TensorDictModule(
+            module, in_keys=["observation"], out_keys=["action"]
+        )
+    band, dt = cfg.reward.b, cfg.env.control_interval
+    print(f"{task[0].value}:{task[1]}, starts seed {seed}, band |y_e| < {band:g} m; s per ship\n")
+    print(
+        "| policy | return | lost | first in band, mean | out of band after, mean | per ship: return (first / after) |"
+    )
+    print("|---|---:|---:|---:|---:|---|")
+    results = {}
+    for name, policy in policies.items():
+        r = results[name] = per_ship(run_episode(env, policy, seed=seed), band, dt)
+        ships = " ".join(
+            f"{float(x):.0f}({float(f):.0f}/{float(a):.0f})"
+            for x, f, a in zip(r["return"], r["first"], r["after"], strict=True)
+        )
+        print(
+            f"| {name} | {float(r['return'].float().mean()):.1f} | {int(r['lost'].sum())} | "
+            f"{float(r['first'].float().mean()):.0f} | {float(r['after'].float().mean()):.0f} | {ships} |"
+        )
+    best = torch.stack([r["return"].float() for r in results.values()]).max(0).values
+    los = next(iter(results.values()))["return"].float()
+    print(
+        f"\nbest of these {len(results)} policies on each ship: {float(best.mean()):.1f}; LOS {float(los.mean()):.1f}; "
+        f"room above LOS {float(best.mean() - los.mean()):.1f} per ship"
+    )
+
+
+if __name__ == "__main__":
+    main()
