@@ -86,15 +86,18 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=None, help="write every number as JSON here")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    # two compiled env steps per run and cell kind (its vessel, path kind and ship count), more in one
+    # process than dynamo's default limit of 8 graphs of one function
+    torch._dynamo.config.recompile_limit = 64
     results = {}
     for cell in args.cells:
         runs = sorted(cell.glob("seed_*")) or [cell]
         results[str(cell)] = {run.name: compare_run(run, args.held_out_seed, args.held_out_ships) for run in runs}
         print(table(str(cell), results[str(cell)]), flush=True)
-    if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        held_out = {"held_out_seed": args.held_out_seed, "held_out_ships": args.held_out_ships}
-        args.out.write_text(json.dumps(held_out | {"cells": results}, indent=2))
+        if args.out is not None:  # after every cell
+            args.out.parent.mkdir(parents=True, exist_ok=True)
+            held_out = {"held_out_seed": args.held_out_seed, "held_out_ships": args.held_out_ships}
+            args.out.write_text(json.dumps(held_out | {"cells": results}, indent=2))
 
 
 if __name__ == "__main__":

@@ -160,6 +160,15 @@ def test_compile_failure_falls_back_to_eager_with_one_warning():
         torch.testing.assert_close(fn(x), torch.sin(x) * 2)  # eager from now on, silently
 
 
+def test_more_graphs_than_dynamos_recompile_limit_fall_back_to_eager():
+    """A process with envs of many vessels, paths or ship counts: past the limit, eager with a warning."""
+    fn = compile_or_eager(lambda x: x * 2 + 1, "a test function")
+    with torch._dynamo.config.patch(recompile_limit=1):
+        assert fn(torch.ones(2)).tolist() == [3.0, 3.0]
+        with pytest.warns(CompileFallbackWarning, match=r"a test function .*recompile_limit=1"):
+            assert fn(torch.ones(3, dtype=torch.float64)).tolist() == [3.0, 3.0, 3.0]
+
+
 def test_graph_break_is_a_compile_failure_not_a_silent_split():
     def with_break(x):
         torch._dynamo.graph_break()

@@ -15,14 +15,16 @@ from collections.abc import Callable
 from typing import Any
 
 import torch
-from torch._dynamo.exc import TorchDynamoException
+from torch._dynamo.exc import FailOnRecompileLimitHit, TorchDynamoException
 
 try:  # Inductor's own error type (newer torch); BackendCompilerFailed wraps it otherwise
     from torch._inductor.exc import InductorError
 except ImportError:  # pragma: no cover - older torch
     InductorError = TorchDynamoException
 
-COMPILE_ERRORS = (TorchDynamoException, InductorError)
+# FailOnRecompileLimitHit: a process that builds envs of more vessels, path kinds or ship counts than
+# torch._dynamo.config.recompile_limit (8) compiles one more graph of the same code than dynamo keeps
+COMPILE_ERRORS = (TorchDynamoException, InductorError, FailOnRecompileLimitHit)
 # Inductor options of the env's control-step graph. Its CPU tiling heuristic turns vectorisation
 # off for a kernel with many strided loads (the (B, N, 2) waypoints), which made the fused path and
 # reward kernel a scalar loop, ~4x slower at 16k ships (docs/performance.md). And Inductor keeps no
@@ -59,6 +61,9 @@ class CompiledOrEager:
             # BackendCompilerFailed carries the backend's own exception: name that one
             inner = getattr(err, "inner_exception", None) or err
             lines = str(inner).strip().splitlines()
+            if isinstance(err, FailOnRecompileLimitHit):
+                limit = torch._dynamo.config.recompile_limit
+                lines = [f"one graph more than torch._dynamo.config.recompile_limit={limit} allows in this process"]
             warnings.warn(
                 f"torch.compile failed for {self.what} ({type(inner).__name__}: {lines[0] if lines else ''}); "
                 "running it eagerly "
