@@ -3,6 +3,7 @@ checkpoint, on the evaluation scenarios and on held-out ones.
 
     python benchmarks/eval_actor.py outputs/bench_learners/ddpg/tanker_line [more cells or runs]
         [--held-out-seed 12345] [--held-out-ships 64] [--out docs/learners/eval_actor.json]
+    python benchmarks/eval_actor.py --summary docs/learners/eval_actor.json   (the table of every cell)
 
 A cell is a directory of seed_* runs (or one run directory). Each run's last checkpoint holds both
 actors: the online one the optimiser steps, and the target one, the Polyak average SoftUpdate keeps
@@ -78,13 +79,37 @@ def table(cell: str, runs: dict[str, dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def summary(cells: dict[str, dict], held_out_ships: int) -> str:
+    """One row per cell: mean returns over seeds, the seeds above LOS, and the paired difference."""
+    lines = [
+        "| cell | starts | LOS | online | target | above LOS: online, target | target - online |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for cell, runs in cells.items():
+        for s, starts in (("eval", "evaluation"), ("held_out", f"held-out ({held_out_ships})")):
+            rows = list(runs.values())
+            mean = {k: sum(r[s][k] for r in rows) / len(rows) for k in ("online", "target", "los")}
+            above = [sum(r[s][k] > r[s]["los"] for r in rows) for k in ("online", "target")]
+            gain = fmt_ci(mean_ci([r[s]["target"] - r[s]["online"] for r in rows]), 1)
+            lines.append(
+                f"| {'/'.join(Path(cell).parts[-2:])} | {starts} | {mean['los']:.1f} | {mean['online']:.1f} | {mean['target']:.1f} | "
+                f"{above[0]}, {above[1]} of {len(rows)} | {gain} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("cells", nargs="+", type=Path)
     parser.add_argument("--held-out-seed", type=int, default=12345)
     parser.add_argument("--held-out-ships", type=int, default=64)
     parser.add_argument("--out", type=Path, default=None, help="write every number as JSON here")
+    parser.add_argument("--summary", action="store_true", help="the cells are JSON files of earlier runs: summarise")
     args = parser.parse_args()
+    if args.summary:
+        saved = [json.loads(path.read_text()) for path in args.cells]
+        print(summary({k: v for s in saved for k, v in s["cells"].items()}, saved[0]["held_out_ships"]))
+        return
     torch.set_num_threads(1)
     # two compiled env steps per run and cell kind (its vessel, path kind and ship count), more in one
     # process than dynamo's default limit of 8 graphs of one function
@@ -98,6 +123,7 @@ def main() -> None:
             args.out.parent.mkdir(parents=True, exist_ok=True)
             held_out = {"held_out_seed": args.held_out_seed, "held_out_ships": args.held_out_ships}
             args.out.write_text(json.dumps(held_out | {"cells": results}, indent=2))
+    print(summary(results, args.held_out_ships))
 
 
 if __name__ == "__main__":
