@@ -91,10 +91,9 @@ def summary(cells: dict[str, dict], held_out_ships: int) -> str:
             mean = {k: sum(r[s][k] for r in rows) / len(rows) for k in ("online", "target", "los")}
             above = [sum(r[s][k] > r[s]["los"] for r in rows) for k in ("online", "target")]
             gain = fmt_ci(mean_ci([r[s]["target"] - r[s]["online"] for r in rows]), 1)
-            lines.append(
-                f"| {'/'.join(Path(cell).parts[-2:])} | {starts} | {mean['los']:.1f} | {mean['online']:.1f} | {mean['target']:.1f} | "
-                f"{above[0]}, {above[1]} of {len(rows)} | {gain} |"
-            )
+            name = "/".join(Path(cell).parts[-2:])
+            means = " | ".join(f"{mean[k]:.1f}" for k in ("los", "online", "target"))
+            lines.append(f"| {name} | {starts} | {means} | {above[0]}, {above[1]} of {len(rows)} | {gain} |")
     return "\n".join(lines) + "\n"
 
 
