@@ -228,7 +228,7 @@ def saved_agent_schema(saved_agent: dict) -> tuple[str, type[AgentConfig]]:
 
 def agent_name(agent: AgentConfig) -> str:
     """The agent's algorithm: ddpg (agent=ddpg and agent=paper), td3, sac or crossq."""
-    return {CrossQConfig: "crossq", SACConfig: "sac", TD3Config: "td3"}.get(type(agent), "ddpg")
+    return next((name for name, _, cls in AGENT_SCHEMAS if type(agent) is cls), "ddpg")
 
 
 class ExplorationKind(Enum):
