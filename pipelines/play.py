@@ -93,7 +93,7 @@ def main(cfg_in: DictConfig) -> None:
         evaluation = EvaluateConfig()
         scenario = evaluation.scenario_a if cfg.scenario == "A" else evaluation.scenario_b
         env = scenario_env(scenario, reward_config(evaluation.rudder_penalty), compile=cfg.compile)
-        columns = observation_columns(train_cfg.env.observe_rudder, train_cfg.env.observe_previous_action)
+        columns = observation_columns(train_cfg.env)
         actor = TensorDictModule(SeedActors([module], [columns]), in_keys=["observation"], out_keys=["action"])
         rollouts = {name: run_scenario(env, scenario, actor)}
         for label in ("LOS, tuned", "LOS"):

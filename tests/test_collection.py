@@ -18,6 +18,7 @@ from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, RewardConfig
 from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
+from vessel_env.task.env import observed_extras
 from vessel_env.task.path import active_segment
 from vessel_env.training.builders import actor_backbone, make_actor, make_env, make_exploration
 from vessel_env.training.collection import COLLECTED_KEYS, FusedCollector
@@ -47,8 +48,8 @@ def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
     cfg = _cfg([*SHORT, *extra])
     torch.manual_seed(0)
     env = make_env(cfg)
-    observed = {"observe_rudder": cfg.env.observe_rudder, "observe_previous_action": cfg.env.observe_previous_action}
-    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu", **observed)
+    extras = observed_extras(cfg.env)
+    actor = make_actor(cfg.agent, env.action_spec_unbatched, "cpu", extras=extras)
     exploration, ou = make_exploration(actor, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
     frames = 4 * 40
     collector = Collector(env, exploration, frames_per_batch=frames, total_frames=-1, reset_at_each_iter=True)

@@ -33,7 +33,7 @@ from vessel_env.task.config import (
     SSEConfig,
     _require,
 )
-from vessel_env.task.env import ShipPathEnv
+from vessel_env.task.env import OPTIONAL_OBSERVATIONS, ShipPathEnv, observation_names
 from vessel_env.task.rollout import run_episode
 from vessel_env.training.checkpoint import ACTOR_FILE, actor_file, load_actor
 
@@ -91,20 +91,21 @@ class LoadedPolicy:
     policy: TensorDictModule
     run_dir: Path
     module: nn.Module  # the exported actor: observation (..., n_obs) -> rudder command (..., 1)
-    n_obs: int  # 6 (eq. 10), 7 with the rudder angle or the previous command observed, 8 with both
+    n_obs: int  # 6 (eq. 10), and one more per optional entry observed (`task.env.observed_extras`)
     config: dict  # the run's config_resolved.yaml
 
     @property
     def columns(self) -> list[int]:
         """The entries of the scenario env's observation (`scenario_env`: eq. 10's six, the rudder, the
         previous command) this actor reads, in its own order."""
-        env = self.config["env"]
-        return observation_columns(bool(env.get("observe_rudder")), bool(env.get("observe_previous_action")))
+        return observation_columns(self.config["env"])
 
 
-def observation_columns(observe_rudder: bool, observe_previous_action: bool) -> list[int]:
-    """An actor's entries of the scenario env's observation, which holds every optional entry."""
-    return [*range(6), *([6] if observe_rudder else []), *([7] if observe_previous_action else [])]
+def observation_columns(env) -> list[int]:
+    """The entries of the scenario env's observation, which holds every optional entry, that an actor
+    trained with `env` (its config's env: EnvConfig or dict) reads."""
+    everything = observation_names({flag: True for flag, _ in OPTIONAL_OBSERVATIONS})
+    return [everything.index(name) for name in observation_names(env)]
 
 
 def load_policy(run_dir: str | Path) -> LoadedPolicy:
@@ -126,7 +127,7 @@ def load_policy(run_dir: str | Path) -> LoadedPolicy:
     meta_path = run_dir / "actor" / "actor.json"
     n_obs = json.loads(meta_path.read_text())["input"]["shape"][-1] if meta_path.is_file() else 6
     env = cfg["env"]
-    columns = observation_columns(bool(env.get("observe_rudder")), bool(env.get("observe_previous_action")))
+    columns = observation_columns(env)
     if len(columns) != n_obs:
         raise ValueError(f"{run_dir}: the actor reads {n_obs} observation entries, its config names {len(columns)}")
     actors = SeedActors([module], [columns])
@@ -202,7 +203,7 @@ def scenario_env(
 ) -> TransformedEnv:
     """An env of `num_envs` ships for `scenario`, its corridor wide enough that no controller is stopped.
 
-    It observes the rudder angle and the previous command (7th and 8th observation entries): each
+    It observes every optional entry (the rudder angle, the previous command, the yaw rate): each
     actor reads its own entries (`LoadedPolicy.columns`).
     """
     env_cfg = EnvConfig(
@@ -211,8 +212,7 @@ def scenario_env(
         episode_length=scenario.duration,
         corridor=1e6,
         compile=compile,
-        observe_rudder=True,
-        observe_previous_action=True,
+        **{flag: True for flag, _ in OPTIONAL_OBSERVATIONS},
         path=PathConfig(kind=PathKind.waypoints, waypoints=[list(map(float, wp)) for wp in scenario.waypoints]),
     )
     current = CurrentConfig(

@@ -25,6 +25,7 @@ from tensordict.nn import TensorDictModule
 
 from vessel_env.study.scenarios import load_policy
 from vessel_env.task.config import CurrentConfig, EnvConfig, RewardConfig, VesselConfig, VesselName, _require
+from vessel_env.task.env import OPTIONAL_OBSERVATIONS
 from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, los_policy
 from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.config import saved_agent_schema
@@ -100,8 +101,7 @@ def target_env(
     env_cfg = EnvConfig.for_vessel(
         vessel,
         num_envs=num_envs,
-        observe_rudder=bool(config["env"].get("observe_rudder", False)),
-        observe_previous_action=bool(config["env"].get("observe_previous_action", False)),
+        **{flag: bool(config["env"].get(flag, False)) for flag, _ in OPTIONAL_OBSERVATIONS},
         compile=compile,
         path=curved_path() if path == "curved" else EnvConfig().path,
         **({} if episode_length is None else {"episode_length": episode_length}),
@@ -131,6 +131,12 @@ def agent_overrides(saved_agent: dict) -> list[str]:
     return [f"agent={name}"] + [f"agent.{k}={json.dumps(v)}" for k, v in saved_agent.items() if k in keys]
 
 
+def observation_overrides(saved_env: dict) -> list[str]:
+    """The train.py overrides that give a fine-tuning the saved run's observation layout (every
+    optional entry on or off as there), so that its networks fit."""
+    return [f"env.{flag}={bool(saved_env.get(flag, False))}" for flag, _ in OPTIONAL_OBSERVATIONS]
+
+
 def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
     """Train `finetune_iterations` iterations from the run's networks on the target (skipped if done)."""
     loaded = load_policy(run)
@@ -147,7 +153,7 @@ def finetune(run: Path, target: str, cfg: TransferConfig, root: Path) -> Path:
         f"reward={c['reward']['kind']}",
         f"reward.c_delta_dot={c['reward']['c_delta_dot']}",
         f"current={c['current']['kind']}",
-        f"env.observe_rudder={c['env'].get('observe_rudder', False)}",
+        *observation_overrides(c["env"]),
         f"train.iterations={cfg.finetune_iterations}",
         f"train.seed={c['train']['seed']}",
         "logger.rerun=false",

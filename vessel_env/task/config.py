@@ -310,6 +310,9 @@ class EnvConfig:
     # rudder angle) after the other entries: what a penalty on the commanded change
     # (reward.rudder_rate_on=command) is computed from
     observe_previous_action: bool = False
+    # append the ship's yaw rate r (rad/s) last. Eq. 10's psi_tilde_dot is r on a line, but on an arc it
+    # is r less the path's turn rate, which the six entries then leave unobserved (LOS reads r)
+    observe_yaw_rate: bool = False
     path: PathConfig = field(default_factory=PathConfig)
 
     def __post_init__(self) -> None:

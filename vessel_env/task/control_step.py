@@ -12,8 +12,8 @@ graph of ~7,000 ops that took ~3 min to compile and ran slower at 16k ships than
 (docs/performance.md). Eagerly they are the plain Python loop, so eager results are those of the
 sub-step called `substeps` times.
 
-Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6) (or (B, 7)
-with the rudder angle observed). SI units.
+Shapes: every tensor is (B,) per ship, waypoints (B, N, 2), the observation (B, 6) (one more entry
+per optional one observed). SI units.
 """
 
 from __future__ import annotations
@@ -70,6 +70,7 @@ class StepParams:
     episode_length: float  # s
     observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
     observe_previous_action: bool = False  # ... and then the previous rudder command
+    observe_yaw_rate: bool = False  # ... and then the yaw rate r
     rudder_rate_on: str = "actual"  # the penalty's delta_dot: "actual" rudder or "command" change
     vessel: str = "mariner"  # a key of vessel_env.ships.vessels.VESSELS
     shaft_rpm: float = 0.0  # rpm held by the container ship and the tanker
@@ -122,12 +123,15 @@ def observe(
     vessel: str = "mariner",
     U_nominal: float = 0.0,
     previous_action: Tensor | None = None,
+    observe_yaw_rate: bool = False,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10,
     18), and a (B,) bool: every state variable and observation entry is finite. With `observe_rudder`
     the observation has a 7th entry, the actual rudder angle in the command's sign (the vessel's
     `rudder_sign` times its delta: mariner.m's delta is the hydrodynamic angle, opposite to the command);
-    a given `previous_action` (the last rudder command, rad) comes after it.
+    a given `previous_action` (the last rudder command, rad) comes after it, and with `observe_yaw_rate`
+    the yaw rate r (rad/s) last: on an arc psi_tilde_dot is r less the path's turn rate, so with r the
+    turn rate is observed too.
 
     u is the surge deviation from the nominal speed for every vessel (mariner.m's own u; the container's
     and tanker's absolute u minus `U_nominal`). psi_tilde_dot is r on a straight line and
@@ -148,6 +152,7 @@ def observe(
     entries = [errors.y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, ship.v]
     entries += [VESSELS[vessel].rudder_sign * ship.delta] if observe_rudder else []
     entries += [previous_action] if previous_action is not None else []
+    entries += [ship.r] if observe_yaw_rate else []
     observation = torch.stack(entries, dim=0).movedim(0, -1)
     # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
     # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
@@ -221,7 +226,7 @@ def control_step(
     t = t + p.control_interval
     previous = ui if p.observe_previous_action else None  # the next step's previous command is this one
     psi_tilde, observation, finite = observe(
-        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous
+        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous, p.observe_yaw_rate
     )
 
     if p.rudder_rate_on == "command":

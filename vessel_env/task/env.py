@@ -13,7 +13,8 @@ One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
     observation    x = [y_e (+ y_ss), y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10, 18): u is
                    the surge deviation from the nominal speed, psi_tilde_dot = r on lines; with
                    `env.observe_rudder` the actual rudder angle (command sign) appended, with
-                   `env.observe_previous_action` the previous command after it.
+                   `env.observe_previous_action` the previous command after it, with
+                   `env.observe_yaw_rate` the yaw rate r last.
     reward         per control step: the configured tracking term (boundary or Gaussian) plus the
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
@@ -35,7 +36,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from functools import partial
 
 import torch
@@ -63,15 +64,26 @@ OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 RUDDER_OBSERVATION = "rudder"
 # then with env.observe_previous_action: the previous rudder command (rad)
 PREVIOUS_ACTION_OBSERVATION = "previous_action"
+# then with env.observe_yaw_rate: the ship's yaw rate r (rad/s)
+YAW_RATE_OBSERVATION = "yaw_rate"
+# the optional entries after eq. 10's six, in their order: (EnvConfig flag, entry name)
+OPTIONAL_OBSERVATIONS = (
+    ("observe_rudder", RUDDER_OBSERVATION),
+    ("observe_previous_action", PREVIOUS_ACTION_OBSERVATION),
+    ("observe_yaw_rate", YAW_RATE_OBSERVATION),
+)
 
 
-def observation_names(observe_rudder: bool, observe_previous_action: bool = False) -> tuple[str, ...]:
-    """The observation's entries, in order."""
-    return (
-        OBSERVATION_NAMES
-        + ((RUDDER_OBSERVATION,) if observe_rudder else ())
-        + ((PREVIOUS_ACTION_OBSERVATION,) if observe_previous_action else ())
-    )
+def observed_extras(env) -> tuple[str, ...]:
+    """The optional observation entries that `env` turns on, in order. `env` is an EnvConfig, the
+    composed config's `env` node, or a saved run's `env` dict (a flag it lacks is off)."""
+    flags = env if isinstance(env, Mapping) else vars(env)
+    return tuple(name for flag, name in OPTIONAL_OBSERVATIONS if flags.get(flag, False))
+
+
+def observation_names(env) -> tuple[str, ...]:
+    """The observation's entries, in order (`observed_extras` for `env`)."""
+    return OBSERVATION_NAMES + observed_extras(env)
 
 
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
@@ -188,6 +200,7 @@ class ShipPathEnv(EnvBase):
             episode_length=cfg.episode_length,
             observe_rudder=cfg.observe_rudder,
             observe_previous_action=cfg.observe_previous_action,
+            observe_yaw_rate=cfg.observe_yaw_rate,
             rudder_rate_on=rc.rudder_rate_on.value,
             vessel=self.vessel.name,
             shaft_rpm=float(self.vessel_cfg.rpm or 0.0),
@@ -220,7 +233,7 @@ class ShipPathEnv(EnvBase):
         if self._control_step_params.carries_command:
             state["delta_c"] = scalar()
         observation = state.clone()
-        n_obs = len(observation_names(self.env_cfg.observe_rudder, self.env_cfg.observe_previous_action))
+        n_obs = len(observation_names(self.env_cfg))
         observation["observation"] = Unbounded(shape=(*B, n_obs), **real)
         carried = self._control_step_params.carries_command  # delta_c is then in the state already
         for name in ("y_e", "psi_tilde", "gamma_p", *(() if carried else ("delta_c",))):
@@ -339,7 +352,15 @@ class ShipPathEnv(EnvBase):
         delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
         previous = delta_c if params.observe_previous_action else None
         psi_tilde, observation, finite = observe(
-            ship, errors, zero, params.U0, params.observe_rudder, params.vessel, params.U_nominal, previous
+            ship,
+            errors,
+            zero,
+            params.U0,
+            params.observe_rudder,
+            params.vessel,
+            params.U_nominal,
+            previous,
+            params.observe_yaw_rate,
         )
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(

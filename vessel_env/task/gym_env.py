@@ -85,7 +85,7 @@ class MarinerGymEnv(gym.Env):
             vessel=vessel_cfg,
             device=device,
         )
-        n_obs = len(observation_names(env_cfg.observe_rudder, env_cfg.observe_previous_action))
+        n_obs = len(observation_names(env_cfg))
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n_obs,), dtype=np.float32)
         delta_max = self.task.vessel.delta_max
         self.action_space = spaces.Box(-delta_max, delta_max, shape=(1,), dtype=np.float32)

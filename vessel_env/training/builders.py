@@ -43,7 +43,13 @@ from torchrl.objectives import CrossQLoss, DDPGLoss, SACLoss, SoftUpdate, TD3Los
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.ships.mariner import DELTA_MAX
-from vessel_env.task.env import ShipPathEnv
+from vessel_env.task.env import (
+    PREVIOUS_ACTION_OBSERVATION,
+    RUDDER_OBSERVATION,
+    YAW_RATE_OBSERVATION,
+    ShipPathEnv,
+    observed_extras,
+)
 from vessel_env.training.collection import FusedCollector
 from vessel_env.training.config import (
     AgentConfig,
@@ -85,12 +91,16 @@ def activation_class(compile_update: bool) -> type[nn.ReLU]:
     return CompiledReLU if compile_update else nn.ReLU
 
 
-def observation_scale(
-    agent: AgentConfig, observe_rudder: bool = False, observe_previous_action: bool = False
-) -> list[float]:
-    """The networks' input scales: agent.observation_scale, and the rudder limit for an observed rudder
-    and for an observed previous command."""
-    return list(agent.observation_scale) + [DELTA_MAX] * (int(observe_rudder) + int(observe_previous_action))
+def observation_scale(agent: AgentConfig, extras: tuple[str, ...] = ()) -> list[float]:
+    """The networks' input scales: agent.observation_scale for eq. 10's six entries, then per optional
+    entry (`task.env.observed_extras`) the rudder limit for an observed rudder or previous command and
+    psi_tilde_dot's scale for the yaw rate."""
+    per_entry = {
+        RUDDER_OBSERVATION: DELTA_MAX,
+        PREVIOUS_ACTION_OBSERVATION: DELTA_MAX,
+        YAW_RATE_OBSERVATION: agent.observation_scale[3],
+    }
+    return list(agent.observation_scale) + [per_entry[name] for name in extras]
 
 
 class ScaledQNet(nn.Module):
@@ -100,11 +110,10 @@ class ScaledQNet(nn.Module):
         self,
         agent: AgentConfig,
         activation: type[nn.Module] = nn.ReLU,
-        observe_rudder: bool = False,
-        observe_previous_action: bool = False,
+        extras: tuple[str, ...] = (),
     ) -> None:
         super().__init__()
-        self.scale = ObservationScale(observation_scale(agent, observe_rudder, observe_previous_action))
+        self.scale = ObservationScale(observation_scale(agent, extras))
         self.q = DdpgMlpQNet(
             mlp_net_kwargs_net1={"out_features": agent.critic_hidden[0], "activation_class": activation},
             mlp_net_kwargs_net2={"num_cells": agent.critic_hidden[1:], "activation_class": activation},
@@ -122,11 +131,10 @@ class NormalisedQNet(nn.Module):
         self,
         agent: CrossQConfig,
         activation: type[nn.Module] = nn.ReLU,
-        observe_rudder: bool = False,
-        observe_previous_action: bool = False,
+        extras: tuple[str, ...] = (),
     ) -> None:
         super().__init__()
-        self.scale = ObservationScale(observation_scale(agent, observe_rudder, observe_previous_action))
+        self.scale = ObservationScale(observation_scale(agent, extras))
         norm = {"momentum": agent.batch_renorm_momentum, "warmup_steps": agent.batch_renorm_warmup}
         self.q = MLP(
             in_features=self.scale.scale.numel() + 1,
@@ -189,10 +197,10 @@ def make_actor(
     action_spec,
     device: str | torch.device,
     activation: type[nn.Module] = nn.ReLU,
-    observe_rudder: bool = False,
-    observe_previous_action: bool = False,
+    extras: tuple[str, ...] = (),
 ) -> TensorDictSequential:
-    scale = observation_scale(agent, observe_rudder, observe_previous_action)
+    """The actor on the observation of eq. 10 and the optional entries `extras` (`observed_extras`)."""
+    scale = observation_scale(agent, extras)
     if samples_own_actions(agent):
         return _make_stochastic_actor(agent, scale, action_spec, device, activation)
     mlp = MLP(in_features=len(scale), out_features=1, num_cells=agent.actor_hidden, activation_class=activation)
@@ -246,11 +254,10 @@ def make_critic(
     agent: AgentConfig,
     device: str | torch.device,
     activation: type[nn.Module] = nn.ReLU,
-    observe_rudder: bool = False,
-    observe_previous_action: bool = False,
+    extras: tuple[str, ...] = (),
 ) -> ValueOperator:
     net = NormalisedQNet if isinstance(agent, CrossQConfig) else ScaledQNet
-    q = net(agent, activation, observe_rudder, observe_previous_action)
+    q = net(agent, activation, extras)
     return ValueOperator(q, in_keys=["observation", "action"]).to(device)
 
 
@@ -406,9 +413,9 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     (benchmarks/train_throughput.py).
     """
     device, activation = cfg.train.device, activation_class(cfg.train.compile_update)
-    observed = cfg.env.observe_rudder, cfg.env.observe_previous_action
-    actor = make_actor(cfg.agent, action_spec, device, activation, *observed)
-    critic = make_critic(cfg.agent, device, activation, *observed)
+    extras = observed_extras(cfg.env)
+    actor = make_actor(cfg.agent, action_spec, device, activation, extras)
+    critic = make_critic(cfg.agent, device, activation, extras)
     with torch.no_grad():
         critic.eval()  # CrossQ's batch renorm: materialise without touching its running statistics
         critic(actor(fake_tensordict))

@@ -10,7 +10,13 @@ from pathlib import Path
 import torch
 from torch import nn
 
-from vessel_env.task.env import OBSERVATION_NAMES, PREVIOUS_ACTION_OBSERVATION, RUDDER_OBSERVATION
+from vessel_env.task.env import (
+    OBSERVATION_NAMES,
+    OPTIONAL_OBSERVATIONS,
+    PREVIOUS_ACTION_OBSERVATION,
+    RUDDER_OBSERVATION,
+    YAW_RATE_OBSERVATION,
+)
 from vessel_env.training.builders import actor_backbone, observation_size
 from vessel_env.training.config import saved_agent_schema
 
@@ -59,7 +65,7 @@ def init_from_run(loss: nn.Module, run_dir: str | Path, agent: str | None = None
     """Load another run's actor, critic and target networks into `loss` for `train.init_from`.
 
     The source must have trained the same agent (`agent`, agent_name's ddpg/td3/sac/crossq, when
-    given), and every weight must fit: a different observation layout (env.observe_rudder) or network
+    given), and every weight must fit: a different observation layout (env.observe_rudder etc.) or network
     size gives one error naming the mismatching entries. Returns the source run's saved config.
     """
     source = load_checkpoint(run_dir, key="train.init_from")
@@ -76,8 +82,7 @@ def init_from_run(loss: nn.Module, run_dir: str | Path, agent: str | None = None
     missing = sorted(set(own) - set(weights) - {k for k in own if k.endswith(_BOUND_SUFFIXES)})
     if bad or missing:
         env = source["config"].get("env", {})
-        was = f"env.observe_rudder={env.get('observe_rudder')}"
-        was += f", env.observe_previous_action={env.get('observe_previous_action', False)}"
+        was = ", ".join(f"env.{flag}={env.get(flag, False)}" for flag, _ in OPTIONAL_OBSERVATIONS)
         raise ValueError(
             f"train.init_from={run_dir!s}: its networks do not fit this run's (observation layout or network "
             f"sizes differ; it was trained with {was}): " + "; ".join(bad[:4] + [f"missing {k}" for k in missing[:4]])
@@ -112,6 +117,7 @@ ACTOR_FILE = "actor.pt2"  # a torch.export program (older versions exported a To
 EXTRA_UNITS = {
     RUDDER_OBSERVATION: "rad, actual rudder angle, positive as the command (env.observe_rudder)",
     PREVIOUS_ACTION_OBSERVATION: "rad, the previous rudder command (env.observe_previous_action)",
+    YAW_RATE_OBSERVATION: "rad/s, the ship's yaw rate r (env.observe_yaw_rate)",
 }
 
 

@@ -112,7 +112,7 @@ def train(
                 progress.los_return = _los_bar(cfg, eval_env, run, metrics, progress)
             run.checkpoint(state)
         n_updates, latest_eval = updates_per_iteration(cfg), {}
-        fields = observation_names(cfg.env.observe_rudder, cfg.env.observe_previous_action)
+        fields = observation_names(cfg.env)
         extra = ACTOR_EXTRA | ({"weights": TARGET_WEIGHTS} if cfg.eval.actor == EvalActor.target else {})
         update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
         replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
