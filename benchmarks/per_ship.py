@@ -4,9 +4,9 @@
         [--actor actor] [--seed 2018] [--ships 16]
 
 Every run must be of one vessel and path kind; the env is the first run's (its task, reward and
-current), on its evaluation starts (eval.seed, eval.num_envs) unless --seed/--ships say otherwise. Per
-policy (the run's guidance, i.e. the tuned LOS, then each run's exported actor, `--actor actor` or
-`actor_best`) and per ship:
+current, observing every optional entry, of which each actor reads its own), on its evaluation starts
+(eval.seed, eval.num_envs) unless --seed/--ships say otherwise. Per policy (the run's guidance, i.e.
+the tuned LOS, then each run's exported actor, `--actor actor` or `actor_best`) and per ship:
 
     return   the episode's reward, counted up to the ship's termination (as episode_metrics does)
     first    s to the first step inside the boundary band |y_e| < reward.b
@@ -14,7 +14,10 @@ policy (the run's guidance, i.e. the tuned LOS, then each run's exported actor, 
     lost     whether the ship left the corridor (terminated)
 
 and at the end the mean return of taking, on each ship, the best of all these policies: the room above
-LOS that these controllers show on this task.
+LOS that these controllers show on this task. On curved paths a second table splits each policy's
+seconds (after the first entry, ship alive) by where the ship was: on an arc, on a line within one
+yaw time constant T of leaving an arc (the vessel's Nomoto T), and on the other lines, as seconds
+out of the band / seconds there, mean per ship.
 """
 
 from __future__ import annotations
@@ -29,11 +32,24 @@ from tensordict.nn import TensorDictModule
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from vessel_env.study.scenarios import observation_columns  # noqa: E402
+from vessel_env.task.env import OPTIONAL_OBSERVATIONS  # noqa: E402
 from vessel_env.task.guidance import path_key  # noqa: E402
 from vessel_env.task.rollout import alive_mask, run_episode  # noqa: E402
 from vessel_env.training.builders import make_env  # noqa: E402
 from vessel_env.training.checkpoint import load_actor  # noqa: E402
 from vessel_env.training.run import run_config  # noqa: E402
+
+
+class Columns(torch.nn.Module):
+    """An exported actor reading its own entries of an observation that holds every optional one."""
+
+    def __init__(self, module: torch.nn.Module, columns: list[int]) -> None:
+        super().__init__()
+        self.module, self.columns = module, columns
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return self.module(observation[..., self.columns])
 
 
 def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
@@ -50,6 +66,34 @@ def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
         "first": first * dt,
         "after": ((~inside) & alive & after_entry).sum(-1) * dt,
         "lost": rollout["next", "terminated"][..., 0].any(-1),
+    }
+
+
+def where_out_of_band(rollout, band: float, dt: float, nomoto_T: float) -> dict[str, tuple[float, float]]:
+    """Curved paths: mean per ship of (s out of the band, s there) after the first entry into the band,
+    on arcs, on lines within `nomoto_T` s of an arc's end, and on the other lines."""
+    alive = alive_mask(rollout)
+    y_e = rollout["next", "y_e"]
+    y_e = y_e[..., 0] if y_e.ndim == 3 else y_e
+    inside = (y_e.abs() < band) & alive
+    steps = inside.shape[-1]
+    first = torch.where(inside.any(-1), inside.float().argmax(-1), torch.full(inside.shape[:1], steps))
+    counted = alive & (torch.arange(steps).unsqueeze(0) >= first.unsqueeze(-1))
+    index = rollout["next", "wp_index"]
+    pieces = rollout["next", "path_pieces"]  # (B, steps, P, 5): x0, y0, gamma0, kappa, length
+    kappa = pieces[..., 3].gather(-1, index.unsqueeze(-1))[..., 0]
+    on_arc = kappa != 0
+    # steps since the ship last left an arc (a large number before the first arc)
+    last_arc = torch.where(on_arc, torch.arange(steps).expand_as(on_arc), torch.full_like(index, -(10**9)))
+    since_arc = (torch.arange(steps) - last_arc.cummax(-1).values) * dt
+    after_arc = ~on_arc & (since_arc <= nomoto_T)
+    parts = {"arc": on_arc, f"line <= {nomoto_T:.0f} s after an arc": after_arc, "other line": ~on_arc & ~after_arc}
+    return {
+        name: (
+            float(((~inside) & counted & where).sum(-1).float().mean() * dt),
+            float((counted & where).sum(-1).float().mean() * dt),
+        )
+        for name, where in parts.items()
     }
 
 
@@ -71,13 +115,15 @@ def main() -> None:
                 f"{run} is of {other.vessel.name.value}:{path_key(other.env.path)}, not {task[0].value}:{task[1]}"
             )
     seed = cfg.eval.seed if args.seed is None else args.seed
+    for flag, _ in OPTIONAL_OBSERVATIONS:  # each actor reads its own entries (runs may differ in layout)
+        setattr(cfg.env, flag, True)
     env = make_env(cfg, num_envs=args.ships or cfg.eval.num_envs, seed=seed)
     policies = {
         "LOS (" + cfg.guidance.label() + ")": cfg.guidance.policy(task[0].value, task[1], cfg.env.control_interval)
     }
     for run in args.runs:
-        module = load_actor(run / args.actor)
-        policies[f"{run.parent.name}/{run.name}"] = TensorDictModule(
+        module = Columns(load_actor(run / args.actor), observation_columns(run_config(run).env))
+        policies[f"{run.parent.parent.name}/{run.parent.name}/{run.name}"] = TensorDictModule(
             module, in_keys=["observation"], out_keys=["action"]
         )
     band, dt = cfg.reward.b, cfg.env.control_interval
@@ -86,9 +132,13 @@ def main() -> None:
         "| policy | return | lost | first in band, mean | out of band after, mean | per ship: return (first / after) |"
     )
     print("|---|---:|---:|---:|---:|---|")
-    results = {}
+    results, where = {}, {}
+    curved = env.base_env.curved
     for name, policy in policies.items():
-        r = results[name] = per_ship(run_episode(env, policy, seed=seed), band, dt)
+        rollout = run_episode(env, policy, seed=seed)
+        r = results[name] = per_ship(rollout, band, dt)
+        if curved:
+            where[name] = where_out_of_band(rollout, band, dt, env.base_env.vessel.nomoto_T)
         ships = " ".join(
             f"{float(x):.0f}({float(f):.0f}/{float(a):.0f})"
             for x, f, a in zip(r["return"], r["first"], r["after"], strict=True)
@@ -103,6 +153,13 @@ def main() -> None:
         f"\nbest of these {len(results)} policies on each ship: {float(best.mean()):.1f}; LOS {float(los.mean()):.1f}; "
         f"room above LOS {float(best.mean() - los.mean()):.1f} per ship"
     )
+    if where:
+        names = list(next(iter(where.values())))
+        print("\nwhere, after the first entry: s out of band / s there, mean per ship\n")
+        print("| policy | " + " | ".join(names) + " |")
+        print("|---|" + "---:|" * len(names))
+        for name, parts in where.items():
+            print(f"| {name} | " + " | ".join(f"{out:.0f} / {there:.0f}" for out, there in parts.values()) + " |")
 
 
 if __name__ == "__main__":
