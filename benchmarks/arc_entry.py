@@ -10,7 +10,8 @@ current, at the first step of the arc, and puts the rudder hard over towards the
 fastest any such controller can start turning, until the heading error to the path's tangent closes.
 Per vessel and turn it prints:
 
-    band s      how long after the arc's start |y_e| stays inside the band (reward.b)
+    band s      how long after the arc's start |y_e| stays inside the band (reward.b); "all" if it
+                never leaves it
     r_path      the path's turn rate U / R the ship has to reach (rad/s, U at the start)
     to r_path   s until the ship's yaw rate first reaches it
     peak y_e    the largest |y_e| before the heading error closes (m): a bound on the error that
@@ -95,8 +96,9 @@ def main() -> None:
     for vessel in args.vessels:
         for turn in args.turns:
             r = arc_entry(vessel, turn, args.radius, args.band)
+            band = "all" if math.isnan(r["band_s"]) else f"{r['band_s']:.0f}"
             print(
-                f"| {vessel} | {turn:g} | {r['speed']:.2f} | {r['band_s']:.0f} | {r['r_path']:.4f} | "
+                f"| {vessel} | {turn:g} | {r['speed']:.2f} | {band} | {r['r_path']:.4f} | "
                 f"{r['to_r_path_s']:.0f} | {r['peak_y_e']:.0f} |"
             )
 
