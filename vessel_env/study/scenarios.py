@@ -96,8 +96,8 @@ class LoadedPolicy:
 
     @property
     def columns(self) -> list[int]:
-        """The entries of the scenario env's observation (`scenario_env`: eq. 10's six, the rudder, the
-        previous command) this actor reads, in its own order."""
+        """The entries of the scenario env's observation (`scenario_env`: eq. 10's six and every optional
+        entry) this actor reads, in its own order."""
         return observation_columns(self.config["env"])
 
 
