@@ -52,15 +52,21 @@ class Columns(torch.nn.Module):
         return self.module(observation[..., self.columns])
 
 
-def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
+def band_steps(rollout, band: float) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Per ship and step: alive, inside the band (and alive), and after the first step inside it; per
+    ship the index of that first step (the episode's length if never)."""
     alive = alive_mask(rollout)
     y_e = rollout["next", "y_e"]
     y_e = y_e[..., 0] if y_e.ndim == 3 else y_e
-    reward = rollout["next", "reward"][..., 0]
     inside = (y_e.abs() < band) & alive
     steps = inside.shape[-1]
     first = torch.where(inside.any(-1), inside.float().argmax(-1), torch.full(inside.shape[:1], steps))
-    after_entry = torch.arange(steps).unsqueeze(0) >= first.unsqueeze(-1)
+    return alive, inside, torch.arange(steps).unsqueeze(0) >= first.unsqueeze(-1), first
+
+
+def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
+    alive, inside, after_entry, first = band_steps(rollout, band)
+    reward = rollout["next", "reward"][..., 0]
     return {
         "return": (reward * alive).sum(-1),
         "first": first * dt,
@@ -72,13 +78,9 @@ def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
 def where_out_of_band(rollout, band: float, dt: float, nomoto_T: float) -> dict[str, tuple[float, float]]:
     """Curved paths: mean per ship of (s out of the band, s there) after the first entry into the band,
     on arcs, on lines within `nomoto_T` s of an arc's end, and on the other lines."""
-    alive = alive_mask(rollout)
-    y_e = rollout["next", "y_e"]
-    y_e = y_e[..., 0] if y_e.ndim == 3 else y_e
-    inside = (y_e.abs() < band) & alive
+    alive, inside, after_entry, _ = band_steps(rollout, band)
+    counted = alive & after_entry
     steps = inside.shape[-1]
-    first = torch.where(inside.any(-1), inside.float().argmax(-1), torch.full(inside.shape[:1], steps))
-    counted = alive & (torch.arange(steps).unsqueeze(0) >= first.unsqueeze(-1))
     index = rollout["next", "wp_index"]
     pieces = rollout["next", "path_pieces"]  # (B, steps, P, 5): x0, y0, gamma0, kappa, length
     kappa = pieces[..., 3].gather(-1, index.unsqueeze(-1))[..., 0]
