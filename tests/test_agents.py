@@ -31,10 +31,10 @@ from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
 
 
-def test_td3_composes_with_its_own_keys_and_refuses_ddpgs():
+def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():
     agent = to_config(compose_cfg(["agent=td3", "agent.policy_delay=3"])).agent
     assert isinstance(agent, TD3Config)
-    assert (agent.policy_noise, agent.noise_clip, agent.policy_delay, agent.preactivation_penalty) == (0.2, 0.5, 3, 0.0)
+    assert (agent.policy_noise, agent.noise_clip, agent.policy_delay, agent.preactivation_penalty) == (0.2, 0.5, 3, 0.01)
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):  # a TD3 key on DDPG
         compose_cfg(["agent=ddpg", "agent.policy_noise=0.1"])
 
@@ -42,7 +42,7 @@ def test_td3_composes_with_its_own_keys_and_refuses_ddpgs():
 @pytest.mark.parametrize(
     ("override", "match"),
     [
-        ("agent.preactivation_penalty=0.01", r"agent.preactivation_penalty is DDPG's .* must be 0 with agent=td3"),
+        ("agent.preactivation_penalty=-0.01", "agent.preactivation_penalty must be >= 0"),
         ("agent.policy_delay=0", "agent.policy_delay must be >= 1"),
         ("agent.policy_noise=-0.1", "agent.policy_noise must be >= 0"),
         ("agent.noise_clip=nan", "agent.noise_clip must be finite"),
@@ -59,6 +59,7 @@ def test_td3_steps_the_actor_and_the_targets_on_every_policy_delay_th_update():
     env = make_env(cfg)
     agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
     assert isinstance(agent.loss, TD3Loss) and agent.loss.num_qvalue_nets == 2
+    assert agent.loss.preactivation_penalty == 0.01
     # the smoothing noise in rad: fractions of the Mariner's 40 deg limit
     assert agent.loss.policy_noise == pytest.approx(0.2 * 0.6981317) and agent.loss.noise_clip == pytest.approx(
         0.349066
@@ -177,7 +178,7 @@ def test_the_entropy_target_is_the_same_share_of_every_vessels_rudder_range(vess
     [
         (["agent=sac", "agent.alpha_init=0"], "agent.alpha_init must be > 0"),
         (["agent=sac", "agent.target_entropy=nan"], "agent.target_entropy must be finite"),
-        (["agent=sac", "agent.preactivation_penalty=0.01"], r"agent.preactivation_penalty is DDPG's .*SACLoss"),
+        (["agent=sac", "agent.preactivation_penalty=0.01"], r"agent.preactivation_penalty is the pre-tanh penalty of DDPG and TD3; SACLoss"),
         (["agent=crossq", "agent.tau=0.005"], "agent.tau does not apply to agent=crossq"),
         (["agent=crossq", "agent.adam_beta1=1"], r"agent.adam_beta1 must be in \[0, 1\)"),
         (["agent=crossq", "agent.policy_delay=0"], "agent.policy_delay must be >= 1"),

@@ -189,11 +189,12 @@ def test_objective_uses_only_the_loss_terms():
     assert not torch.allclose(naive, value_only)  # the trap this guards against
 
 
-def test_preactivation_penalty_is_read_off_the_actor_loss_forward():
-    """loss_preactivation = c * mean(pre-tanh^2) of the online actor; c = 0 is DDPGLoss's output."""
+@pytest.mark.parametrize("agent_name", ["ddpg", "td3"])
+def test_preactivation_penalty_is_read_off_the_actor_loss_forward(agent_name):
+    """loss_preactivation = c * mean(pre-tanh^2) of the online actor; c = 0 is DDPGLoss's (TD3Loss's) output."""
     outputs, grads = {}, {}
     for penalty in (0.0, 0.5):
-        _, agent, batch = _agent_on_rollout([f"agent.preactivation_penalty={penalty}"])
+        _, agent, batch = _agent_on_rollout([f"agent={agent_name}", f"agent.preactivation_penalty={penalty}"])
         actor, loss = agent.actor, agent.loss
         out = loss(batch)
         outputs[penalty] = out

@@ -60,7 +60,14 @@ from vessel_env.training.config import (
     TD3Config,
     samples_own_actions,
 )
-from vessel_env.training.overrides import AnnealedOU, CompiledReLU, FusedSoftUpdate, NStepTargets, PenalisedDDPGLoss
+from vessel_env.training.overrides import (
+    AnnealedOU,
+    CompiledReLU,
+    FusedSoftUpdate,
+    NStepTargets,
+    PenalisedDDPGLoss,
+    PenalisedTD3Loss,
+)
 
 # what the loss reads from a transition; nothing else is stored
 REPLAY_KEYS = (
@@ -322,7 +329,7 @@ def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss 
         return loss, (None if isinstance(agent, CrossQConfig) else FusedSoftUpdate(loss, tau=agent.tau))
     if isinstance(agent, TD3Config):
         limit = float(action_spec.space.high.abs().max())  # the noise settings are fractions of the rudder limit
-        loss = TD3Loss(
+        loss = PenalisedTD3Loss(
             actor,
             critic,
             action_spec=action_spec,
@@ -332,6 +339,7 @@ def make_loss(actor, critic, agent: AgentConfig, action_spec) -> tuple[DDPGLoss 
             loss_function="l2",
             delay_actor=True,
             delay_qvalue=True,
+            preactivation_penalty=agent.preactivation_penalty,
         )
     else:
         loss = PenalisedDDPGLoss(
@@ -425,7 +433,7 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     # compiled call does not change a guarded attribute, so the loss compiles once, not twice, and
     # each update checks one set of guards instead of failing one first (~0.1 ms per update)
     _ = loss.in_keys
-    what = {PenalisedDDPGLoss: "the DDPG loss", TD3Loss: "the TD3 loss"}.get(type(loss), f"the {type(loss).__name__}")
+    what = {PenalisedDDPGLoss: "the DDPG loss", PenalisedTD3Loss: "the TD3 loss"}.get(type(loss), f"the {type(loss).__name__}")
     loss_fn = compile_or_eager(loss, what) if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 

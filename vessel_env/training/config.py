@@ -102,25 +102,19 @@ class AgentConfig:
 class TD3Config(AgentConfig):
     """`agent=td3`: TD3 (Fujimoto et al. 2018) through TorchRL's TD3Loss: twin critics (the smaller
     target), target-policy smoothing, and the actor and the target networks updated once every
-    `policy_delay` critic updates. Networks, learning rates, tau, gamma, batch, n-step targets and
-    updates per frame are `agent=ddpg`'s (not tuned for TD3); DDPG's pre-tanh penalty does not apply."""
+    `policy_delay` critic updates. Networks, learning rates, tau, gamma, batch, n-step targets,
+    updates per frame and the pre-tanh penalty (added to TD3Loss, overrides.PenalisedTD3Loss) are
+    `agent=ddpg`'s, not tuned for TD3. Without the penalty its actor saturates as DDPG's does."""
 
     policy_noise: float = 0.2  # std of the target-policy smoothing noise, as a fraction of the rudder limit
     noise_clip: float = 0.5  # that noise is clipped to +-noise_clip, a fraction of the rudder limit
     policy_delay: int = 2  # critic updates per actor (and target) update
-    preactivation_penalty: float = 0.0
 
     def __post_init__(self) -> None:
         super().__post_init__()
         _require(self.policy_noise >= 0, "agent.policy_noise", "must be >= 0", self.policy_noise)
         _require(self.noise_clip >= 0, "agent.noise_clip", "must be >= 0", self.noise_clip)
         _require(self.policy_delay >= 1, "agent.policy_delay", "must be >= 1", self.policy_delay)
-        _require(
-            self.preactivation_penalty == 0,
-            "agent.preactivation_penalty",
-            "is DDPG's (agent=ddpg, agent=paper); TD3Loss has none, so it must be 0 with agent=td3",
-            self.preactivation_penalty,
-        )
 
 
 @dataclass
@@ -161,7 +155,7 @@ class SACConfig(AgentConfig):
         _require(
             self.preactivation_penalty == 0,
             "agent.preactivation_penalty",
-            f"is DDPG's (agent=ddpg, agent=paper); {self.loss_name} has none, so it must be 0 here",
+            f"is the pre-tanh penalty of DDPG and TD3; {self.loss_name} has none, so it must be 0 here",
             self.preactivation_penalty,
         )
 

@@ -6,6 +6,7 @@
                         fused collection step (`vessel_env.training.collection`)
     FusedSoftUpdate     TorchRL's SoftUpdate, as one foreach lerp
     PenalisedDDPGLoss   TorchRL's DDPGLoss, plus a pre-tanh penalty read off its actor forward
+    PenalisedTD3Loss    TorchRL's TD3Loss, plus the same penalty
     NStepTargets        TorchRL's MultiStep, carrying the bootstrap step's `terminated`
 
 Where a class copies upstream code (a method body or formulas), `UPSTREAM` holds the SHA-256 of the
@@ -23,7 +24,7 @@ from tensordict import TensorDictBase
 from torch import Tensor, nn
 from torchrl.data.postprocs import MultiStep
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
-from torchrl.objectives import DDPGLoss, SoftUpdate
+from torchrl.objectives import DDPGLoss, SoftUpdate, TD3Loss
 
 
 class _ReLUFromOutput(torch.autograd.Function):
@@ -179,6 +180,47 @@ class PenalisedDDPGLoss(DDPGLoss):
         return loss_actor, metadata
 
 
+class PenalisedTD3Loss(TD3Loss):
+    """TorchRL's TD3Loss, plus `loss_preactivation` = c * mean(pre-tanh actor output ** 2), as
+    PenalisedDDPGLoss adds it to DDPG's: read off the actor forward of the actor loss; with c = 0 the
+    loss is TD3Loss exactly. TD3's bounded actor saturates as DDPG's does without it (docs/learners.md).
+    `actor_loss` below is TorchRL 0.14's `TD3Loss.actor_loss` with the penalty read off its forward.
+    """
+
+    def __init__(self, *args, preactivation_penalty: float = 0.0, preactivation_key: str = "action_param", **kwargs):
+        super().__init__(*args, **kwargs)
+        self.preactivation_penalty = float(preactivation_penalty)
+        self.preactivation_key = preactivation_key
+
+    def actor_loss(self, tensordict) -> tuple[torch.Tensor, dict]:
+        weights = self._maybe_get_priority_weight(tensordict)
+        tensordict_actor_grad = tensordict.select(*self.actor_network.in_keys, strict=False)
+        with self.actor_network_params.to_module(self.actor_network, preserve_module_state=False):
+            tensordict_actor_grad = self.actor_network(tensordict_actor_grad)
+        actor_loss_td = tensordict_actor_grad.select(*self.qvalue_network.in_keys, strict=False).expand(
+            self.num_qvalue_nets, *tensordict_actor_grad.batch_size
+        )
+        state_action_value_actor = (
+            self._vmap_qvalue_network00(actor_loss_td, self._cached_detach_qvalue_network_params)
+            .get(self.tensor_keys.state_action_value)
+            .squeeze(-1)
+        )
+        loss_actor = -(state_action_value_actor[0])
+        metadata = {"state_action_value_actor": state_action_value_actor.detach()}
+        if self.preactivation_penalty > 0:
+            pre_tanh = tensordict_actor_grad.get(self.preactivation_key)
+            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
+        loss_actor = self._reduce_loss(loss_actor, tensordict=tensordict, weights=weights)
+        self._clear_weakrefs(
+            tensordict,
+            "actor_network_params",
+            "qvalue_network_params",
+            "target_actor_network_params",
+            "target_qvalue_network_params",
+        )
+        return loss_actor, metadata
+
+
 class NStepTargets(torch.nn.Module):
     """TorchRL's `MultiStep` postproc, with the bootstrap step's `terminated` flag carried along.
 
@@ -204,6 +246,7 @@ class NStepTargets(torch.nn.Module):
 # SHA-256 of `inspect.getsource` of the upstream code each override mirrors (TorchRL 0.14.1)
 UPSTREAM = {
     "torchrl.objectives.ddpg.DDPGLoss.loss_actor": "f83f9ad6735498e5a20801844d0ccb8d584aa595afd6d931aebc494815c7b32b",
+    "torchrl.objectives.td3.TD3Loss.actor_loss": "083e10f6512f675d855dc6a2a7e37f67d482de8c93ad4c834a6d1ff25c67a5ad",
     "torchrl.objectives.utils.SoftUpdate._step": "afb5b5451f414bc06d710a96edebc2a706ace08a8db9b0457be11ca1135d4c8f",
     "torchrl.modules.tensordict_module.actors.TanhModule.forward": "04ecd8c70619835f27a60394f558dcfd442db4df6608ba8c5d343a46b28e5b46",  # noqa: E501
     "torchrl.modules.tensordict_module.exploration._OrnsteinUhlenbeckProcess.add_sample": "bdd0af74f4281447a94b6d39021271951ccee308a287a4fc70575f655c19cf45",  # noqa: E501
