@@ -34,7 +34,12 @@ from vessel_env.training.trainer import train
 def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():
     agent = to_config(compose_cfg(["agent=td3", "agent.policy_delay=3"])).agent
     assert isinstance(agent, TD3Config)
-    assert (agent.policy_noise, agent.noise_clip, agent.policy_delay, agent.preactivation_penalty) == (0.2, 0.5, 3, 0.01)
+    assert (agent.policy_noise, agent.noise_clip, agent.policy_delay, agent.preactivation_penalty) == (
+        0.2,
+        0.5,
+        3,
+        0.01,
+    )
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):  # a TD3 key on DDPG
         compose_cfg(["agent=ddpg", "agent.policy_noise=0.1"])
 
@@ -178,7 +183,10 @@ def test_the_entropy_target_is_the_same_share_of_every_vessels_rudder_range(vess
     [
         (["agent=sac", "agent.alpha_init=0"], "agent.alpha_init must be > 0"),
         (["agent=sac", "agent.target_entropy=nan"], "agent.target_entropy must be finite"),
-        (["agent=sac", "agent.preactivation_penalty=0.01"], r"agent.preactivation_penalty is the pre-tanh penalty of DDPG and TD3; SACLoss"),
+        (
+            ["agent=sac", "agent.preactivation_penalty=0.01"],
+            r"agent.preactivation_penalty is the pre-tanh penalty of DDPG and TD3; SACLoss",
+        ),
         (["agent=crossq", "agent.tau=0.005"], "agent.tau does not apply to agent=crossq"),
         (["agent=crossq", "agent.adam_beta1=1"], r"agent.adam_beta1 must be in \[0, 1\)"),
         (["agent=crossq", "agent.policy_delay=0"], "agent.policy_delay must be >= 1"),

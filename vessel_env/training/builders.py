@@ -433,7 +433,9 @@ def make_agent(cfg: Config, action_spec, fake_tensordict: TensorDictBase) -> Age
     # compiled call does not change a guarded attribute, so the loss compiles once, not twice, and
     # each update checks one set of guards instead of failing one first (~0.1 ms per update)
     _ = loss.in_keys
-    what = {PenalisedDDPGLoss: "the DDPG loss", PenalisedTD3Loss: "the TD3 loss"}.get(type(loss), f"the {type(loss).__name__}")
+    what = {PenalisedDDPGLoss: "the DDPG loss", PenalisedTD3Loss: "the TD3 loss"}.get(
+        type(loss), f"the {type(loss).__name__}"
+    )
     loss_fn = compile_or_eager(loss, what) if cfg.train.compile_update else loss
     return Agent(actor, critic, loss, loss_fn, target_updater, *make_optimizers(loss, cfg.agent))
 
