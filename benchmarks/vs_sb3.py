@@ -1,8 +1,8 @@
-"""Side by side: Stable-Baselines3 DDPG on the Gymnasium adapter vs this project's trainer.
+"""Side by side: Stable-Baselines3 on the Gymnasium adapter vs this project's trainer.
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
-    python benchmarks/vs_sb3.py [--frames 96000] [--ours-frames N ...] [--seeds 0 1] [--sb3-train-freq 1]
-        [--learners sb3 ours] [--jobs 1] [--out DIR]
+    python benchmarks/vs_sb3.py [--algo ddpg|sac] [--frames 96000] [--ours-frames N ...] [--seeds 0 1]
+        [--sb3-train-freq 1] [--learners sb3 ours] [--jobs 1] [--out DIR]
 
 Every (learner, budget, seed) trains in a process of its own, so each pays its own compiling (a
 second training in one process would reuse the first's compiled graphs) and no process setting
@@ -22,8 +22,17 @@ gamma 0.99, batch 64, replay 1e6, OU noise with the project's theta and sigma. S
 as published: one gradient step per environment step (`--sb3-train-freq` changes that), one-step
 targets. Ours runs its defaults (10-step targets, 1 update per 16 frames).
 
+`--algo sac` races the same algorithm on both sides instead: SB3's SAC against `agent=sac`, both with
+this project's SAC preset (its two learning rates, tau, batch, gamma, 10-step targets, the initial
+entropy temperature, its alpha lr and its target entropy on the action normalised to [-1, 1]); SB3
+again does one gradient step per environment step, ours its preset's 1 per 32 frames. Its rows are
+labelled sb3-sac and ours-sac. Every result in `--out` is tabled, so the DDPG and the SAC races run
+into one directory give every ratio: each row of ours against SB3's DDPG and, where present, against
+SB3 running the same algorithm.
+
 Both final policies are scored by the same deterministic evaluation: the project's 16 fixed eval
-scenarios (eval seed 2018), return and RMS y_e, with LOS on the same scenarios for reference.
+scenarios (eval seed 2018), return and RMS y_e, with LOS on the same scenarios for reference (SAC: the
+distribution's deterministic action, as exported).
 """
 
 from __future__ import annotations
@@ -57,14 +66,24 @@ def compose_cfg(overrides: list[str]):
         return compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides])
 
 
-def run_ours(frames: int, seed: int) -> tuple[float, torch.nn.Module]:
-    cfg = to_config(compose_cfg([]))
+ALGOS = ("ddpg", "sac")
+
+
+def label_of(name: str, algo: str, frames: int, sb3_frames: int) -> str:
+    """A row's label: the learner (sb3, ours), -sac for SAC, _<frames> for ours at another budget."""
+    label = name if algo == "ddpg" else f"{name}-{algo}"
+    return label if frames == sb3_frames else f"{label}_{frames}"
+
+
+def run_ours(frames: int, seed: int, algo: str) -> tuple[float, torch.nn.Module]:
+    cfg = to_config(compose_cfg([f"agent={algo}"]))
     cfg.train.num_threads = torch.get_num_threads()
     per_iteration = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
     iterations = max(1, frames // per_iteration)
     with TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         overrides = [
+            f"agent={algo}",
             f"train.iterations={iterations}",
             f"train.seed={seed}",
             f"train.num_threads={cfg.train.num_threads}",
@@ -127,6 +146,70 @@ def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Mo
     return wall, SB3Policy(model.actor.mu, high, torch.as_tensor(scale))
 
 
+def run_sb3_sac(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
+    """SB3's SAC with the settings of `agent=sac` (its preset), on the same scaled observation."""
+    import gymnasium as gym
+    from stable_baselines3 import SAC
+
+    from vessel_env.task.gym_env import MarinerGymEnv
+
+    cfg = to_config(compose_cfg(["agent=sac"]))
+    agent = cfg.agent
+
+    class PresetSAC(SAC):
+        """SB3 SAC with the preset's actor, critic and temperature learning rates (SB3 sets one on all)."""
+
+        def _update_learning_rate(self, optimizers) -> None:
+            for opt, lr in zip(optimizers, (agent.actor_lr, agent.critic_lr, agent.alpha_lr), strict=False):
+                for group in opt.param_groups:
+                    group["lr"] = lr
+
+    scale = np.asarray(agent.observation_scale, dtype=np.float32)
+    env = gym.wrappers.TransformObservation(
+        MarinerGymEnv(env={"corridor": cfg.env.corridor}, compile=True),
+        lambda obs: obs / scale,
+        gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32),
+    )
+    high = float(env.action_space.high[0])
+    model = PresetSAC(
+        "MlpPolicy",
+        env,
+        learning_rate=agent.critic_lr,
+        buffer_size=cfg.train.buffer_size,
+        batch_size=agent.batch_size,
+        tau=agent.tau,
+        gamma=agent.gamma,
+        n_steps=agent.n_steps,
+        train_freq=train_freq,
+        gradient_steps=1,
+        # SB3 squashes to [-1, 1] and rescales outside the policy: its entropy is the normalised action's
+        ent_coef=f"auto_{agent.alpha_init}",
+        target_entropy=float(agent.target_entropy),
+        policy_kwargs={"net_arch": {"pi": list(agent.actor_hidden), "qf": list(agent.critic_hidden)}},
+        seed=seed,
+        device="cpu",
+        verbose=0,
+    )
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=frames)
+    wall = time.perf_counter() - t0
+    return wall, SB3SACPolicy(model.actor, high, torch.as_tensor(scale))
+
+
+class SB3SACPolicy(torch.nn.Module):
+    """SB3 SAC's deterministic action (tanh of the Gaussian's mean) on the raw observation, to +-40 deg."""
+
+    def __init__(self, actor: torch.nn.Module, high: float, scale: torch.Tensor) -> None:
+        super().__init__()
+        self.actor, self.high = actor, high
+        self.register_buffer("scale", scale)
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        flat = observation.reshape(-1, observation.shape[-1]) / self.scale
+        action = self.actor(flat, deterministic=True)
+        return self.high * action.reshape(*observation.shape[:-1], -1)
+
+
 class SB3Policy(torch.nn.Module):
     """SB3's deterministic actor on the raw observation: scale in, [-1, 1] out to +-40 deg."""
 
@@ -144,14 +227,16 @@ def score(policy: torch.nn.Module, eval_env, seed: int) -> dict:
     return episode_metrics(run_episode(eval_env, module, seed=seed))
 
 
-def run_one(name: str, frames: int, seed: int, sb3_train_freq: int, threads: int, saved: Path) -> None:
+def run_one(name: str, algo: str, frames: int, seed: int, sb3_train_freq: int, threads: int, saved: Path) -> None:
     """Train and score one learner in this process; the row goes to `saved`."""
     register_configs()
     torch.set_num_threads(threads)
     cfg = to_config(compose_cfg([]))
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     if name == "ours":
-        wall, policy = run_ours(frames, seed)
+        wall, policy = run_ours(frames, seed, algo)
+    elif algo == "sac":
+        wall, policy = run_sb3_sac(frames, seed, sb3_train_freq)
     else:
         wall, policy = run_sb3(frames, seed, sb3_train_freq)
     with torch.no_grad():
@@ -166,6 +251,7 @@ def main() -> None:
     parser.add_argument(
         "--ours-frames", type=int, nargs="+", default=None, help="environment steps of ours (default: --frames)"
     )
+    parser.add_argument("--algo", choices=ALGOS, default="ddpg", help="the algorithm both sides run")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
@@ -176,7 +262,7 @@ def main() -> None:
     args = parser.parse_args()
     if args.one:  # a child process: one training
         name, frames, seed = args.one
-        run_one(name, int(frames), int(seed), args.sb3_train_freq, args.threads, args.out)
+        run_one(name, args.algo, int(frames), int(seed), args.sb3_train_freq, args.threads, args.out)
         return
     with TemporaryDirectory() as tmp:
         race(args, args.out or Path(tmp))
@@ -198,13 +284,12 @@ def race(args: argparse.Namespace, out: Path) -> None:
     jobs = []  # (learner, frames, seed, result file), in the order of the table
     for name, frames in runs:
         for seed in args.seeds:
-            label = name if frames == args.frames else f"{name}_{frames}"
-            jobs.append((name, frames, seed, out / f"{label}_{seed}.json"))
+            jobs.append((name, frames, seed, out / f"{label_of(name, args.algo, frames, args.frames)}_{seed}.json"))
 
     def launch(job) -> None:
         name, frames, seed, saved = job
         cmd = [sys.executable, __file__, "--one", name, str(frames), str(seed), "--out", str(saved)]
-        cmd += ["--sb3-train-freq", str(args.sb3_train_freq), "--threads", str(args.threads)]
+        cmd += ["--algo", args.algo, "--sb3-train-freq", str(args.sb3_train_freq), "--threads", str(args.threads)]
         subprocess.run(cmd, check=True)
 
     todo = [job for job in jobs if job[0] in args.learners and not job[3].exists()]
@@ -212,7 +297,10 @@ def race(args: argparse.Namespace, out: Path) -> None:
         list(pool.map(launch, todo))
 
     print(f"{'learner':>12} {'seed':>4} {'wall s':>8} {'return':>8} {'RMS y_e m':>10}")
-    rows = [tuple(json.loads(job[3].read_text())) for job in jobs if job[3].exists()]
+    # this invocation's rows first, then any other race's results in the same directory
+    ours = [job[3] for job in jobs if job[3].exists()]
+    others = sorted(set(out.glob("*.json")) - set(ours))
+    rows = [tuple(json.loads(path.read_text())) for path in [*ours, *others]]
     for row in rows:
         print(f"{row[0]:>12} {row[1]:>4} {row[2]:>8.0f} {row[3]:>8.1f} {row[4]:>10.1f}")
     print()
@@ -223,12 +311,12 @@ def race(args: argparse.Namespace, out: Path) -> None:
             f"{label:>12} mean: wall {np.mean([r[2] for r in sel]):.0f} s, return {np.mean([r[3] for r in sel]):.1f}, "
             f"RMS y_e {np.mean([r[4] for r in sel]):.1f} m"
         )
-    if "sb3" in labels:
-        sb3_wall = np.mean([r[2] for r in rows if r[0] == "sb3"])
-        for label in labels:
-            if label != "sb3":
-                ours_wall = np.mean([r[2] for r in rows if r[0] == label])
-                print(f"time ratio SB3 / {label}: {sb3_wall / ours_wall:.1f}x")
+    wall = {label: np.mean([r[2] for r in rows if r[0] == label]) for label in labels}
+    for label in (x for x in labels if x.startswith("ours")):
+        same = "sb3-sac" if label.startswith("ours-sac") else "sb3"
+        for sb3 in dict.fromkeys(("sb3", same)):
+            if sb3 in wall:
+                print(f"time ratio {sb3} / {label}: {wall[sb3] / wall[label]:.1f}x")
 
 
 if __name__ == "__main__":
