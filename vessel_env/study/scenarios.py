@@ -203,8 +203,8 @@ def scenario_env(
 ) -> TransformedEnv:
     """An env of `num_envs` ships for `scenario`, its corridor wide enough that no controller is stopped.
 
-    It observes every optional entry (the rudder angle, the previous command, the yaw rate): each
-    actor reads its own entries (`LoadedPolicy.columns`).
+    It observes every optional entry (the rudder angle, the previous command, the yaw rate, the path
+    preview): each actor reads its own entries (`LoadedPolicy.columns`).
     """
     env_cfg = EnvConfig(
         num_envs=num_envs,

@@ -313,6 +313,11 @@ class EnvConfig:
     # append the ship's yaw rate r (rad/s) last. Eq. 10's psi_tilde_dot is r on a line, but on an arc it
     # is r less the path's turn rate, which the six entries then leave unobserved (LOS reads r)
     observe_yaw_rate: bool = False
+    # append a preview of the path last: the distance (m) to the end of the active segment or piece, and
+    # the next piece's curvature (1/m; 0 on straight-line paths). Eq. 10 shows the path only where the
+    # ship is; a ship whose turn takes longer than the approach (the tanker onto a 2 km arc) cannot
+    # follow an arc it does not see coming
+    observe_path_preview: bool = False
     path: PathConfig = field(default_factory=PathConfig)
 
     def __post_init__(self) -> None:

@@ -71,6 +71,7 @@ class StepParams:
     observe_rudder: bool = False  # append the actual rudder angle (command sign) to the observation
     observe_previous_action: bool = False  # ... and then the previous rudder command
     observe_yaw_rate: bool = False  # ... and then the yaw rate r
+    observe_path_preview: bool = False  # ... and then the distance to the piece's end, the next curvature
     rudder_rate_on: str = "actual"  # the penalty's delta_dot: "actual" rudder or "command" change
     vessel: str = "mariner"  # a key of vessel_env.ships.vessels.VESSELS
     shaft_rpm: float = 0.0  # rpm held by the container ship and the tanker
@@ -114,6 +115,18 @@ def heading_error_and_rate(ship, errors: PathErrors, U0: float, vessel: str = "m
     return psi_tilde, surge_over_ground(ship, U0, vessel) * torch.sin(psi_tilde) + ship.v * torch.cos(psi_tilde)
 
 
+def path_preview(errors: PathErrors, pieces: Tensor | None, index: Tensor) -> tuple[Tensor, Tensor]:
+    """The path ahead: the distance (m) along it to the end of the active segment or piece (0 once
+    past it), and the next piece's curvature (1/m; 0 after the last piece and on straight-line paths,
+    `pieces` None, whose corners are not arcs)."""
+    remaining = (errors.length - errors.x_e).clamp_min(0.0)
+    if pieces is None:
+        return remaining, torch.zeros_like(remaining)
+    k = torch.arange(pieces.shape[-2], device=pieces.device)
+    upcoming = (k == (index + 1).unsqueeze(-1)).to(pieces.dtype)  # no row matches after the last piece
+    return remaining, (upcoming * pieces[..., 3]).sum(-1)
+
+
 def observe(
     ship,
     errors: PathErrors,
@@ -124,14 +137,15 @@ def observe(
     U_nominal: float = 0.0,
     previous_action: Tensor | None = None,
     observe_yaw_rate: bool = False,
+    preview: tuple[Tensor, Tensor] | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """psi_tilde, the observation x = [y_e + y_ss, y_e_dot, psi_tilde, psi_tilde_dot, u, v] (eqs. 10,
     18), and a (B,) bool: every state variable and observation entry is finite. With `observe_rudder`
     the observation has a 7th entry, the actual rudder angle in the command's sign (the vessel's
     `rudder_sign` times its delta: mariner.m's delta is the hydrodynamic angle, opposite to the command);
-    a given `previous_action` (the last rudder command, rad) comes after it, and with `observe_yaw_rate`
-    the yaw rate r (rad/s) last: on an arc psi_tilde_dot is r less the path's turn rate, so with r the
-    turn rate is observed too.
+    a given `previous_action` (the last rudder command, rad) comes after it, with `observe_yaw_rate`
+    the yaw rate r (rad/s): on an arc psi_tilde_dot is r less the path's turn rate, so with r the
+    turn rate is observed too; a given `preview` (`path_preview`) comes last.
 
     u is the surge deviation from the nominal speed for every vessel (mariner.m's own u; the container's
     and tanker's absolute u minus `U_nominal`). psi_tilde_dot is r on a straight line and
@@ -153,6 +167,7 @@ def observe(
     entries += [VESSELS[vessel].rudder_sign * ship.delta] if observe_rudder else []
     entries += [previous_action] if previous_action is not None else []
     entries += [ship.r] if observe_yaw_rate else []
+    entries += list(preview) if preview is not None else []
     observation = torch.stack(entries, dim=0).movedim(0, -1)
     # one comparison on a sum of magnitudes: NaN or inf anywhere makes it non-finite (y_ss and the
     # observation derive from these); a where on |x| < inf is nan_to_num that compiles to a vector loop
@@ -225,8 +240,9 @@ def control_step(
         )
     t = t + p.control_interval
     previous = ui if p.observe_previous_action else None  # the next step's previous command is this one
+    preview = path_preview(errors, path if p.curved else None, wp_index) if p.observe_path_preview else None
     psi_tilde, observation, finite = observe(
-        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous, p.observe_yaw_rate
+        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous, p.observe_yaw_rate, preview
     )
 
     if p.rudder_rate_on == "command":

@@ -14,7 +14,8 @@ One rudder command, followed through the env (Martinsen & Lekkas 2018, §3):
                    the surge deviation from the nominal speed, psi_tilde_dot = r on lines; with
                    `env.observe_rudder` the actual rudder angle (command sign) appended, with
                    `env.observe_previous_action` the previous command after it, with
-                   `env.observe_yaw_rate` the yaw rate r last.
+                   `env.observe_yaw_rate` the yaw rate r, with `env.observe_path_preview` the
+                   distance to the active piece's end and the next piece's curvature last.
     reward         per control step: the configured tracking term (boundary or Gaussian) plus the
                    rudder-rate penalty; every term is also written under ("reward_terms", name).
 
@@ -55,7 +56,7 @@ from vessel_env.task.config import (
     VesselConfig,
     check_current_below_ship_speed,
 )
-from vessel_env.task.control_step import REWARD_TERMS, StepParams, control_step, observe
+from vessel_env.task.control_step import REWARD_TERMS, StepParams, control_step, observe, path_preview
 from vessel_env.task.dynamics import STATE_TYPES, ShipState, current_ned
 from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_errors, segment_lengths
 
@@ -66,11 +67,17 @@ RUDDER_OBSERVATION = "rudder"
 PREVIOUS_ACTION_OBSERVATION = "previous_action"
 # then with env.observe_yaw_rate: the ship's yaw rate r (rad/s)
 YAW_RATE_OBSERVATION = "yaw_rate"
-# the optional entries after eq. 10's six, in their order: (EnvConfig flag, entry name)
+# then with env.observe_path_preview: the distance (m) along the path to the end of the active segment or
+# piece, and the next piece's curvature (1/m, > 0 turning to starboard; 0 after a line's last piece and
+# on straight-line paths, whose corners have no arc)
+PIECE_REMAINING_OBSERVATION = "piece_remaining"
+NEXT_CURVATURE_OBSERVATION = "next_curvature"
+# the optional entries after eq. 10's six, in their order: (EnvConfig flag, the entries it adds)
 OPTIONAL_OBSERVATIONS = (
-    ("observe_rudder", RUDDER_OBSERVATION),
-    ("observe_previous_action", PREVIOUS_ACTION_OBSERVATION),
-    ("observe_yaw_rate", YAW_RATE_OBSERVATION),
+    ("observe_rudder", (RUDDER_OBSERVATION,)),
+    ("observe_previous_action", (PREVIOUS_ACTION_OBSERVATION,)),
+    ("observe_yaw_rate", (YAW_RATE_OBSERVATION,)),
+    ("observe_path_preview", (PIECE_REMAINING_OBSERVATION, NEXT_CURVATURE_OBSERVATION)),
 )
 
 
@@ -78,7 +85,7 @@ def observed_extras(env) -> tuple[str, ...]:
     """The optional observation entries that `env` turns on, in order. `env` is an EnvConfig, the
     composed config's `env` node, or a saved run's `env` dict (a flag it lacks is off)."""
     flags = env if isinstance(env, Mapping) else vars(env)
-    return tuple(name for flag, name in OPTIONAL_OBSERVATIONS if flags.get(flag, False))
+    return tuple(name for flag, names in OPTIONAL_OBSERVATIONS if flags.get(flag, False) for name in names)
 
 
 def observation_names(env) -> tuple[str, ...]:
@@ -201,6 +208,7 @@ class ShipPathEnv(EnvBase):
             observe_rudder=cfg.observe_rudder,
             observe_previous_action=cfg.observe_previous_action,
             observe_yaw_rate=cfg.observe_yaw_rate,
+            observe_path_preview=cfg.observe_path_preview,
             rudder_rate_on=rc.rudder_rate_on.value,
             vessel=self.vessel.name,
             shaft_rpm=float(self.vessel_cfg.rpm or 0.0),
@@ -351,6 +359,11 @@ class ShipPathEnv(EnvBase):
         # the command before the first: the rudder as it stands (the command's sign)
         delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
         previous = delta_c if params.observe_previous_action else None
+        preview = (
+            path_preview(errors, state[PIECES_KEY] if self.curved else None, wp_index)
+            if (params.observe_path_preview)
+            else None
+        )
         psi_tilde, observation, finite = observe(
             ship,
             errors,
@@ -361,6 +374,7 @@ class ShipPathEnv(EnvBase):
             params.U_nominal,
             previous,
             params.observe_yaw_rate,
+            preview,
         )
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(

@@ -44,6 +44,8 @@ from torchrl.objectives import CrossQLoss, DDPGLoss, SACLoss, SoftUpdate, TD3Los
 from vessel_env.compiling import compile_or_eager
 from vessel_env.ships.mariner import DELTA_MAX
 from vessel_env.task.env import (
+    NEXT_CURVATURE_OBSERVATION,
+    PIECE_REMAINING_OBSERVATION,
     PREVIOUS_ACTION_OBSERVATION,
     RUDDER_OBSERVATION,
     YAW_RATE_OBSERVATION,
@@ -98,14 +100,20 @@ def activation_class(compile_update: bool) -> type[nn.ReLU]:
     return CompiledReLU if compile_update else nn.ReLU
 
 
+PREVIEW_DISTANCE_SCALE = 1000.0  # m: the path preview's distance in km, its curvature per km
+
+
 def observation_scale(agent: AgentConfig, extras: tuple[str, ...] = ()) -> list[float]:
     """The networks' input scales: agent.observation_scale for eq. 10's six entries, then per optional
-    entry (`task.env.observed_extras`) the rudder limit for an observed rudder or previous command and
-    psi_tilde_dot's scale for the yaw rate."""
+    entry (`task.env.observed_extras`) the rudder limit for an observed rudder or previous command,
+    psi_tilde_dot's scale for the yaw rate, and for the path preview 1 km (its distance) and 1/km (its
+    curvature: a 2 km arc reads 0.5)."""
     per_entry = {
         RUDDER_OBSERVATION: DELTA_MAX,
         PREVIOUS_ACTION_OBSERVATION: DELTA_MAX,
         YAW_RATE_OBSERVATION: agent.observation_scale[3],
+        PIECE_REMAINING_OBSERVATION: PREVIEW_DISTANCE_SCALE,
+        NEXT_CURVATURE_OBSERVATION: 1.0 / PREVIEW_DISTANCE_SCALE,
     }
     return list(agent.observation_scale) + [per_entry[name] for name in extras]
 

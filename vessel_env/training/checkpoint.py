@@ -11,8 +11,10 @@ import torch
 from torch import nn
 
 from vessel_env.task.env import (
+    NEXT_CURVATURE_OBSERVATION,
     OBSERVATION_NAMES,
     OPTIONAL_OBSERVATIONS,
+    PIECE_REMAINING_OBSERVATION,
     PREVIOUS_ACTION_OBSERVATION,
     RUDDER_OBSERVATION,
     YAW_RATE_OBSERVATION,
@@ -118,6 +120,8 @@ EXTRA_UNITS = {
     RUDDER_OBSERVATION: "rad, actual rudder angle, positive as the command (env.observe_rudder)",
     PREVIOUS_ACTION_OBSERVATION: "rad, the previous rudder command (env.observe_previous_action)",
     YAW_RATE_OBSERVATION: "rad/s, the ship's yaw rate r (env.observe_yaw_rate)",
+    PIECE_REMAINING_OBSERVATION: "m, along the path to the active piece's end (env.observe_path_preview)",
+    NEXT_CURVATURE_OBSERVATION: "1/m, the next piece's curvature, > 0 to starboard (env.observe_path_preview)",
 }
 
 
