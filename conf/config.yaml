@@ -9,9 +9,9 @@ defaults:
   - sse: "off"
   - path: line
   - guidance: tuned
+  - exploration: auto  # before agent: an agent's preset may set its exploration noise (agent=td3)
   - agent: ddpg
   - vessel: mariner  # after agent: the vessel's task sets agent.gamma
-  - exploration: auto
   - train: default
   - eval: default
   - logger: default

@@ -26,20 +26,26 @@ from vessel_env.training import trainer as trainer_module
 from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector, make_env, make_replay_buffer
 from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
-from vessel_env.training.config import CrossQConfig, ExplorationKind, SACConfig, TD3Config, to_config
+from vessel_env.training.config import (
+    TD3_EXPLORATION_SIGMA,
+    CrossQConfig,
+    ExplorationKind,
+    SACConfig,
+    TD3Config,
+    to_config,
+)
 from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
 
 
 def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():
-    agent = to_config(compose_cfg(["agent=td3", "agent.policy_delay=3"])).agent
-    assert isinstance(agent, TD3Config)
-    assert (agent.policy_noise, agent.noise_clip, agent.policy_delay, agent.preactivation_penalty) == (
-        0.2,
-        0.5,
-        3,
-        0.01,
-    )
+    cfg = to_config(compose_cfg(["agent=td3", "agent.policy_delay=3"]))
+    agent = cfg.agent
+    assert isinstance(agent, TD3Config) and agent.policy_delay == 3 and agent.noise_clip == 0.5
+    assert cfg.exploration.sigma == TD3_EXPLORATION_SIGMA  # the preset's OU noise, set beside the agent
+    assert to_config(compose_cfg(["agent=td3", "exploration=ou"])).exploration.sigma == TD3_EXPLORATION_SIGMA
+    assert to_config(compose_cfg(["agent=td3", "exploration.sigma=0.3"])).exploration.sigma == 0.3
+    assert to_config(compose_cfg([])).exploration.sigma == 0.2  # DDPG's
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):  # a TD3 key on DDPG
         compose_cfg(["agent=ddpg", "agent.policy_noise=0.1"])
 
@@ -60,15 +66,14 @@ def test_bad_td3_settings_are_named_before_training(override, match, tmp_path, m
 
 
 def test_td3_steps_the_actor_and_the_targets_on_every_policy_delay_th_update():
-    cfg = to_config(compose_cfg([*TINY, "agent=td3", "agent.batch_size=8"]))
+    cfg = to_config(compose_cfg([*TINY, "agent=td3", "agent.batch_size=8", "agent.policy_delay=2"]))
     env = make_env(cfg)
     agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
     assert isinstance(agent.loss, TD3Loss) and agent.loss.num_qvalue_nets == 2
-    assert agent.loss.preactivation_penalty == 0.01
+    assert agent.loss.preactivation_penalty == cfg.agent.preactivation_penalty > 0
     # the smoothing noise in rad: fractions of the Mariner's 40 deg limit
-    assert agent.loss.policy_noise == pytest.approx(0.2 * 0.6981317) and agent.loss.noise_clip == pytest.approx(
-        0.349066
-    )
+    assert agent.loss.policy_noise == pytest.approx(cfg.agent.policy_noise * 0.6981317)
+    assert agent.loss.noise_clip == pytest.approx(0.5 * 0.6981317)
     buffer = make_replay_buffer(100, "cpu", torch.Generator().manual_seed(0))
     buffer.extend(env.rollout(6, break_when_any_done=False).reshape(-1).select(*REPLAY_KEYS))
     steps = {"actor": 0, "critic": 0, "targets": 0}

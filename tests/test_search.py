@@ -150,11 +150,14 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
     assert "4 trials (3 complete, 1 failed)" in (sweep / "study.md").read_text()
 
 
-def test_the_sac_preset_is_the_best_trial_of_its_committed_study():
-    """agent=sac's defaults are the best trial of `sac_mariner_line` in docs/learners/studies.db (to 3
-    significant digits): a study that finds better settings fails this until the preset follows it."""
-    params = best_params(f"sqlite:///{ROOT / 'docs' / 'learners' / 'studies.db'}", "sac_mariner_line")
-    agent = to_config(compose_cfg(["agent=sac"])).agent
-    assert params and all(key.startswith("agent.") for key in params)
+@pytest.mark.parametrize("agent", ["sac", "td3"])
+def test_a_searched_preset_is_the_best_trial_of_its_committed_study(agent):
+    """agent=sac's and agent=td3's defaults are the best trial of `<agent>_mariner_line` in
+    docs/learners/studies.db (to 3 significant digits): a study that finds better settings fails this
+    until the preset follows it. TD3's trial also set the OU noise, which its preset sets beside it."""
+    params = best_params(f"sqlite:///{ROOT / 'docs' / 'learners' / 'studies.db'}", f"{agent}_mariner_line")
+    cfg = to_config(compose_cfg([f"agent={agent}"]))
+    assert params and all(key.split(".")[0] in ("agent", "exploration") for key in params)
     for key, value in params.items():
-        assert getattr(agent, key.removeprefix("agent.")) == pytest.approx(value, rel=5e-3), key
+        group, name = key.split(".")
+        assert getattr(getattr(cfg, group), name) == pytest.approx(value, rel=5e-3), key

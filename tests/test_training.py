@@ -63,7 +63,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random"],
     "sse": ["off", "integral"],
-    "agent": ["ddpg", "paper", "td3"],
+    "agent": ["ddpg", "paper"],  # the paper's networks and rates; td3, sac and crossq have searched or own presets
     "exploration": ["auto", "ou"],
     "train": ["default"],
     "eval": ["default"],

@@ -40,6 +40,10 @@ from vessel_env.task.config import (
 )
 from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
 
+# the OU noise's sigma (rad/sqrt(s)) of agent=td3's preset: its search's best trial, which set it with
+# the agent's keys (agent=td3 sets exploration.sigma beside the agent node; exploration.* overrides win)
+TD3_EXPLORATION_SIGMA = 0.163
+
 # the entropy target the SAC search ran with: -1 nats in rad on the Mariner's +-40 deg rudder, in nats per
 # action normalised to [-1, 1] (SACConfig.target_entropy)
 SEARCHED_TARGET_ENTROPY = -1.0 - math.log(mariner.DELTA_MAX)
@@ -102,13 +106,25 @@ class AgentConfig:
 class TD3Config(AgentConfig):
     """`agent=td3`: TD3 (Fujimoto et al. 2018) through TorchRL's TD3Loss: twin critics (the smaller
     target), target-policy smoothing, and the actor and the target networks updated once every
-    `policy_delay` critic updates. Networks, learning rates, tau, gamma, batch, n-step targets,
-    updates per frame and the pre-tanh penalty (added to TD3Loss, overrides.PenalisedTD3Loss) are
-    `agent=ddpg`'s, not tuned for TD3. Without the penalty its actor saturates as DDPG's does."""
+    `policy_delay` critic updates, plus DDPG's pre-tanh penalty (overrides.PenalisedTD3Loss; without
+    it TD3's actor saturates as DDPG's does). The preset is the best trial of the search
+    `td3_mariner_line` (docs/learners/, 3 significant digits; tests/test_search.py checks it against
+    docs/learners/studies.db): learning rates, tau, batch, n-step targets, updates per frame, the
+    policy delay (1: the search found no delay best), the smoothing noise, the penalty and, set beside
+    it, the OU noise's sigma (TD3_EXPLORATION_SIGMA); the noise clip and the networks are TD3's and
+    the project's."""
 
-    policy_noise: float = 0.2  # std of the target-policy smoothing noise, as a fraction of the rudder limit
+    actor_lr: float = 0.00023
+    critic_lr: float = 0.00272
+    tau: float | None = 0.0188
+    batch_size: int = 256
+    n_steps: int = 5
+    # 500 updates after each 16-ship episode, as SAC's preset
+    updates_per_frame: float = 0.03125
+    preactivation_penalty: float = 0.1
+    policy_noise: float = 0.337  # std of the target-policy smoothing noise, as a fraction of the rudder limit
     noise_clip: float = 0.5  # that noise is clipped to +-noise_clip, a fraction of the rudder limit
-    policy_delay: int = 2  # critic updates per actor (and target) update
+    policy_delay: int = 1  # critic updates per actor (and target) update
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -407,7 +423,10 @@ def register_configs() -> None:
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     cs.store(group="agent", name="ddpg", node=AgentConfig)
     cs.store(group="agent", name="paper", node=paper_agent())
-    cs.store(group="agent", name="td3", node=TD3Config)
+    # agent=td3 writes two packages: its agent node and its preset's OU sigma (after `exploration` in the
+    # defaults lists, so an exploration option does not reset it; an exploration.sigma override still wins)
+    td3 = {"agent": TD3Config(), "exploration": {"sigma": TD3_EXPLORATION_SIGMA}}
+    cs.store(group="agent", name="td3", node=td3, package="_global_")
     cs.store(group="agent", name="sac", node=SACConfig)
     cs.store(group="agent", name="crossq", node=CrossQConfig)
     cs.store(group="exploration", name="auto", node=ExplorationConfig)
