@@ -94,52 +94,66 @@ def run_ours(frames: int, seed: int, algo: str) -> tuple[float, torch.nn.Module]
     return wall, actor
 
 
-def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
-    from stable_baselines3 import DDPG
-    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+def scaled_gym_env(cfg, scale: np.ndarray):
+    """One compiled Mariner ship (the Gymnasium adapter) whose observation is divided by `scale`: the
+    same fixed scaling our actor and critic apply inside their networks."""
+    import gymnasium as gym
 
     from vessel_env.task.gym_env import MarinerGymEnv
 
-    cfg = to_config(compose_cfg([]))
-    agent, ex = cfg.agent, cfg.exploration
-
-    class PaperDDPG(DDPG):
-        """SB3 DDPG with the paper's two learning rates (SB3 sets one rate on both optimisers)."""
-
-        def _update_learning_rate(self, optimizers) -> None:
-            for opt, lr in zip(optimizers, (agent.actor_lr, agent.critic_lr), strict=True):
-                for group in opt.param_groups:
-                    group["lr"] = lr
-
-    import gymnasium as gym
-
-    scale = np.asarray(agent.observation_scale, dtype=np.float32)
-    # the same fixed observation scaling our actor and critic apply inside their networks
-    env = gym.wrappers.TransformObservation(
+    return gym.wrappers.TransformObservation(
         MarinerGymEnv(env={"corridor": cfg.env.corridor}, compile=True),
         lambda obs: obs / scale,
         gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32),
     )
+
+
+def with_learning_rates(algorithm: type, rates: tuple[float, ...]) -> type:
+    """An SB3 algorithm whose optimisers (in SB3's order: actor, critic, then the entropy
+    coefficient's) get `rates` (SB3 sets one rate on all)."""
+
+    class Preset(algorithm):
+        def _update_learning_rate(self, optimizers) -> None:
+            for opt, lr in zip(optimizers, rates, strict=False):
+                for group in opt.param_groups:
+                    group["lr"] = lr
+
+    return Preset
+
+
+def common_sb3_kwargs(cfg, seed: int, train_freq: int) -> dict:
+    """The settings both SB3 learners take from the project's config."""
+    agent = cfg.agent
+    return {
+        "learning_rate": agent.critic_lr,
+        "buffer_size": cfg.train.buffer_size,
+        "batch_size": agent.batch_size,
+        "tau": agent.tau,
+        "gamma": agent.gamma,
+        "train_freq": train_freq,
+        "gradient_steps": 1,
+        "policy_kwargs": {"net_arch": {"pi": list(agent.actor_hidden), "qf": list(agent.critic_hidden)}},
+        "seed": seed,
+        "device": "cpu",
+        "verbose": 0,
+    }
+
+
+def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
+    """SB3's DDPG with the paper's settings (both learning rates), on the scaled observation."""
+    from stable_baselines3 import DDPG
+    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+    cfg = to_config(compose_cfg([]))
+    agent, ex = cfg.agent, cfg.exploration
+    scale = np.asarray(agent.observation_scale, dtype=np.float32)
+    env = scaled_gym_env(cfg, scale)
     # SB3's OU noise (x += theta (mu - x) dt + sigma sqrt(dt) N) is added to the action scaled to
     # [-1, 1]: the project's sigma in rad divided by the 40 deg bound
     high = float(env.action_space.high[0])
     noise = OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=ex.sigma / high * np.ones(1), theta=ex.theta, dt=ex.dt)
-    model = PaperDDPG(
-        "MlpPolicy",
-        env,
-        learning_rate=agent.critic_lr,
-        buffer_size=cfg.train.buffer_size,
-        batch_size=agent.batch_size,
-        tau=agent.tau,
-        gamma=agent.gamma,
-        train_freq=train_freq,
-        gradient_steps=1,
-        action_noise=noise,
-        policy_kwargs={"net_arch": {"pi": list(agent.actor_hidden), "qf": list(agent.critic_hidden)}},
-        seed=seed,
-        device="cpu",
-        verbose=0,
-    )
+    paper_ddpg = with_learning_rates(DDPG, (agent.actor_lr, agent.critic_lr))
+    model = paper_ddpg("MlpPolicy", env, action_noise=noise, **common_sb3_kwargs(cfg, seed, train_freq))
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
     wall = time.perf_counter() - t0
@@ -148,47 +162,22 @@ def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Mo
 
 def run_sb3_sac(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
     """SB3's SAC with the settings of `agent=sac` (its preset), on the same scaled observation."""
-    import gymnasium as gym
     from stable_baselines3 import SAC
-
-    from vessel_env.task.gym_env import MarinerGymEnv
 
     cfg = to_config(compose_cfg(["agent=sac"]))
     agent = cfg.agent
-
-    class PresetSAC(SAC):
-        """SB3 SAC with the preset's actor, critic and temperature learning rates (SB3 sets one on all)."""
-
-        def _update_learning_rate(self, optimizers) -> None:
-            for opt, lr in zip(optimizers, (agent.actor_lr, agent.critic_lr, agent.alpha_lr), strict=False):
-                for group in opt.param_groups:
-                    group["lr"] = lr
-
     scale = np.asarray(agent.observation_scale, dtype=np.float32)
-    env = gym.wrappers.TransformObservation(
-        MarinerGymEnv(env={"corridor": cfg.env.corridor}, compile=True),
-        lambda obs: obs / scale,
-        gym.spaces.Box(-np.inf, np.inf, shape=(6,), dtype=np.float32),
-    )
+    env = scaled_gym_env(cfg, scale)
     high = float(env.action_space.high[0])
-    model = PresetSAC(
+    preset_sac = with_learning_rates(SAC, (agent.actor_lr, agent.critic_lr, agent.alpha_lr))
+    model = preset_sac(
         "MlpPolicy",
         env,
-        learning_rate=agent.critic_lr,
-        buffer_size=cfg.train.buffer_size,
-        batch_size=agent.batch_size,
-        tau=agent.tau,
-        gamma=agent.gamma,
         n_steps=agent.n_steps,
-        train_freq=train_freq,
-        gradient_steps=1,
         # SB3 squashes to [-1, 1] and rescales outside the policy: its entropy is the normalised action's
         ent_coef=f"auto_{agent.alpha_init}",
         target_entropy=float(agent.target_entropy),
-        policy_kwargs={"net_arch": {"pi": list(agent.actor_hidden), "qf": list(agent.critic_hidden)}},
-        seed=seed,
-        device="cpu",
-        verbose=0,
+        **common_sb3_kwargs(cfg, seed, train_freq),
     )
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
