@@ -23,8 +23,8 @@ CUT = 2000.0 * math.tan(math.pi / 6)
 WAYPOINTS = [[0.0, 0.0], [5000.0, 0.0], [5000.0 + 5000.0 * math.cos(math.pi / 3), -5000.0 * math.sin(math.pi / 3)]]
 
 
-def _env(kind: str = "waypoints", **flags) -> ShipPathEnv:
-    path = PathConfig(kind=kind, waypoints=WAYPOINTS, turn_radius=2000.0)
+def _env(**flags) -> ShipPathEnv:
+    path = PathConfig(kind="waypoints", waypoints=WAYPOINTS, turn_radius=2000.0)
     return ShipPathEnv(
         EnvConfig(num_envs=3, path=path, observe_path_preview=True, **flags),
         current=CurrentConfig(kind="none"),
@@ -77,7 +77,7 @@ def test_the_preview_comes_after_every_other_optional_entry():
     flags = {"observe_rudder": True, "observe_previous_action": True, "observe_yaw_rate": True}
     names = observation_names({**flags, "observe_path_preview": True})
     assert names[6:] == ("rudder", "previous_action", "yaw_rate", "piece_remaining", "next_curvature")
-    env = _env(kind="waypoints", **flags)
+    env = _env(**flags)
     td = env.reset(env.scenario(x=1000.0, y=0.0, psi=0.0, r=0.01), set_state=True)
     assert td["observation"].shape == (3, 11)
     torch.testing.assert_close(td["observation"][:, 8], torch.full((3,), 0.01))
@@ -98,7 +98,8 @@ def test_the_compiled_step_observes_the_same_preview():
         for _ in range(20):
             td = env.step(td.set("action", torch.full((3, 1), -0.1)))["next"]
         outs.append(td["observation"])
-    assert outs[0][1, 6] < outs[0][0, 6]  # the second ship is on the arc by now
+    # the second ship is on the arc by now (next: the last line); the others are still before it
+    torch.testing.assert_close(outs[0][:, 7], torch.tensor([-1 / 2000.0, 0.0, -1 / 2000.0]))
     torch.testing.assert_close(outs[0], outs[1], rtol=1e-5, atol=1e-4)
 
 

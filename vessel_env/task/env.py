@@ -359,11 +359,8 @@ class ShipPathEnv(EnvBase):
         # the command before the first: the rudder as it stands (the command's sign)
         delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
         previous = delta_c if params.observe_previous_action else None
-        preview = (
-            path_preview(errors, state[PIECES_KEY] if self.curved else None, wp_index)
-            if (params.observe_path_preview)
-            else None
-        )
+        pieces = state[PIECES_KEY] if self.curved else None
+        preview = path_preview(errors, pieces, wp_index) if params.observe_path_preview else None
         psi_tilde, observation, finite = observe(
             ship,
             errors,
