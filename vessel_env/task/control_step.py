@@ -37,7 +37,16 @@ from vessel_env.task.dynamics import (
     tanker_derivatives,
 )
 from vessel_env.task.integrators import INTEGRATORS
-from vessel_env.task.path import PathErrors, next_piece_index, next_wp_index, path_errors, piece_errors, wrap_to_pi
+from vessel_env.task.path import (
+    PIECE_FIELDS,
+    PathErrors,
+    next_piece_index,
+    next_wp_index,
+    path_errors,
+    piece_at,
+    piece_errors,
+    wrap_to_pi,
+)
 from vessel_env.task.rewards import boundary_reward, gaussian_reward, rudder_rate_penalty
 from vessel_env.task.sse import integrate_steady_state_error
 
@@ -122,9 +131,7 @@ def path_preview(errors: PathErrors, pieces: Tensor | None, index: Tensor) -> tu
     remaining = (errors.length - errors.x_e).clamp_min(0.0)
     if pieces is None:
         return remaining, torch.zeros_like(remaining)
-    k = torch.arange(pieces.shape[-2], device=pieces.device)
-    upcoming = (k == (index + 1).unsqueeze(-1)).to(pieces.dtype)  # no row matches after the last piece
-    return remaining, (upcoming * pieces[..., 3]).sum(-1)
+    return remaining, piece_at(pieces, index + 1)[..., PIECE_FIELDS.index("kappa")]
 
 
 def observe(

@@ -111,11 +111,18 @@ def fillet_pieces(waypoints: Tensor, turn_radius: float) -> Tensor:
     return torch.cat([pieces, lines[..., -1:, :]], -2)
 
 
+def piece_at(pieces: Tensor, index: Tensor) -> Tensor:
+    """Each ship's piece number `index` (B,) of its (B, P, 5) pieces, (B, 5); zeros where index >= P.
+
+    A mask-sum over the pieces rather than a gather, for the reason `active_segment` gives.
+    """
+    k = torch.arange(pieces.shape[-2], device=pieces.device)
+    return torch.where((k == index.unsqueeze(-1)).unsqueeze(-1), pieces, pieces.new_zeros(())).sum(-2)
+
+
 def piece_errors(x: Tensor, y: Tensor, pieces: Tensor, index: Tensor) -> PathErrors:
     """Errors of positions (x, y), each (B,), to the closest point of each ship's active piece."""
-    k = torch.arange(pieces.shape[-2], device=pieces.device)
-    active = torch.where((k == index.unsqueeze(-1)).unsqueeze(-1), pieces, pieces.new_zeros(())).sum(-2)
-    x0, y0, gamma0, kappa, length = active.unbind(-1)
+    x0, y0, gamma0, kappa, length = piece_at(pieces, index).unbind(-1)
     c, s = torch.cos(gamma0), torch.sin(gamma0)
     ex, ey = x - x0, y - y0
     is_arc = kappa != 0

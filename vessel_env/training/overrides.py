@@ -6,7 +6,7 @@
                         fused collection step (`vessel_env.training.collection`)
     FusedSoftUpdate     TorchRL's SoftUpdate, as one foreach lerp
     PenalisedDDPGLoss   TorchRL's DDPGLoss, plus a pre-tanh penalty read off its actor forward
-    PenalisedTD3Loss    TorchRL's TD3Loss, plus the same penalty
+    PenalisedTD3Loss    TorchRL's TD3Loss, plus the same penalty (both from _PreactivationPenalty)
     NStepTargets        TorchRL's MultiStep, carrying the bootstrap step's `terminated`
 
 Where a class copies upstream code (a method body or formulas), `UPSTREAM` holds the SHA-256 of the
@@ -142,19 +142,30 @@ class FusedSoftUpdate(SoftUpdate):
         torch._foreach_lerp_(targets, sources, 1 - self.eps)
 
 
-class PenalisedDDPGLoss(DDPGLoss):
-    """TorchRL's DDPGLoss, plus `loss_preactivation` = c * mean(pre-tanh actor output ** 2).
+class _PreactivationPenalty:
+    """`loss_preactivation` = c * mean(pre-tanh actor output ** 2), for a loss whose bounded actor
+    writes its pre-tanh output to `preactivation_key` (`action_param`).
 
-    The penalty is read from the actor forward that the actor loss already runs (the actor writes
-    its pre-tanh output to `action_param`), so it costs no extra network call; with c = 0 the loss
-    is DDPGLoss exactly and no `loss_preactivation` is written. `loss_actor` below is TorchRL
-    0.14's `DDPGLoss.loss_actor` with the penalty read off its intermediate tensordict.
+    The penalty is read from the actor forward that the actor loss already runs, so it costs no
+    extra network call; with c = 0 the loss is its parent's exactly and no `loss_preactivation` is
+    written. Put before the TorchRL loss in the bases.
     """
 
     def __init__(self, *args, preactivation_penalty: float = 0.0, preactivation_key: str = "action_param", **kwargs):
         super().__init__(*args, **kwargs)
         self.preactivation_penalty = float(preactivation_penalty)
         self.preactivation_key = preactivation_key
+
+    def _add_penalty(self, actor_output: TensorDictBase, metadata: dict) -> None:
+        if self.preactivation_penalty > 0:
+            pre_tanh = actor_output.get(self.preactivation_key)
+            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
+
+
+class PenalisedDDPGLoss(_PreactivationPenalty, DDPGLoss):
+    """TorchRL's DDPGLoss, plus the pre-tanh penalty (`_PreactivationPenalty`). `loss_actor` below is
+    TorchRL 0.14's `DDPGLoss.loss_actor` with the penalty read off its intermediate tensordict.
+    """
 
     def loss_actor(self, tensordict: TensorDictBase) -> tuple[torch.Tensor, dict]:
         weights = self._maybe_get_priority_weight(tensordict)
@@ -166,9 +177,7 @@ class PenalisedDDPGLoss(DDPGLoss):
         loss_actor = -td_copy.get(self.tensor_keys.state_action_value).squeeze(-1)
         loss_actor = self._reduce_loss(loss_actor, tensordict=tensordict, weights=weights)
         metadata = {}
-        if self.preactivation_penalty > 0:
-            pre_tanh = td_copy.get(self.preactivation_key)
-            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
+        self._add_penalty(td_copy, metadata)
         self._clear_weakrefs(
             tensordict,
             loss_actor,
@@ -180,17 +189,11 @@ class PenalisedDDPGLoss(DDPGLoss):
         return loss_actor, metadata
 
 
-class PenalisedTD3Loss(TD3Loss):
-    """TorchRL's TD3Loss, plus `loss_preactivation` = c * mean(pre-tanh actor output ** 2), as
-    PenalisedDDPGLoss adds it to DDPG's: read off the actor forward of the actor loss; with c = 0 the
-    loss is TD3Loss exactly. TD3's bounded actor saturates as DDPG's does without it (docs/learners.md).
-    `actor_loss` below is TorchRL 0.14's `TD3Loss.actor_loss` with the penalty read off its forward.
+class PenalisedTD3Loss(_PreactivationPenalty, TD3Loss):
+    """TorchRL's TD3Loss, plus the pre-tanh penalty (`_PreactivationPenalty`): TD3's bounded actor
+    saturates as DDPG's does without it (docs/learners.md). `actor_loss` below is TorchRL 0.14's
+    `TD3Loss.actor_loss` with the penalty read off its actor forward.
     """
-
-    def __init__(self, *args, preactivation_penalty: float = 0.0, preactivation_key: str = "action_param", **kwargs):
-        super().__init__(*args, **kwargs)
-        self.preactivation_penalty = float(preactivation_penalty)
-        self.preactivation_key = preactivation_key
 
     def actor_loss(self, tensordict) -> tuple[torch.Tensor, dict]:
         weights = self._maybe_get_priority_weight(tensordict)
@@ -207,9 +210,7 @@ class PenalisedTD3Loss(TD3Loss):
         )
         loss_actor = -(state_action_value_actor[0])
         metadata = {"state_action_value_actor": state_action_value_actor.detach()}
-        if self.preactivation_penalty > 0:
-            pre_tanh = tensordict_actor_grad.get(self.preactivation_key)
-            metadata["loss_preactivation"] = self.preactivation_penalty * pre_tanh.pow(2).mean()
+        self._add_penalty(tensordict_actor_grad, metadata)
         loss_actor = self._reduce_loss(loss_actor, tensordict=tensordict, weights=weights)
         self._clear_weakrefs(
             tensordict,
