@@ -75,9 +75,14 @@ def training_config(cfg: SearchConfig, seed: int) -> Config:
 
 def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
     """Train every seed of the trial; the mean final evaluation return over them. Writes trial.json."""
+    import torch
+
     from vessel_env.training.trainer import train  # the search module is imported by the sweeper process
 
     typed = cfg if isinstance(cfg, SearchConfig) else to_config(cfg)
+    # the launcher's workers run trial after trial in one process: without this, the compiled graphs
+    # of every earlier training pile up until dynamo's recompile limit sends the collection eager
+    torch.compiler.reset()
     returns, record = [], {"seeds": typed.search.seeds, "returns": [], "updates": [], "wall_time_s": []}
     for seed in typed.search.seeds:
         try:
