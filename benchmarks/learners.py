@@ -15,7 +15,9 @@ tanker's episodes are 2307 s, the others' 1000 s). `--variant LABEL AGENT OVERRI
 with its own overrides, reported (and stored under --out) as LABEL. A training whose final_metrics.json exists is not
 redone, and one with a checkpoint but no final metrics continues from it (`train.resume`), so an
 interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
-reports what is finished and starts nothing.
+reports what is finished and starts nothing. `--merge docs/learners/benchmark.json` reports the
+trainings an earlier run of the benchmark recorded there (each with its seed) where `--out` holds no
+finished training of that label, cell and seed, so a report grows across machines.
 
 Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
 bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above that vessel's LOS
@@ -90,6 +92,7 @@ def read_run(run_dir: Path) -> dict | None:
     final = json.loads((run_dir / "final_metrics.json").read_text())
     config = OmegaConf.load(run_dir / "config_resolved.yaml")
     return {
+        "seed": int(config["train"]["seed"]),
         "iterations": int(final["iteration"]),
         "episode_length_s": float(config["env"]["episode_length"]),
         "updates": int(final["updates"]),
@@ -204,6 +207,13 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--report", type=Path, default=None, help="write benchmark.md and the figure here")
     parser.add_argument("--no-train", action="store_true", help="report the finished trainings, start none")
+    parser.add_argument(
+        "--merge",
+        type=Path,
+        default=None,
+        help="a benchmark.json of an earlier run of this benchmark: a seed whose run directory holds no "
+        "finished training is reported from it",
+    )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
     budget = {v: args.iterations for v in args.vessels}
@@ -227,15 +237,19 @@ def main() -> None:
             a, v, p, s = job
             agent, own = agents[a]
             pool.submit(run_one, out / a / f"{v}_{p}" / f"seed_{s}", agent, v, p, s, budget[v], [*own, *args.overrides])
+    earlier = json.loads(args.merge.read_text())["runs"] if args.merge is not None else {}
     results = {a: {} for a in agents}
     for a, v, p, s in jobs:
         run = read_run(out / a / f"{v}_{p}" / f"seed_{s}")
+        if run is None:
+            run = next((r for r in earlier.get(a, {}).get(f"{v}:{p}", []) if r["seed"] == s), None)
         if run is not None:
             results[a].setdefault(f"{v}:{p}", []).append(run)
         else:
             print(f"{a} {v}:{p} seed {s}: no result (see {out / a / f'{v}_{p}' / f'seed_{s}' / 'stdout.log'})")
     results = {a: per for a, per in results.items() if per}
     summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
+    out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=2))
     header = (
         "Each cell: its budget in iterations of 16 ships x one episode of the vessel's task, and each agent's "
