@@ -1,7 +1,7 @@
 """Where the returns go, ship by ship: trained actors against the tuned LOS on the same starts.
 
     python benchmarks/per_ship.py outputs/bench_learners/ddpg/container_line/seed_{0,1,2,3,4}
-        [--actor actor] [--seed 2018] [--ships 16]
+        [--actor actor] [--seed 2018] [--ships 16] [--ship 11]
 
 Every run must be of one vessel and path kind; the env is the first run's (its task, reward and
 current, observing every optional entry, of which each actor reads its own), on its evaluation starts
@@ -17,12 +17,15 @@ and at the end the mean return of taking, on each ship, the best of all these po
 LOS that these controllers show on this task. On curved paths a second table splits each policy's
 seconds (after the first entry, ship alive) by where the ship was: on an arc, on a line within one
 yaw time constant T of leaving an arc (the vessel's Nomoto T), and on the other lines, as seconds
-out of the band / seconds there, mean per ship.
+out of the band / seconds there, mean per ship. `--ship K` adds one ship's story per policy: its start
+(y_e, psi_tilde), the largest commanded and actual rudder angle while it was alive, its peak |y_e|,
+and when it left the corridor.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -75,6 +78,24 @@ def per_ship(rollout, band: float, dt: float) -> dict[str, torch.Tensor]:
     }
 
 
+def one_ship(rollout, ship: int, dt: float) -> str:
+    """One ship of a rollout in words: start, largest commanded / actual rudder, peak |y_e|, loss."""
+    alive = alive_mask(rollout)[ship]
+    steps = alive.shape[0]
+    y_e = rollout["next", "y_e"][ship].reshape(steps, -1)[alive, 0]
+    command = rollout["action"][ship].reshape(steps, -1)[alive, 0].abs().max()
+    actual = rollout["next", "ship", "delta"][ship].reshape(steps)[alive].abs().max()
+    y_e0 = float(rollout["y_e"][ship].reshape(steps, -1)[0, 0])
+    psi_tilde0 = math.degrees(float(rollout["psi_tilde"][ship].reshape(steps)[0]))
+    lost = rollout["next", "terminated"][ship].reshape(steps)
+    end = f"left the corridor at t = {(int(lost.float().argmax()) + 1) * dt:.0f} s" if lost.any() else "stayed"
+    return (
+        f"start y_e {y_e0:.1f} m, psi_tilde {psi_tilde0:.1f} deg; rudder up to "
+        f"{math.degrees(float(command)):.1f} deg commanded, {math.degrees(float(actual)):.1f} deg actual; "
+        f"peak |y_e| {float(y_e.abs().max()):.0f} m; {end}"
+    )
+
+
 def where_out_of_band(rollout, band: float, dt: float, nomoto_T: float) -> dict[str, tuple[float, float]]:
     """Curved paths: mean per ship of (s out of the band, s there) after the first entry into the band,
     on arcs, on lines within `nomoto_T` s of an arc's end, and on the other lines."""
@@ -105,6 +126,7 @@ def main() -> None:
     parser.add_argument("--actor", choices=("actor", "actor_best"), default="actor")
     parser.add_argument("--seed", type=int, default=None, help="the starts' seed (default: the run's eval.seed)")
     parser.add_argument("--ships", type=int, default=None, help="how many starts (default: eval.num_envs)")
+    parser.add_argument("--ship", type=int, default=None, help="also describe this ship (0-based) per policy")
     args = parser.parse_args()
     torch.set_num_threads(1)
     cfg = run_config(args.runs[0])
@@ -134,11 +156,13 @@ def main() -> None:
         "| policy | return | lost | first in band, mean | out of band after, mean | per ship: return (first / after) |"
     )
     print("|---|---:|---:|---:|---:|---|")
-    results, where = {}, {}
+    results, where, stories = {}, {}, {}
     curved = env.base_env.curved
     for name, policy in policies.items():
         rollout = run_episode(env, policy, seed=seed)
         r = results[name] = per_ship(rollout, band, dt)
+        if args.ship is not None:
+            stories[name] = one_ship(rollout, args.ship, dt)
         if curved:
             where[name] = where_out_of_band(rollout, band, dt, env.base_env.vessel.nomoto_T)
         ships = " ".join(
@@ -155,6 +179,10 @@ def main() -> None:
         f"\nbest of these {len(results)} policies on each ship: {float(best.mean()):.1f}; LOS {float(los.mean()):.1f}; "
         f"room above LOS {float(best.mean() - los.mean()):.1f} per ship"
     )
+    if stories:
+        print(f"\nship {args.ship}:")
+        for name, story in stories.items():
+            print(f"- {name}: {story}")
     if where:
         names = list(next(iter(where.values())))
         print("\nwhere, after the first entry: s out of band / s there, mean per ship\n")
