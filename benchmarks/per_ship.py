@@ -141,7 +141,10 @@ def main() -> None:
     seed = cfg.eval.seed if args.seed is None else args.seed
     for flag, _ in OPTIONAL_OBSERVATIONS:  # each actor reads its own entries (runs may differ in layout)
         setattr(cfg.env, flag, True)
-    env = make_env(cfg, num_envs=args.ships or cfg.eval.num_envs, seed=seed)
+    n_ships = args.ships or cfg.eval.num_envs
+    if args.ship is not None and not 0 <= args.ship < n_ships:
+        parser.error(f"--ship {args.ship}: the starts are ships 0 to {n_ships - 1}")
+    env = make_env(cfg, num_envs=n_ships, seed=seed)
     policies = {
         "LOS (" + cfg.guidance.label() + ")": cfg.guidance.policy(task[0].value, task[1], cfg.env.control_interval)
     }
