@@ -1,7 +1,7 @@
 """Side by side: Stable-Baselines3 on the Gymnasium adapter vs this project's trainer.
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
-    python benchmarks/vs_sb3.py [--algo ddpg|sac] [--frames 96000] [--ours-frames N ...] [--seeds 0 1]
+    python benchmarks/vs_sb3.py [--algo ddpg|td3|sac] [--frames 96000] [--ours-frames N ...] [--seeds 0 1]
         [--sb3-train-freq 1] [--learners sb3 ours] [--jobs 1] [--out DIR]
 
 Every (learner, budget, seed) trains in a process of its own, so each pays its own compiling (a
@@ -22,13 +22,16 @@ gamma 0.99, batch 64, replay 1e6, OU noise with the project's theta and sigma. S
 as published: one gradient step per environment step (`--sb3-train-freq` changes that), one-step
 targets. Ours runs its defaults (10-step targets, 1 update per 16 frames).
 
-`--algo sac` races the same algorithm on both sides instead: SB3's SAC against `agent=sac`, both with
-this project's SAC preset (its two learning rates, tau, batch, gamma, 10-step targets, the initial
-entropy temperature, its alpha lr and its target entropy on the action normalised to [-1, 1]); SB3
-again does one gradient step per environment step, ours its preset's 1 per 32 frames. Its rows are
-labelled sb3-sac and ours-sac. Every result in `--out` is tabled, so the DDPG and the SAC races run
-into one directory give every ratio: each row of ours against SB3's DDPG and, where present, against
-SB3 running the same algorithm.
+`--algo td3` and `--algo sac` race the same algorithm on both sides instead: SB3's TD3 against
+`agent=td3`, or SB3's SAC against `agent=sac`, both sides with this project's preset. TD3: its two
+learning rates, tau, batch, gamma, 5-step targets, no policy delay, the smoothing noise and its clip
+(fractions of the rudder limit, so the same numbers on SB3's action in [-1, 1]) and OU noise of the
+preset's sigma; SB3 has no pre-tanh penalty, ours keeps its preset's. SAC: its two learning rates, tau,
+batch, gamma, 10-step targets, the initial entropy temperature, its alpha lr and its target entropy
+on the action normalised to [-1, 1]. SB3 again does one gradient step per environment step, ours its
+preset's 1 per 32 frames. The rows are labelled sb3-td3 / ours-td3 and sb3-sac / ours-sac. Every
+result in `--out` is tabled, so the races run into one directory give every ratio: each row of ours
+against SB3's DDPG and, where present, against SB3 running the same algorithm.
 
 Both final policies are scored by the same deterministic evaluation: the project's 16 fixed eval
 scenarios (eval seed 2018), return and RMS y_e, with LOS on the same scenarios for reference (SAC: the
@@ -66,11 +69,11 @@ def compose_cfg(overrides: list[str]):
         return compose(config_name="config", overrides=["logger=none", "train.progress=false", *overrides])
 
 
-ALGOS = ("ddpg", "sac")
+ALGOS = ("ddpg", "td3", "sac")
 
 
 def label_of(name: str, algo: str, frames: int, sb3_frames: int) -> str:
-    """A row's label: the learner (sb3, ours), -sac for SAC, _<frames> for ours at another budget."""
+    """A row's label: the learner (sb3, ours), -td3 / -sac for those, _<frames> for ours at another budget."""
     label = name if algo == "ddpg" else f"{name}-{algo}"
     return label if frames == sb3_frames else f"{label}_{frames}"
 
@@ -139,21 +142,54 @@ def common_sb3_kwargs(cfg, seed: int, train_freq: int) -> dict:
     }
 
 
+def ou_noise(cfg, high: float):
+    """SB3's OU noise (x += theta (mu - x) dt + sigma sqrt(dt) N) with the project's settings: it is added
+    to the action scaled to [-1, 1], so the project's sigma in rad is divided by the 40 deg bound."""
+    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
+
+    ex = cfg.exploration
+    return OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=ex.sigma / high * np.ones(1), theta=ex.theta, dt=ex.dt)
+
+
 def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
     """SB3's DDPG with the paper's settings (both learning rates), on the scaled observation."""
     from stable_baselines3 import DDPG
-    from stable_baselines3.common.noise import OrnsteinUhlenbeckActionNoise
 
     cfg = to_config(compose_cfg([]))
-    agent, ex = cfg.agent, cfg.exploration
+    agent = cfg.agent
     scale = np.asarray(agent.observation_scale, dtype=np.float32)
     env = scaled_gym_env(cfg, scale)
-    # SB3's OU noise (x += theta (mu - x) dt + sigma sqrt(dt) N) is added to the action scaled to
-    # [-1, 1]: the project's sigma in rad divided by the 40 deg bound
     high = float(env.action_space.high[0])
-    noise = OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=ex.sigma / high * np.ones(1), theta=ex.theta, dt=ex.dt)
     paper_ddpg = with_learning_rates(DDPG, (agent.actor_lr, agent.critic_lr))
-    model = paper_ddpg("MlpPolicy", env, action_noise=noise, **common_sb3_kwargs(cfg, seed, train_freq))
+    model = paper_ddpg("MlpPolicy", env, action_noise=ou_noise(cfg, high), **common_sb3_kwargs(cfg, seed, train_freq))
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=frames)
+    wall = time.perf_counter() - t0
+    return wall, SB3Policy(model.actor.mu, high, torch.as_tensor(scale))
+
+
+def run_sb3_td3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
+    """SB3's TD3 with the settings of `agent=td3` (its preset, without our pre-tanh penalty), on the
+    same scaled observation."""
+    from stable_baselines3 import TD3
+
+    cfg = to_config(compose_cfg(["agent=td3"]))
+    agent = cfg.agent
+    scale = np.asarray(agent.observation_scale, dtype=np.float32)
+    env = scaled_gym_env(cfg, scale)
+    high = float(env.action_space.high[0])
+    preset_td3 = with_learning_rates(TD3, (agent.actor_lr, agent.critic_lr))
+    model = preset_td3(
+        "MlpPolicy",
+        env,
+        action_noise=ou_noise(cfg, high),
+        n_steps=agent.n_steps,
+        policy_delay=agent.policy_delay,
+        # fractions of the rudder limit in ours, of SB3's action in [-1, 1] there: the same numbers
+        target_policy_noise=agent.policy_noise,
+        target_noise_clip=agent.noise_clip,
+        **common_sb3_kwargs(cfg, seed, train_freq),
+    )
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
     wall = time.perf_counter() - t0
@@ -226,6 +262,8 @@ def run_one(name: str, algo: str, frames: int, seed: int, sb3_train_freq: int, t
         wall, policy = run_ours(frames, seed, algo)
     elif algo == "sac":
         wall, policy = run_sb3_sac(frames, seed, sb3_train_freq)
+    elif algo == "td3":
+        wall, policy = run_sb3_td3(frames, seed, sb3_train_freq)
     else:
         wall, policy = run_sb3(frames, seed, sb3_train_freq)
     with torch.no_grad():
@@ -302,7 +340,7 @@ def race(args: argparse.Namespace, out: Path) -> None:
         )
     wall = {label: np.mean([r[2] for r in rows if r[0] == label]) for label in labels}
     for label in (x for x in labels if x.startswith("ours")):
-        same = "sb3-sac" if label.startswith("ours-sac") else "sb3"
+        same = next((f"sb3-{algo}" for algo in ALGOS[1:] if label.startswith(f"ours-{algo}")), "sb3")
         for sb3 in dict.fromkeys(("sb3", same)):
             if sb3 in wall:
                 print(f"time ratio {sb3} / {label}: {wall[sb3] / wall[label]:.1f}x")

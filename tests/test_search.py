@@ -137,17 +137,21 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
     assert "0 trials finished, 2 to go" in search(2)
     study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
     study.ask()  # a trial a stopped sweep left running
-    assert "3 trials finished, 1 to go" in search(4)  # resumed: the stale trial failed, only the missing one runs
+    known = {"agent.actor_lr": 2e-4, "agent.critic_lr": 1e-3, "agent.alpha_init": 0.05, "agent.tau": 0.01}
+    known |= {"agent.batch_size": 64, "agent.n_steps": 10, "agent.updates_per_frame": 0.0625}
+    study.enqueue_trial(known)  # a known point, run before the sampler's next
+    assert "3 trials finished, 2 to go" in search(5)  # resumed: the stale trial failed, only the missing ones run
     study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
     trials = study.get_trials()
-    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL, TrialState.COMPLETE]
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL] + [TrialState.COMPLETE] * 2
     assert trials[2].user_attrs["failure"].startswith("interrupted")
+    assert trials[3].params == pytest.approx(known)
     trials = [t for t in trials if t.state == TrialState.COMPLETE]
-    assert len({tuple(sorted(t.params.items())) for t in trials}) == 3  # the resumed sampler proposed anew
-    for t in trials:  # job directories are numbered by trial; each records its training
+    assert len({tuple(sorted(t.params.items())) for t in trials}) == 4  # the resumed sampler proposed anew
+    for t in trials:  # job directories are numbered by trial (the enqueued one too); each records its training
         record = json.loads((sweep / str(t.number) / "trial.json").read_text())
         assert record["objective"] == pytest.approx(t.value) and record["seeds"] == [100]
-    assert "4 trials (3 complete, 1 failed)" in (sweep / "study.md").read_text()
+    assert "5 trials (4 complete, 1 failed)" in (sweep / "study.md").read_text()
 
 
 @pytest.mark.parametrize("agent", ["sac", "td3"])

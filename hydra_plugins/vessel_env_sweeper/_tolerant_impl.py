@@ -46,7 +46,9 @@ class TolerantImpl(OptunaSweeperImpl):
         fail_interrupted(study)  # trials a stopped sweep left running
         existing = study.get_trials(deepcopy=False)
         finished = sum(t.state.is_finished() for t in existing)
-        self.job_idx = len(existing)  # job numbers (the sweep's subdirectories) are the trials' numbers
+        # job numbers (the sweep's subdirectories) are the trials' numbers; enqueued trials (WAITING) are
+        # asked first, so they take the next numbers
+        self.job_idx = sum(t.state != TrialState.WAITING for t in existing)
         sampler_conf = self.config.hydra.sweeper.sampler
         if finished and sampler_conf.get("seed") is not None:
             study.sampler = instantiate(sampler_conf, seed=int(sampler_conf.seed) + finished)
