@@ -151,45 +151,28 @@ def ou_noise(cfg, high: float):
     return OrnsteinUhlenbeckActionNoise(mean=np.zeros(1), sigma=ex.sigma / high * np.ones(1), theta=ex.theta, dt=ex.dt)
 
 
-def run_sb3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
-    """SB3's DDPG with the paper's settings (both learning rates), on the scaled observation."""
-    from stable_baselines3 import DDPG
+def run_sb3(frames: int, seed: int, train_freq: int, algo: str = "ddpg") -> tuple[float, torch.nn.Module]:
+    """SB3's DDPG with the paper's settings (both learning rates), or SB3's TD3 with the settings of
+    `agent=td3` (its preset, without our pre-tanh penalty), on the scaled observation."""
+    from stable_baselines3 import DDPG, TD3
 
-    cfg = to_config(compose_cfg([]))
+    cfg = to_config(compose_cfg([] if algo == "ddpg" else [f"agent={algo}"]))
     agent = cfg.agent
     scale = np.asarray(agent.observation_scale, dtype=np.float32)
     env = scaled_gym_env(cfg, scale)
     high = float(env.action_space.high[0])
-    paper_ddpg = with_learning_rates(DDPG, (agent.actor_lr, agent.critic_lr))
-    model = paper_ddpg("MlpPolicy", env, action_noise=ou_noise(cfg, high), **common_sb3_kwargs(cfg, seed, train_freq))
-    t0 = time.perf_counter()
-    model.learn(total_timesteps=frames)
-    wall = time.perf_counter() - t0
-    return wall, SB3Policy(model.actor.mu, high, torch.as_tensor(scale))
-
-
-def run_sb3_td3(frames: int, seed: int, train_freq: int) -> tuple[float, torch.nn.Module]:
-    """SB3's TD3 with the settings of `agent=td3` (its preset, without our pre-tanh penalty), on the
-    same scaled observation."""
-    from stable_baselines3 import TD3
-
-    cfg = to_config(compose_cfg(["agent=td3"]))
-    agent = cfg.agent
-    scale = np.asarray(agent.observation_scale, dtype=np.float32)
-    env = scaled_gym_env(cfg, scale)
-    high = float(env.action_space.high[0])
-    preset_td3 = with_learning_rates(TD3, (agent.actor_lr, agent.critic_lr))
-    model = preset_td3(
-        "MlpPolicy",
-        env,
-        action_noise=ou_noise(cfg, high),
-        n_steps=agent.n_steps,
-        policy_delay=agent.policy_delay,
-        # fractions of the rudder limit in ours, of SB3's action in [-1, 1] there: the same numbers
-        target_policy_noise=agent.policy_noise,
-        target_noise_clip=agent.noise_clip,
-        **common_sb3_kwargs(cfg, seed, train_freq),
-    )
+    extra = {}
+    if algo == "td3":
+        extra = {
+            "n_steps": agent.n_steps,
+            "policy_delay": agent.policy_delay,
+            # fractions of the rudder limit in ours, of SB3's action in [-1, 1] there: the same numbers
+            "target_policy_noise": agent.policy_noise,
+            "target_noise_clip": agent.noise_clip,
+        }
+    preset = with_learning_rates(DDPG if algo == "ddpg" else TD3, (agent.actor_lr, agent.critic_lr))
+    noise = ou_noise(cfg, high)
+    model = preset("MlpPolicy", env, action_noise=noise, **extra, **common_sb3_kwargs(cfg, seed, train_freq))
     t0 = time.perf_counter()
     model.learn(total_timesteps=frames)
     wall = time.perf_counter() - t0
@@ -262,10 +245,8 @@ def run_one(name: str, algo: str, frames: int, seed: int, sb3_train_freq: int, t
         wall, policy = run_ours(frames, seed, algo)
     elif algo == "sac":
         wall, policy = run_sb3_sac(frames, seed, sb3_train_freq)
-    elif algo == "td3":
-        wall, policy = run_sb3_td3(frames, seed, sb3_train_freq)
     else:
-        wall, policy = run_sb3(frames, seed, sb3_train_freq)
+        wall, policy = run_sb3(frames, seed, sb3_train_freq, algo)
     with torch.no_grad():
         m = score(policy, eval_env, cfg.eval.seed)
     saved.parent.mkdir(parents=True, exist_ok=True)
