@@ -71,6 +71,7 @@ def test_every_vessel_and_path_has_a_tuned_los_and_ilos_from_a_finished_study(ve
         ({"zeta": 0.0}, r"guidance\.zeta"),
         ({"ilos_kappa": -1.0}, r"guidance\.ilos_kappa must be finite and >= 0, got -1\.0"),
         ({"omega_n": math.nan}, r"guidance\.omega_n"),
+        ({"preview_lengths": -1.0}, r"guidance\.preview_lengths must be finite and > 0, got -1\.0"),
         ({"kind": "best"}, r"guidance\.kind must be one of \['paper', 'tuned'\], got 'best'"),
     ],
 )
@@ -88,6 +89,8 @@ def test_guidance_outside_its_physical_range_is_refused_by_name(values, match):
         ({"kappa": -0.5}, r"los\.kappa must be >= 0, got -0\.5"),
         ({"nomoto_T": math.inf}, r"los\.nomoto_T must be finite"),
         ({"omega_n": 0.001, "zeta": 1.0}, r"negative"),  # 2 zeta omega_n < 1/T: a negative derivative time
+        ({"preview": -100.0}, r"los\.preview must be >= 0 m, got -100\.0"),
+        ({"preview": 900.0, "reference_model": True}, r"los\.preview needs the plain heading loop"),
     ],
 )
 def test_los_gains_outside_their_range_are_refused(values, match):
@@ -160,6 +163,34 @@ def test_ilos_tuning_searches_kappa_and_stores_its_entry(tmp_path):
     assert table["tanker"]["line"]["ilos"]["kappa"] == summary["kappa"]
 
 
+def test_the_previewing_los_is_los_with_a_preview_distance():
+    """controller=plos: the paper's gains with one look-ahead of preview, or its tuned entry; a preview
+    given on the command line replaces the entry's; LOS and ILOS have none."""
+    paper = GuidanceConfig(kind=GuidanceKind.paper)
+    for vessel in ("mariner", "tanker"):
+        plos, los = paper.los_config(vessel, "curved", "plos"), paper.los_config(vessel, "curved", "los")
+        length = guidance_module.VESSELS[vessel].length
+        assert plos.preview == pytest.approx(3 * length) and plos.lookahead == los.lookahead and los.preview == 0
+        assert plos.nominal_speed == pytest.approx(guidance_module.steady_speed(vessel))
+    given = GuidanceConfig(kind=GuidanceKind.paper, preview_lengths=0.5)
+    tanker_length = guidance_module.VESSELS["tanker"].length
+    assert given.los_config("tanker", "curved", "plos").preview == pytest.approx(0.5 * tanker_length)
+    assert given.los_config("tanker", "curved", "los").preview == 0.0
+    entry = tuned_guidance()["tanker"]["curved"].get("plos")
+    if entry is not None:
+        tuned = GuidanceConfig().los_config("tanker", "curved", "plos")
+        assert tuned.preview == pytest.approx(entry["preview_lengths"] * tanker_length)
+
+
+@pytest.mark.slow
+def test_plos_tuning_searches_the_preview_and_stores_it(tmp_path):
+    summary = tune(_tiny(tmp_path, trials=2, controller="plos", path_kind="curved", vessel="tanker"), tmp_path / "run")
+    low, high = summary["space"]["preview_lengths"]
+    assert low <= summary["preview_lengths"] <= high and summary["current"] == "none"
+    los = tune(_tiny(tmp_path, trials=1, path_kind="curved", vessel="tanker"), tmp_path / "los")
+    assert "preview_lengths" not in los and "preview_lengths" not in los["space"]
+
+
 @pytest.mark.parametrize(
     ("values", "match"),
     [
@@ -169,7 +200,9 @@ def test_ilos_tuning_searches_kappa_and_stores_its_entry(tmp_path):
         ({"space": {"kappa": [0.1]}}, r"space\.kappa must be \[low, high\]"),
         ({"seed": 2018}, r"seed must differ from the training evaluation's seed 2018"),
         ({"trials": 0}, r"trials must be >= 1"),
-        ({"controller": "pid"}, r"controller must be one of \['los', 'ilos'\], got 'pid'"),
+        ({"controller": "pid"}, r"controller must be one of \['los', 'ilos', 'plos'\], got 'pid'"),
+        ({"controller": "plos"}, r"path_kind must be curved for controller=plos"),
+        ({"space": {"preview_lengths": [2.0, 1.0]}}, r"space\.preview_lengths is empty or inverted"),
     ],
 )
 def test_a_bad_tuning_setting_is_refused_before_any_trial(values, match):

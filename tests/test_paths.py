@@ -133,3 +133,30 @@ def test_the_standard_curved_test_path_composes_and_is_followed():
     assert (pieces[:, 4] > 0).all()  # every leg holds its arcs
     turns = [math.degrees(float(p[3] * p[4])) for p in pieces[1::2]]
     np.testing.assert_allclose(turns, [45.0, -90.0, 45.0], atol=1e-9)
+
+
+def test_the_previewing_los_feeds_the_arcs_turn_rate_forward_before_the_arc():
+    """controller=plos: within `preview` m of the active piece's end its desired yaw rate is the next
+    piece's turn rate (an arc's kappa * speed along the path); further away it acts as LOS."""
+    from dataclasses import replace
+
+    from vessel_env.task.config import VesselConfig
+    from vessel_env.task.guidance import GuidanceConfig, LOSAutopilot
+
+    # the first arc (2 km radius, 90 deg to starboard) starts at x = 1000 m: the ship is 400 m before it
+    path = PathConfig(kind="waypoints", waypoints=WAYPOINTS, turn_radius=2000.0)
+    vessel = VesselConfig(name="tanker")
+    env = MarinerPathEnv(EnvConfig(num_envs=1, path=path), current=CurrentConfig(kind="none"), vessel=vessel)
+    td = env.reset(env.scenario(x=600.0, y=-2.0, psi=0.0, r=0.0, waypoints=WAYPOINTS, wp_index=0), set_state=True)
+    assert float(td["path_pieces"][0, 0, 4]) == pytest.approx(1000.0)  # line 0 ends 400 m ahead
+    los = GuidanceConfig().los_config("tanker", "curved")
+
+    def action(preview: float, td) -> float:
+        return float(LOSAutopilot(replace(los, preview=preview), 1.0)(td.clone())["action"])
+
+    assert action(300.0, td) == action(0.0, td)  # the arc is further ahead than the preview
+    # LOS on a line reads the path's turn rate as r - psi_tilde_dot (0): with the arc's fed forward
+    fed = td.clone()
+    fed["observation"][..., 3] -= (1 / 2000.0) * float(env.nominal_speed)  # psi = gamma_p, u = U, v = 0
+    assert action(500.0, td) == pytest.approx(action(0.0, fed), rel=1e-5)
+    assert action(500.0, td) > action(0.0, td) + 1e-3  # the rate term asks for the arc's (positive) turn rate

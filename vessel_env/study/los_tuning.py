@@ -44,6 +44,7 @@ from vessel_env.training.config import curved_path
 class Controller(StrEnum):
     los = "los"
     ilos = "ilos"
+    plos = "plos"  # the previewing LOS (curved paths): the next piece taken over `preview_lengths` before it
 
 
 class PathName(StrEnum):
@@ -53,15 +54,16 @@ class PathName(StrEnum):
 
 @dataclass
 class SearchSpace:
-    """[low, high] of each searched value; the look-ahead, omega_n and kappa are searched on a log scale."""
+    """[low, high] of each searched value; all but zeta are searched on a log scale."""
 
     lookahead_lengths: list[float] = field(default_factory=lambda: [0.5, 10.0])  # ship lengths
     omega_n: list[float] = field(default_factory=lambda: [0.01, 0.2])  # rad/s
     zeta: list[float] = field(default_factory=lambda: [0.5, 2.0])
     kappa: list[float] = field(default_factory=lambda: [0.05, 5.0])  # ILOS only
+    preview_lengths: list[float] = field(default_factory=lambda: [0.25, 10.0])  # PLOS only, ship lengths
 
     def __post_init__(self) -> None:
-        for key in ("lookahead_lengths", "omega_n", "zeta", "kappa"):
+        for key in ("lookahead_lengths", "omega_n", "zeta", "kappa", "preview_lengths"):
             r = getattr(self, key)
             _require(len(r) == 2, f"space.{key}", "must be [low, high]", r)
             _require(all(math.isfinite(x) for x in r), f"space.{key}", "must be finite", r)
@@ -101,6 +103,13 @@ class TuneLOSConfig:
                 self.episode_length,
             )
         _require(self.seed != 2018, "seed", "must differ from the training evaluation's seed 2018", self.seed)
+        if self.controller == Controller.plos:
+            _require(
+                self.path_kind == PathName.curved,
+                "path_kind",
+                "must be curved for controller=plos (a straight-line path has no pieces to preview)",
+                self.path_kind.value,
+            )
 
     @property
     def task(self) -> dict[str, float]:
@@ -141,6 +150,8 @@ def suggest(trial, cfg: TuneLOSConfig) -> GuidanceConfig:
         zeta=trial.suggest_float("zeta", *s.zeta),
     )
     kappa = trial.suggest_float("kappa", *s.kappa, log=True) if cfg.controller == Controller.ilos else None
+    if cfg.controller == Controller.plos:
+        values["preview_lengths"] = trial.suggest_float("preview_lengths", *s.preview_lengths, log=True)
     return GuidanceConfig(kind=GuidanceKind.paper, ilos_kappa=kappa, **values)
 
 
@@ -179,6 +190,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
     paper = score(env, GuidanceConfig(kind=GuidanceKind.paper), cfg)
     params = dict(best.params)
     params.setdefault("kappa", 0.0)
+    preview = {"preview_lengths": params["preview_lengths"]} if cfg.controller == Controller.plos else {}
     summary = {
         "controller": cfg.controller.value,
         "vessel": cfg.vessel.value,
@@ -187,6 +199,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         "omega_n": params["omega_n"],
         "zeta": params["zeta"],
         "kappa": params["kappa"],
+        **preview,
         "objective": best.value,
         "return_boundary": best.user_attrs.get("return_boundary"),
         "return_gaussian": best.user_attrs.get("return_gaussian"),
@@ -201,7 +214,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         "task": cfg.task,
         "current": "random 0-2 m/s" if cfg.controller == Controller.ilos else "none",
         "objective_name": OBJECTIVE,
-        "space": {k: list(v) for k, v in vars(cfg.space).items()},
+        "space": searched_space(cfg),
         "sampler": f"TPE (seed {cfg.seed})",
         "wall_time_s_this_invocation": time.perf_counter() - t0,
     }
@@ -219,9 +232,17 @@ def study_settings(cfg: TuneLOSConfig) -> dict:
         "seed": cfg.seed,
         "episode_length": cfg.task["episode_length"],
         **({} if cfg.task == VESSEL_TASKS["mariner"].env_values() else {"task": cfg.task}),
-        "space": {k: list(v) for k, v in vars(cfg.space).items()},
+        "space": searched_space(cfg),
         "objective": OBJECTIVE,
     }
+
+
+def searched_space(cfg: TuneLOSConfig) -> dict[str, list[float]]:
+    """The space's ranges as stored with a study (the preview's only for PLOS, whose alone it is)."""
+    space = {k: list(v) for k, v in vars(cfg.space).items()}
+    if cfg.controller != Controller.plos:
+        del space["preview_lengths"]
+    return space
 
 
 def check_study_settings(study, cfg: TuneLOSConfig) -> None:
@@ -254,9 +275,10 @@ def tuned_table_markdown(table: dict | None = None) -> str:
     """The tuned LOS and ILOS of every vessel:path beside the paper's on the same tuning episodes."""
     table = tuned_guidance() if table is None else table
     lines = [
-        "| controller | vessel | path | look-ahead (L) | omega_n (rad/s) | zeta | kappa | objective, tuned | "
-        "objective, paper's | boundary / Gaussian return, tuned | lost ships, tuned / paper's | trials |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| controller | vessel | path | look-ahead (L) | omega_n (rad/s) | zeta | kappa | preview (L) | "
+        "objective, tuned | objective, paper's | boundary / Gaussian return, tuned | lost ships, tuned / paper's | "
+        "trials |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for controller in Controller:
         for vessel in VesselName:
@@ -265,9 +287,10 @@ def tuned_table_markdown(table: dict | None = None) -> str:
                 if e is None:
                     continue
                 p = e["paper"]
+                preview = f"{e['preview_lengths']:.2f}" if "preview_lengths" in e else "-"
                 lines.append(
                     f"| {controller.value.upper()} | {vessel.value} | {path.value} | {e['lookahead_lengths']:.2f} | "
-                    f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {e['kappa']:.3f} | {e['objective']:.1f} | "
+                    f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {e['kappa']:.3f} | {preview} | {e['objective']:.1f} | "
                     f"{p['objective']:.1f} | {e['return_boundary']:.1f} / {e['return_gaussian']:.1f} | "
                     f"{100 * e['terminated_fraction']:.0f} % / {100 * p['terminated_fraction']:.0f} % | {e['trials']} |"
                 )

@@ -12,6 +12,13 @@ omega_n = 0.05 rad/s:
 The desired yaw rate r_d is the rate of psi_d along the path: the path's own turn rate on an arc
 (r - psi_tilde_dot from the observation; 0 on a line) plus the LOS term from the cross-track rate.
 
+With `preview` > 0 (`controller=plos`, the previewing LOS; curved paths) the desired yaw rate takes
+the next piece's turn rate once the active piece ends within `preview` metres: the arc's U/R is fed
+forward before the arc starts, and 0 before a line starts, so a ship that needs long to change its
+turn rate (the tanker) is already turning where the arc begins. The heading set-point stays LOS's on
+the active piece. It uses what `env.observe_path_preview` shows a learner: the distance to the piece's
+end and the next piece's curvature.
+
 With `reference_model=True` the heading loop is SIMmariner's whole one (MODEL.md §3): the LOS
 heading is the set-point of MSS `refModel.m` (3rd order, omega_d = 0.1 rad/s, zeta_d = 1, desired
 rate saturated at 1 deg/s, Euler), whose psi_d, r_d, a_d feed the PID plus the Nomoto
@@ -25,6 +32,7 @@ as a trained actor.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass
@@ -36,8 +44,10 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
 from vessel_env.ships.mariner import DELTA_MAX, L_PP
-from vessel_env.ships.vessels import MARINER, VESSELS
-from vessel_env.task.path import wrap_to_pi
+from vessel_env.ships.mariner import U0_NOMINAL as MARINER_U0
+from vessel_env.ships.vessels import MARINER, VESSELS, steady_speed
+from vessel_env.task.env import PIECES_KEY
+from vessel_env.task.path import PIECE_FIELDS, piece_at, piece_errors, wrap_to_pi
 
 NOMOTO_K = MARINER.nomoto_K  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
 NOMOTO_T = MARINER.nomoto_T  # s, SIMmariner's Nomoto time constant
@@ -58,12 +68,22 @@ class LOSConfig:
     nomoto_K: float = NOMOTO_K  # 1/s, the vessel's Nomoto model the PID is placed on
     nomoto_T: float = NOMOTO_T  # s
     delta_max: float = DELTA_MAX  # rad, the vessel's rudder limit (the command's saturation)
+    # m, the distance before the active piece's end from which the next piece is the path (0: off)
+    preview: float = 0.0
+    # m/s, the surge speed the observation's u is relative to (the turn-rate feed-forward of `preview`)
+    nominal_speed: float = MARINER_U0
 
     @classmethod
     def for_vessel(cls, name: str, **overrides) -> LOSConfig:
         """The LOS of a vessel: look-ahead 3 of its lengths, its Nomoto model and rudder limit."""
         v = VESSELS[name]
-        values = dict(lookahead=3.0 * v.length, nomoto_K=v.nomoto_K, nomoto_T=v.nomoto_T, delta_max=v.delta_max)
+        values = dict(
+            lookahead=3.0 * v.length,
+            nomoto_K=v.nomoto_K,
+            nomoto_T=v.nomoto_T,
+            delta_max=v.delta_max,
+            nominal_speed=_nominal_speed(name),
+        )
         return cls(**{**values, **overrides})
 
     def __post_init__(self) -> None:
@@ -77,6 +97,10 @@ class LOSConfig:
                 raise ValueError(f"los.{key} must be > 0, got {getattr(self, key)!r}")
         if self.kappa < 0:
             raise ValueError(f"los.kappa must be >= 0, got {self.kappa!r}")
+        if self.preview < 0:
+            raise ValueError(f"los.preview must be >= 0 m, got {self.preview!r}")
+        if self.preview > 0 and self.reference_model:
+            raise ValueError("los.preview needs the plain heading loop (los.reference_model=false)")
         if self.gains[1] < 0:  # 2 zeta omega_n below 1/T: the placement asks for a negative derivative time
             raise ValueError(
                 f"los.omega_n * los.zeta must be >= 1 / (2 T) = {1 / (2 * self.nomoto_T):.4g} rad/s for this vessel "
@@ -90,6 +114,30 @@ class LOSConfig:
         kp = T / K * self.omega_n**2
         td = T / (K * kp) * (2 * self.zeta * self.omega_n - 1 / T)
         return kp, td, 10.0 / self.omega_n
+
+
+@functools.cache
+def _nominal_speed(name: str) -> float:
+    return steady_speed(name)
+
+
+def previewed_turn_rate(
+    td: TensorDictBase, gamma_p_dot: torch.Tensor, preview: float, nominal_speed: float
+) -> torch.Tensor:
+    """The path's turn rate d(gamma_p)/dt (rad/s) the previewing LOS feeds forward: the next piece's
+    (its curvature times the speed along the path) where the active piece of a curved path ends within
+    `preview` m, else `gamma_p_dot`, the active piece's. Reads the ship's position and the pieces in `td`;
+    on a straight-line path (no pieces) `gamma_p_dot` unchanged."""
+    pieces = td.get(PIECES_KEY, None)
+    if pieces is None:
+        return gamma_p_dot
+    ship, index, obs = td["ship"], td["wp_index"], td["observation"]
+    here = piece_errors(ship["x"], ship["y"], pieces, index)
+    take = (here.length - here.x_e < preview) & (index + 1 < pieces.shape[-2])
+    kappa_next = piece_at(pieces, index + 1)[..., PIECE_FIELDS.index("kappa")]
+    psi_tilde, surge, v = obs[..., 2], nominal_speed + obs[..., 4], obs[..., 5]
+    along = surge * torch.cos(psi_tilde) - v * torch.sin(psi_tilde)
+    return torch.where(take, kappa_next * along, gamma_p_dot)
 
 
 def los_heading(gamma_p: torch.Tensor, y_e: torch.Tensor, lookahead: float, y_int: torch.Tensor, kappa: float):
@@ -124,6 +172,8 @@ class LOSAutopilot(TensorDictModuleBase):
         fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
         y_int = torch.where(fresh, zero, td.get(("los", "y_int"), zero))
         e_int = torch.where(fresh, zero, td.get(("los", "e_int"), zero))
+        if cfg.preview > 0:
+            gamma_p_dot = previewed_turn_rate(td, gamma_p_dot, cfg.preview, cfg.nominal_speed)
 
         psi_los, y_int_dot = los_heading(gamma_p, y_e, cfg.lookahead, y_int, cfg.kappa)
         kp, td_, ti = cfg.gains
@@ -179,9 +229,12 @@ class GuidanceKind(StrEnum):
     tuned = "tuned"  # the vessel's and path's tuned values (tuned_guidance.json; docs/baselines.md)
 
 
+# "plos", the previewing LOS, is ours, not the paper's: `guidance=paper` gives it the paper's LOS with the
+# next piece taken over one look-ahead (3 ship lengths) before the active one ends
 PAPER_GUIDANCE = {
     "los": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0},
     "ilos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 1.0},
+    "plos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0, "preview_lengths": 3.0},
 }
 
 
@@ -204,6 +257,8 @@ class GuidanceConfig:
     omega_n: float | None = None  # rad/s, the heading loop's natural frequency (pole placement)
     zeta: float | None = None  # the heading loop's damping
     ilos_kappa: float | None = None  # ILOS's integral gain (LOS has none)
+    # the previewing LOS's distance, in ship lengths, before a piece's end from which it follows the next
+    preview_lengths: float | None = None
 
     def __post_init__(self) -> None:
         try:
@@ -212,7 +267,7 @@ class GuidanceConfig:
             raise ValueError(
                 f"guidance.kind must be one of {[k.value for k in GuidanceKind]}, got {self.kind!r}"
             ) from None
-        for key in ("lookahead_lengths", "omega_n", "zeta"):
+        for key in ("lookahead_lengths", "omega_n", "zeta", "preview_lengths"):
             value = getattr(self, key)
             if value is not None and not (math.isfinite(value) and value > 0):
                 raise ValueError(f"guidance.{key} must be finite and > 0, got {value!r}")
@@ -220,7 +275,8 @@ class GuidanceConfig:
             raise ValueError(f"guidance.ilos_kappa must be finite and >= 0, got {self.ilos_kappa!r}")
 
     def values(self, vessel: str, path: str, controller: str = "los") -> dict[str, float]:
-        """lookahead_lengths, omega_n, zeta and kappa of `controller` ("los" or "ilos") for a vessel:path."""
+        """lookahead_lengths, omega_n, zeta and kappa of `controller` ("los", "ilos" or "plos") for a
+        vessel:path, and for "plos" its preview_lengths."""
         if self.kind == GuidanceKind.paper:
             base = dict(PAPER_GUIDANCE[controller])
         else:
@@ -229,10 +285,13 @@ class GuidanceConfig:
                 raise ValueError(
                     f"guidance=tuned has no tuned {controller.upper()} for vessel={vessel} path={path} "
                     f"({TUNED_FILE.name}); tune it with: python pipelines/tune_los.py vessel={vessel} "
-                    f"path={path} controller={controller}"
+                    f"path_kind={path} controller={controller}"
                 )
-            base = {k: float(entry[k]) for k in ("lookahead_lengths", "omega_n", "zeta", "kappa")}
+            keys = ["lookahead_lengths", "omega_n", "zeta", "kappa"] + ["preview_lengths"] * (controller == "plos")
+            base = {k: float(entry[k]) for k in keys}
         given = {"lookahead_lengths": self.lookahead_lengths, "omega_n": self.omega_n, "zeta": self.zeta}
+        if controller == "plos":
+            given["preview_lengths"] = self.preview_lengths
         base |= {k: v for k, v in given.items() if v is not None}
         if controller == "ilos" and self.ilos_kappa is not None:
             base["kappa"] = self.ilos_kappa
@@ -247,6 +306,7 @@ class GuidanceConfig:
             kappa=v["kappa"],
             omega_n=v["omega_n"],
             zeta=v["zeta"],
+            preview=v.get("preview_lengths", 0.0) * length,
             **extra,
         )
 
