@@ -117,7 +117,7 @@ def test_training_logs_the_tuned_bar_and_the_papers_beside_it(tmp_path):
     train(_compose(TINY), tmp_path / "tuned")
     rows = read_metrics(tmp_path / "tuned")
     kinds = [r["kind"] for r in rows]
-    assert kinds.count("los") == 1 and kinds.count("los_paper") == 1
+    assert kinds.count("los") == 1 and kinds.count("los_paper") == 1 and kinds.count("los_preview") == 0
     train(_compose([*TINY, "guidance=paper"]), tmp_path / "paper")
     paper_rows = read_metrics(tmp_path / "paper")
     assert [r["kind"] for r in paper_rows].count("los_paper") == 0
@@ -127,6 +127,9 @@ def test_training_logs_the_tuned_bar_and_the_papers_beside_it(tmp_path):
     # and the training itself does not depend on the bar
     train_rows = [r for r in rows if r["kind"] == "train"]
     assert [r["loss_value"] for r in train_rows] == [r["loss_value"] for r in paper_rows if r["kind"] == "train"]
+    # an agent that observes the path ahead on a curved path gets the previewing LOS beside LOS
+    train(_compose([*TINY, "guidance=paper", "path=curved", "env.observe_path_preview=true"]), tmp_path / "preview")
+    assert [r["kind"] for r in read_metrics(tmp_path / "preview")].count("los_preview") == 1
 
 
 def _tiny(tmp_path, **values) -> TuneLOSConfig:

@@ -238,6 +238,7 @@ def plot_learning_curve(rows: list[dict], path: Path) -> Path:
     train = [r for r in rows if r["kind"] == "train"]
     los = next((float(r["return"]) for r in rows if r["kind"] == "los"), None)
     los_paper = next((float(r["return"]) for r in rows if r["kind"] == "los_paper"), None)
+    los_preview = next((float(r["return"]) for r in rows if r["kind"] == "los_preview"), None)
     fig, ax = plt.subplots(figsize=(7, 4))
     if train:
         ax.plot(
@@ -258,6 +259,8 @@ def plot_learning_curve(rows: list[dict], path: Path) -> Path:
         ax.axhline(los, color="black", ls="--", lw=1, label=f"LOS on the same scenarios ({los:.1f})")
     if los_paper is not None:
         ax.axhline(los_paper, color="0.4", ls=":", lw=1, label=f"the paper's LOS, 3 ship lengths ({los_paper:.1f})")
+    if los_preview is not None:
+        ax.axhline(los_preview, color="tab:red", ls="--", lw=1, label=f"previewing LOS ({los_preview:.1f})")
     ax.set(xlabel="frames (control steps of all ships)", ylabel="return per ship", title="learning curve")
     if evals:
         frames = np.array([0.0, *[float(r["frames"]) for r in evals]])

@@ -183,17 +183,21 @@ def _compile_update(agent, buffer, buffer_rng: torch.Generator, cfg: Config, run
 
 def _los_bar(cfg: Config, eval_env, run: RunDirectory, metrics, progress) -> float:
     """LOS guidance (`cfg.guidance`) on the evaluation scenarios, logged as the "los" row: the return
-    to beat; with tuned guidance the paper's LOS (3 ship lengths) beside it as the "los_paper" row."""
+    to beat; with tuned guidance the paper's LOS (3 ship lengths) beside it as the "los_paper" row; on a
+    curved path whose preview the agent observes, the previewing LOS (the same information) as the
+    "los_preview" row."""
     run.say("LOS on the evaluation scenarios (the bar to clear) ...")
     vessel, path = cfg.vessel.name.value, path_key(cfg.env.path)
-    bars = {"los": cfg.guidance}
+    bars = {"los": (cfg.guidance, "los")}
     if cfg.guidance.kind != GuidanceKind.paper:
-        bars["los_paper"] = GuidanceConfig(kind=GuidanceKind.paper)
+        bars["los_paper"] = (GuidanceConfig(kind=GuidanceKind.paper), "los")
+    if cfg.env.observe_path_preview and path == "curved":
+        bars["los_preview"] = (cfg.guidance, "plos")
     returns = {}
-    for kind, guidance in bars.items():
-        los = guidance.policy(vessel, path, cfg.env.control_interval)
+    for kind, (guidance, controller) in bars.items():
+        los = guidance.policy(vessel, path, cfg.env.control_interval, controller)
         result = episode_metrics(run_episode(eval_env, los, seed=cfg.eval.seed))
-        run.say(f"  {guidance.label()} return {result['return']:.1f} per ship")
+        run.say(f"  {guidance.label(controller)} return {result['return']:.1f} per ship")
         metrics.write({"kind": kind, **progress.row()} | result)
         returns[kind] = result["return"]
     return returns["los"]
