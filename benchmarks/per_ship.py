@@ -6,7 +6,8 @@
 Every run must be of one vessel and path kind; the env is the first run's (its task, reward and
 current, observing every optional entry, of which each actor reads its own), on its evaluation starts
 (eval.seed, eval.num_envs) unless --seed/--ships say otherwise. Per policy (the run's guidance, i.e.
-the tuned LOS, then each run's exported actor, `--actor actor` or `actor_best`) and per ship:
+the tuned LOS, on curved paths the previewing LOS of the same guidance, then each run's exported
+actor, `--actor actor` or `actor_best`) and per ship:
 
     return   the episode's reward, counted up to the ship's termination (as episode_metrics does)
     first    s to the first step inside the boundary band |y_e| < reward.b
@@ -145,9 +146,10 @@ def main() -> None:
     if args.ship is not None and not 0 <= args.ship < n_ships:
         parser.error(f"--ship {args.ship}: the starts are ships 0 to {n_ships - 1}")
     env = make_env(cfg, num_envs=n_ships, seed=seed)
-    policies = {
-        "LOS (" + cfg.guidance.label() + ")": cfg.guidance.policy(task[0].value, task[1], cfg.env.control_interval)
-    }
+    h = cfg.env.control_interval
+    policies = {"LOS (" + cfg.guidance.label() + ")": cfg.guidance.policy(task[0].value, task[1], h)}
+    if task[1] == "curved":  # the previewing LOS: what env.observe_path_preview shows a learner
+        policies["PLOS (" + cfg.guidance.label("plos") + ")"] = cfg.guidance.policy(task[0].value, task[1], h, "plos")
     for run in args.runs:
         module = Columns(load_actor(run / args.actor), observation_columns(run_config(run).env))
         policies[f"{run.parent.parent.name}/{run.parent.name}/{run.name}"] = TensorDictModule(
