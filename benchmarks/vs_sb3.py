@@ -2,7 +2,7 @@
 
     pip install -e ".[sb3]"          # stable-baselines3 + gymnasium (not needed by the core)
     python benchmarks/vs_sb3.py [--algo ddpg|td3|sac] [--frames 96000] [--ours-frames N ...] [--seeds 0 1]
-        [--sb3-train-freq 1] [--learners sb3 ours] [--jobs 1] [--out DIR]
+        [--ours-agent PRESET] [--sb3-train-freq 1] [--learners sb3 ours] [--jobs 1] [--out DIR]
 
 Every (learner, budget, seed) trains in a process of its own, so each pays its own compiling (a
 second training in one process would reuse the first's compiled graphs) and no process setting
@@ -29,7 +29,9 @@ learning rates, tau, batch, gamma, 5-step targets, no policy delay, the smoothin
 preset's sigma; SB3 has no pre-tanh penalty, ours keeps its preset's. SAC: its two learning rates, tau,
 batch, gamma, 10-step targets, the initial entropy temperature, its alpha lr and its target entropy
 on the action normalised to [-1, 1]. SB3 again does one gradient step per environment step, ours its
-preset's 1 per 32 frames. The rows are labelled sb3-td3 / ours-td3 and sb3-sac / ours-sac. Every
+preset's 1 per 32 frames. The rows are labelled sb3-td3 / ours-td3 and sb3-sac / ours-sac. `--ours-agent`
+races another preset of ours against the same SB3 learner (`--algo ddpg --ours-agent ddpg_tuned`: SB3's
+DDPG with the paper's settings against our searched DDPG preset; rows ours-ddpg_tuned). Every
 result in `--out` is tabled, so the races run into one directory give every ratio: each row of ours
 against SB3's DDPG and, where present, against SB3 running the same algorithm.
 
@@ -72,13 +74,16 @@ def compose_cfg(overrides: list[str]):
 ALGOS = ("ddpg", "td3", "sac")
 
 
-def label_of(name: str, algo: str, frames: int, sb3_frames: int) -> str:
-    """A row's label: the learner (sb3, ours), -td3 / -sac for those, _<frames> for ours at another budget."""
-    label = name if algo == "ddpg" else f"{name}-{algo}"
+def label_of(name: str, algo: str, frames: int, sb3_frames: int, agent: str | None = None) -> str:
+    """A row's label: the learner (sb3, ours), -td3 / -sac for those (ours: -<agent> for another
+    preset of the algorithm), _<frames> for ours at another budget."""
+    preset = agent if name == "ours" and agent not in (None, algo) else algo
+    label = name if preset == "ddpg" else f"{name}-{preset}"
     return label if frames == sb3_frames else f"{label}_{frames}"
 
 
 def run_ours(frames: int, seed: int, algo: str) -> tuple[float, torch.nn.Module]:
+    """Our trainer with `agent=<algo>` (an agent preset) for `frames` frames (whole iterations)."""
     cfg = to_config(compose_cfg([f"agent={algo}"]))
     cfg.train.num_threads = torch.get_num_threads()
     per_iteration = cfg.env.num_envs * int(cfg.env.episode_length / cfg.env.control_interval)
@@ -235,14 +240,16 @@ def score(policy: torch.nn.Module, eval_env, seed: int) -> dict:
     return episode_metrics(run_episode(eval_env, module, seed=seed))
 
 
-def run_one(name: str, algo: str, frames: int, seed: int, sb3_train_freq: int, threads: int, saved: Path) -> None:
-    """Train and score one learner in this process; the row goes to `saved`."""
+def run_one(
+    name: str, algo: str, frames: int, seed: int, sb3_train_freq: int, threads: int, saved: Path, agent: str
+) -> None:
+    """Train and score one learner in this process (ours with `agent`); the row goes to `saved`."""
     register_configs()
     torch.set_num_threads(threads)
     cfg = to_config(compose_cfg([]))
     eval_env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     if name == "ours":
-        wall, policy = run_ours(frames, seed, algo)
+        wall, policy = run_ours(frames, seed, agent)
     elif algo == "sac":
         wall, policy = run_sb3_sac(frames, seed, sb3_train_freq)
     else:
@@ -260,6 +267,9 @@ def main() -> None:
         "--ours-frames", type=int, nargs="+", default=None, help="environment steps of ours (default: --frames)"
     )
     parser.add_argument("--algo", choices=ALGOS, default="ddpg", help="the algorithm both sides run")
+    parser.add_argument(
+        "--ours-agent", default=None, help="ours' agent preset (default: --algo), e.g. ddpg_tuned against SB3's DDPG"
+    )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")
     parser.add_argument("--threads", type=int, default=1, help="torch threads for both learners")
@@ -270,7 +280,8 @@ def main() -> None:
     args = parser.parse_args()
     if args.one:  # a child process: one training
         name, frames, seed = args.one
-        run_one(name, args.algo, int(frames), int(seed), args.sb3_train_freq, args.threads, args.out)
+        agent = args.ours_agent or args.algo
+        run_one(name, args.algo, int(frames), int(seed), args.sb3_train_freq, args.threads, args.out, agent)
         return
     with TemporaryDirectory() as tmp:
         race(args, args.out or Path(tmp))
@@ -292,12 +303,14 @@ def race(args: argparse.Namespace, out: Path) -> None:
     jobs = []  # (learner, frames, seed, result file), in the order of the table
     for name, frames in runs:
         for seed in args.seeds:
-            jobs.append((name, frames, seed, out / f"{label_of(name, args.algo, frames, args.frames)}_{seed}.json"))
+            label = label_of(name, args.algo, frames, args.frames, args.ours_agent)
+            jobs.append((name, frames, seed, out / f"{label}_{seed}.json"))
 
     def launch(job) -> None:
         name, frames, seed, saved = job
         cmd = [sys.executable, __file__, "--one", name, str(frames), str(seed), "--out", str(saved)]
         cmd += ["--algo", args.algo, "--sb3-train-freq", str(args.sb3_train_freq), "--threads", str(args.threads)]
+        cmd += ["--ours-agent", args.ours_agent] if args.ours_agent else []
         subprocess.run(cmd, check=True)
 
     todo = [job for job in jobs if job[0] in args.learners and not job[3].exists()]

@@ -27,7 +27,10 @@ from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector
 from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
 from vessel_env.training.config import (
+    DDPG_TUNED,
+    DDPG_TUNED_EXPLORATION_SIGMA,
     TD3_EXPLORATION_SIGMA,
+    AgentConfig,
     CrossQConfig,
     ExplorationKind,
     SACConfig,
@@ -36,6 +39,27 @@ from vessel_env.training.config import (
 )
 from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
+
+
+def test_ddpg_tuned_is_the_default_ddpg_with_its_searched_settings(tmp_path):
+    """agent=ddpg_tuned: DDPG (the default's loss, networks and penalty) with the searched numbers and
+    OU sigma; the vessel's task still sets gamma; a TD3 key is refused; it trains, exports and resumes
+    through the default path."""
+    cfg = to_config(compose_cfg(["agent=ddpg_tuned"]))
+    default = to_config(compose_cfg([])).agent
+    assert type(cfg.agent) is AgentConfig and cfg.exploration.sigma == DDPG_TUNED_EXPLORATION_SIGMA
+    assert {k: getattr(cfg.agent, k) for k in DDPG_TUNED} == DDPG_TUNED
+    assert dataclasses.replace(cfg.agent, **{k: getattr(default, k) for k in DDPG_TUNED}) == default
+    tanker = to_config(compose_cfg(["agent=ddpg_tuned", "vessel=tanker"]))
+    assert tanker.agent.gamma != cfg.agent.gamma and tanker.agent.batch_size == DDPG_TUNED["batch_size"]
+    with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):
+        compose_cfg(["agent=ddpg_tuned", "agent.policy_noise=0.1"])
+    run = [*TINY, "agent=ddpg_tuned", "agent.batch_size=8", "agent.updates_per_frame=0.34"]
+    final = train(compose_cfg(run), output_dir=tmp_path / "run")
+    assert final["updates"] == 2 * 4
+    assert load_actor(tmp_path / "run" / "actor")(torch.zeros(2, 6)).shape == (2, 1)
+    train(compose_cfg([*run, "train.iterations=3", f"train.resume={tmp_path / 'run'}"]), output_dir=tmp_path / "run")
+    assert [r["kind"] for r in read_metrics(tmp_path / "run")].count("eval") == 3
 
 
 def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():

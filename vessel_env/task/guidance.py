@@ -230,7 +230,7 @@ class GuidanceKind(StrEnum):
 
 
 # "plos", the previewing LOS, is ours, not the paper's: `guidance=paper` gives it the paper's LOS with the
-# next piece taken over one look-ahead (3 ship lengths) before the active one ends
+# next piece's turn rate fed forward from one look-ahead (3 ship lengths) before the active one ends
 PAPER_GUIDANCE = {
     "los": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0},
     "ilos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 1.0},
@@ -257,7 +257,8 @@ class GuidanceConfig:
     omega_n: float | None = None  # rad/s, the heading loop's natural frequency (pole placement)
     zeta: float | None = None  # the heading loop's damping
     ilos_kappa: float | None = None  # ILOS's integral gain (LOS has none)
-    # the previewing LOS's distance, in ship lengths, before a piece's end from which it follows the next
+    # the previewing LOS's distance, in ship lengths, before a piece's end from which it feeds the next
+    # piece's turn rate forward
     preview_lengths: float | None = None
 
     def __post_init__(self) -> None:

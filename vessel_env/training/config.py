@@ -366,6 +366,14 @@ class LoggerConfig:
         _require(self.hull_every >= 1, "logger.hull_every", "must be >= 1", self.hull_every)
 
 
+# `agent=ddpg_tuned`: the best trial of the DDPG search `ddpg_mariner_line` (docs/learners/, 3 significant
+# digits; tests/test_search.py checks it against docs/learners/studies.db): the default DDPG's algorithm,
+# networks and pre-tanh penalty with the searched learning rates, tau, batch, n-step targets, updates per
+# frame and, set beside the agent node, the OU noise's sigma (rad/sqrt(s))
+DDPG_TUNED = dict(actor_lr=1.92e-4, critic_lr=2.81e-3, tau=0.0185, batch_size=256, n_steps=5, updates_per_frame=0.03125)
+DDPG_TUNED_EXPLORATION_SIGMA = 0.144
+
+
 def paper_agent() -> AgentConfig:
     """`agent=paper`: the DDPG of the paper as printed: 1-step TD targets, no pre-tanh penalty, one
     update per environment step (networks, learning rates, tau, gamma and batch as the default)."""
@@ -423,6 +431,8 @@ def register_configs() -> None:
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     cs.store(group="agent", name="ddpg", node=AgentConfig)
     cs.store(group="agent", name="paper", node=paper_agent())
+    ddpg_tuned = {"agent": AgentConfig(**DDPG_TUNED), "exploration": {"sigma": DDPG_TUNED_EXPLORATION_SIGMA}}
+    cs.store(group="agent", name="ddpg_tuned", node=ddpg_tuned, package="_global_")
     # agent=td3 writes two packages: its agent node and its preset's OU sigma (after `exploration` in the
     # defaults lists, so an exploration option does not reset it; an exploration.sigma override still wins)
     td3 = {"agent": TD3Config(), "exploration": {"sigma": TD3_EXPLORATION_SIGMA}}
