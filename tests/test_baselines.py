@@ -179,10 +179,12 @@ def test_the_previewing_los_is_los_with_a_preview_distance():
     tanker_length = guidance_module.VESSELS["tanker"].length
     assert given.los_config("tanker", "curved", "plos").preview == pytest.approx(0.5 * tanker_length)
     assert given.los_config("tanker", "curved", "los").preview == 0.0
-    entry = tuned_guidance()["tanker"]["curved"].get("plos")
-    if entry is not None:
-        tuned = GuidanceConfig().los_config("tanker", "curved", "plos")
-        assert tuned.preview == pytest.approx(entry["preview_lengths"] * tanker_length)
+    for vessel in ("mariner", "container", "tanker"):  # every curved path has a tuned PLOS
+        entry = tuned_guidance()[vessel]["curved"]["plos"]
+        tuned = GuidanceConfig().los_config(vessel, "curved", "plos")
+        length = guidance_module.VESSELS[vessel].length
+        assert tuned.preview == pytest.approx(entry["preview_lengths"] * length)
+        assert entry["trials"] >= 40 and entry["objective"] >= entry["paper"]["objective"]
 
 
 @pytest.mark.slow
