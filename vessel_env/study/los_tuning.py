@@ -44,7 +44,7 @@ from vessel_env.training.config import curved_path
 class Controller(StrEnum):
     los = "los"
     ilos = "ilos"
-    plos = "plos"  # the previewing LOS (curved paths): the next piece taken over `preview_lengths` before it
+    plos = "plos"  # the previewing LOS (curved paths): the next piece's turn rate fed forward `preview_lengths` before it
 
 
 class PathName(StrEnum):
