@@ -44,7 +44,7 @@ from vessel_env.training.config import curved_path
 class Controller(StrEnum):
     los = "los"
     ilos = "ilos"
-    plos = "plos"  # the previewing LOS (curved paths): the next piece's turn rate fed forward `preview_lengths` before it
+    plos = "plos"  # previewing LOS (curved paths): the next piece's turn rate fed forward `preview_lengths` ahead
 
 
 class PathName(StrEnum):
