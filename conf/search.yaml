@@ -4,6 +4,7 @@
 # `space: ${agent}` picks the agent's search space from conf/space/.
 #   python pipelines/search.py -m agent=sac                       # a study of 24 trials; resumes if stopped
 #   python pipelines/search.py -m agent=sac hydra.sweeper.n_trials=40   # 16 more
+#   python pipelines/search.py -m agent=ddpg objective=time_to_los       # seconds to beat LOS, minimised
 defaults:
   - search_base_config
   - env: default
@@ -19,6 +20,7 @@ defaults:
   - eval: default
   - logger: default
   - space: ${agent}
+  - objective: final_return  # search.objective with the sweeper's direction and study name
   - override hydra/sweeper: optuna
   - override hydra/launcher: joblib
   - _self_
@@ -32,9 +34,7 @@ hydra:
   sweeper:
     # Hydra's Optuna sweeper with the project's handling of failed trials and of resumed studies
     _target_: hydra_plugins.vessel_env_sweeper.tolerant_optuna.TolerantOptunaSweeper
-    direction: maximize
     storage: sqlite:///outputs/search/studies.db
-    study_name: ${hydra.runtime.choices.agent}_${hydra.runtime.choices.vessel}_${hydra.runtime.choices.path}
     n_trials: 24  # the study's total: a resumed study runs only the trials it lacks
     n_jobs: 2  # trials per batch, run side by side by the launcher
     sampler:

@@ -13,16 +13,21 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.core.config_store import ConfigStore
 from hydra.core.utils import JobReturn, JobStatus
+from hydra.errors import ConfigCompositionException
 from optuna.trial import TrialState
 from test_training import CONF, compose_cfg
 
 from hydra_plugins.vessel_env_sweeper._tolerant_impl import TolerantImpl
 from vessel_env.study.search import (
+    CENSORED_FACTOR,
     SearchConfig,
+    SearchObjective,
     TrialFailed,
     best_params,
+    check_direction,
     check_search_space,
     parse_search_space,
+    seed_score,
     study_table,
     training_config,
 )
@@ -44,7 +49,8 @@ def _groups(name: str) -> list:
 
 
 def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
-    assert _groups("search.yaml")[:-1] == _groups("config.yaml") and _groups("search.yaml")[-1] == {"space": "${agent}"}
+    assert _groups("search.yaml")[:-2] == _groups("config.yaml")
+    assert _groups("search.yaml")[-2:] == [{"space": "${agent}"}, {"objective": "final_return"}]
     for agent in ("ddpg", "paper", "ddpg_tuned", "td3", "sac", "crossq"):
         cfg = _search_cfg([f"agent={agent}"])
         assert cfg.hydra.sweeper.study_name == f"{agent}_mariner_line" and cfg.hydra.sweeper.params
@@ -54,6 +60,46 @@ def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
     # 4000 updates at the preset's 500 per iteration, one evaluation at the end on the search's own starts
     assert (trial.train.seed, trial.train.iterations, trial.train.eval_interval, trial.eval.seed) == (101, 8, 8, 7)
     assert not trial.logger.rerun
+
+
+def test_the_time_to_los_objective_is_minimised_in_its_own_study_with_an_evaluation_per_iteration():
+    cfg = _search_cfg(["agent=ddpg", "objective=time_to_los"])
+    assert (cfg.hydra.sweeper.direction, cfg.hydra.sweeper.study_name) == ("minimize", "ddpg_mariner_line_time")
+    typed = to_config(_search_cfg(["agent=ddpg", "objective=time_to_los"], hydra=False))
+    assert typed.search.objective is SearchObjective.time_to_los
+    trial = training_config(typed, seed=100)
+    # 4000 updates at 1000 per iteration, evaluated after each, stopped at the first above LOS
+    assert (trial.train.iterations, trial.train.eval_interval, trial.train.stop_above_los) == (4, 1, True)
+    plain = training_config(to_config(_search_cfg(["agent=ddpg"], hydra=False)), seed=100)
+    assert (plain.train.eval_interval, plain.train.stop_above_los) == (4, False)
+    # a seed's score: its seconds to LOS, or twice its whole training where it never got there
+    final = {"return": 512.5, "beats_los_wall_time_s": 41.5, "wall_time_s": 60.0}
+    assert seed_score(final, SearchObjective.time_to_los) == 41.5
+    assert seed_score(final, SearchObjective.final_return) == 512.5
+    never = final | {"beats_los_wall_time_s": -1.0}
+    assert seed_score(never, SearchObjective.time_to_los) == CENSORED_FACTOR * 60.0 > 60.0
+
+
+def test_a_direction_that_does_not_fit_the_objective_is_refused_naming_both_keys():
+    check_direction(SearchObjective.time_to_los, "minimize")
+    check_direction(SearchObjective.final_return, optuna.study.StudyDirection.MAXIMIZE)
+    with pytest.raises(ValueError, match=r"search.objective=time_to_los .*hydra.sweeper.direction=maximize"):
+        check_direction(SearchObjective.time_to_los, "maximize")
+    with pytest.raises(ValueError, match=r"search.objective=final_return .*got hydra.sweeper.direction=minimize"):
+        check_direction(SearchObjective.final_return, "MINIMIZE")
+    with pytest.raises(ConfigCompositionException, match=r"search.objective=fastest"):
+        _search_cfg(["search.objective=fastest"], hydra=False)
+
+
+def test_a_minimised_study_table_puts_the_lowest_objective_first():
+    study = optuna.create_study(direction="minimize")
+    tau = {"agent.tau": optuna.distributions.UniformDistribution(0, 1)}
+    for value in (50.0, 20.0, 35.0):
+        TolerantImpl._tell(study, study.ask(tau), _returned(value))
+    table = study_table(study)
+    assert "Best: trial 1, objective 20.0" in table and "minimised" in table
+    rows = [line.split("|")[3].strip() for line in table.splitlines() if line.startswith("| ") and "trial" not in line]
+    assert rows == ["20.0", "35.0", "50.0"]
 
 
 @pytest.mark.parametrize(

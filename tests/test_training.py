@@ -295,6 +295,21 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path, monkeypatch):
             assert {**a, "wall_time_s": 0} == {**b, "wall_time_s": 0}, name
 
 
+def test_stop_above_los_ends_the_run_at_its_first_evaluation_above_the_bar(tmp_path, monkeypatch):
+    los_bar = trainer_module._los_bar
+    monkeypatch.setattr(trainer_module, "_los_bar", lambda *args: los_bar(*args) * 0.0 - 1e9)  # any return beats it
+    overrides = [*TINY, "train.iterations=4", "train.eval_interval=2", "train.checkpoint_interval=5"]
+    final = train(compose_cfg([*overrides, "train.stop_above_los=true"]), output_dir=tmp_path / "run")
+    assert final["iteration"] == 2 and 0 <= final["beats_los_wall_time_s"] <= final["wall_time_s"]
+    assert [r["kind"] for r in read_metrics(tmp_path / "run")][-2:] == ["train", "eval"]
+    assert (tmp_path / "run" / "actor" / "actor.pt2").is_file()  # exported, with a checkpoint to go on from
+    assert torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=False)["counters"]["iteration"] == 2
+    resume = [*overrides, f"train.resume={tmp_path / 'run'}"]
+    with pytest.raises(ValueError, match=r"train.stop_above_los=true but the resumed run beat LOS"):
+        train(compose_cfg([*resume, "train.stop_above_los=true"]), output_dir=tmp_path / "again")
+    assert train(compose_cfg(resume), output_dir=tmp_path / "on")["iteration"] == 4  # trains on when asked
+
+
 def test_resume_auto_starts_a_run_without_a_checkpoint(tmp_path, monkeypatch):
     monkeypatch.delenv("SLURM_RESTART_COUNT", raising=False)
     assert resume_source("auto", tmp_path) is None and resume_source(None, tmp_path) is None

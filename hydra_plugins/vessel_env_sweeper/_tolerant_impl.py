@@ -25,7 +25,14 @@ def _tolerated() -> tuple[type[Exception], ...]:
 
 class TolerantImpl(OptunaSweeperImpl):
     def sweep(self, arguments: list[str]) -> None:
-        from vessel_env.study.search import check_search_space, fail_interrupted, parse_search_space, study_table
+        from vessel_env.study.search import (
+            SearchObjective,
+            check_direction,
+            check_search_space,
+            fail_interrupted,
+            parse_search_space,
+            study_table,
+        )
 
         assert self.config is not None and self.launcher is not None
         self._process_searchspace_config()
@@ -34,6 +41,7 @@ class TolerantImpl(OptunaSweeperImpl):
         directions = self._get_directions()
         if len(directions) != 1:
             raise ValueError(f"hydra.sweeper.direction: one objective is searched, got {directions}")
+        check_direction(SearchObjective(self.config.search.objective), directions[0])
         if isinstance(self.storage, str) and self.storage.startswith("sqlite:///"):
             Path(self.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
         study = optuna.create_study(

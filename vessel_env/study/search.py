@@ -1,14 +1,18 @@
 """The learners' hyperparameter search: one Optuna trial is one job of `pipelines/search.py -m`.
 
 A trial trains the configured agent on `search.seeds` (3 seeds, none of the benchmark's 0-4) for
-`search.updates` updates each and returns the mean over seeds of the final evaluation return, on
-evaluation starts drawn with `search.eval_seed` (7, the LOS tuning's seed), never the benchmark's
-and the reproduction's (2018). Hydra's Optuna sweeper (`hydra/sweeper=optuna`, with the sweeper class
+`search.updates` updates each, on evaluation starts drawn with `search.eval_seed` (7, the LOS tuning's
+seed), never the benchmark's and the reproduction's (2018), and scores `search.objective`: the mean
+over seeds of the final evaluation return (`final_return`, maximised), or of the wall seconds, compiling
+included, to the first evaluation above LOS (`time_to_los`, minimised: an evaluation after every
+iteration, each training stopped there; a seed that does not get there within the budget counts as
+twice its whole training's seconds). Hydra's Optuna sweeper (`hydra/sweeper=optuna`, with the sweeper class
 `hydra_plugins.vessel_env_sweeper.TolerantOptunaSweeper`) proposes the settings and keeps the study
 in sqlite, so a search resumes; a trial whose training diverges ends as a failed trial with its
 reason, and the study goes on.
 
-    SearchSettings     the trial's seeds, update budget and evaluation seed (`search.*`)
+    SearchObjective    what a trial scores, and the sweeper direction it needs
+    SearchSettings     the trial's seeds, update budget, evaluation seed and objective (`search.*`)
     SearchConfig       the training config plus `search` (the schema of conf/search.yaml)
     run_trial          a trial: its trainings, its objective; TrialFailed on divergence
     parse_search_space the sweeper's params as Optuna distributions, a refused range naming its key
@@ -21,13 +25,29 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field, fields, replace
+from enum import Enum
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict, read_write
 
-from vessel_env.task.config import _require
+from vessel_env.task.config import _enum, _require
 from vessel_env.training.config import Config, LoggerConfig, to_config, updates_per_iteration
+
+
+class SearchObjective(Enum):
+    final_return = "final_return"  # the mean final evaluation return over the seeds
+    time_to_los = "time_to_los"  # the mean wall seconds to the first evaluation above LOS
+
+    @property
+    def direction(self) -> str:
+        """The Optuna direction (`hydra.sweeper.direction`) this objective is searched in."""
+        return "minimize" if self is SearchObjective.time_to_los else "maximize"
+
+
+# a seed of a time_to_los trial that never beats LOS within the budget counts as this many times its
+# whole training's seconds: worse than any seed that gets there with the same settings
+CENSORED_FACTOR = 2.0
 
 
 @dataclass
@@ -35,8 +55,10 @@ class SearchSettings:
     seeds: list[int] = field(default_factory=lambda: [100, 101, 102])
     updates: int = 4000  # updates per training; the iterations follow from agent.updates_per_frame
     eval_seed: int = 7  # the evaluation starts of a trial (the benchmark and the reproduction use 2018)
+    objective: SearchObjective = SearchObjective.final_return  # conf/objective/ sets it with its direction
 
     def __post_init__(self) -> None:
+        self.objective = _enum("search.objective", SearchObjective, self.objective)
         _require(len(self.seeds) >= 1, "search.seeds", "must list at least one seed", self.seeds)
         _require(len(set(self.seeds)) == len(self.seeds), "search.seeds", "must not repeat a seed", self.seeds)
         _require(self.updates >= 1, "search.updates", "must be >= 1", self.updates)
@@ -52,29 +74,51 @@ class TrialFailed(Exception):
     """A trial that cannot give an objective (a training diverged); the sweeper records its reason."""
 
 
+def check_direction(objective: SearchObjective, direction) -> None:
+    """Refuse a sweeper direction that does not fit the objective, naming both keys."""
+    name = getattr(direction, "name", str(direction)).lower()
+    if name != objective.direction:
+        raise ValueError(
+            f"search.objective={objective.value} is searched with hydra.sweeper.direction={objective.direction}, "
+            f"got hydra.sweeper.direction={name} (objective={objective.value} sets both)"
+        )
+
+
 def training_config(cfg: SearchConfig, seed: int) -> Config:
-    """One training of a trial: the trial's config on `seed`, `search.updates` updates, one evaluation
-    at the end on the search's evaluation starts, no recordings."""
+    """One training of a trial: the trial's config on `seed`, `search.updates` updates on the search's
+    evaluation starts, no recordings; one evaluation at the end (`final_return`), or one after every
+    iteration and a stop at the first above LOS (`time_to_los`)."""
     plain = Config(**{f.name: getattr(cfg, f.name) for f in fields(Config)})
     per_iteration = updates_per_iteration(plain)
     upf = cfg.agent.updates_per_frame
     _require(per_iteration >= 1, "agent.updates_per_frame", "gives no update per iteration", upf)
     iterations = max(1, math.ceil(cfg.search.updates / per_iteration))
+    timed = cfg.search.objective is SearchObjective.time_to_los
     train = replace(
         plain.train,
         seed=seed,
         iterations=iterations,
-        eval_interval=iterations,
+        eval_interval=1 if timed else iterations,
         checkpoint_interval=iterations,
         progress=False,
         resume=None,
+        stop_above_los=timed,
     )
     logger = LoggerConfig(rerun=False, learning_curve=False)
     return replace(plain, train=train, eval=replace(plain.eval, seed=cfg.search.eval_seed), logger=logger)
 
 
+def seed_score(final: dict, objective: SearchObjective) -> float:
+    """One training's part of the objective: its final evaluation return, or its seconds to the first
+    evaluation above LOS (CENSORED_FACTOR times its whole training's where it never got there)."""
+    if objective is SearchObjective.final_return:
+        return float(final["return"])
+    beat = float(final["beats_los_wall_time_s"])
+    return beat if beat >= 0 else CENSORED_FACTOR * float(final["wall_time_s"])
+
+
 def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
-    """Train every seed of the trial; the mean final evaluation return over them. Writes trial.json."""
+    """Train every seed of the trial; the mean of their scores (`seed_score`). Writes trial.json."""
     import torch
 
     from vessel_env.training.trainer import train  # the search module is imported by the sweeper process
@@ -83,7 +127,9 @@ def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
     # the launcher's workers run trial after trial in one process: without this, the compiled graphs
     # of every earlier training pile up until dynamo's recompile limit sends the collection eager
     torch.compiler.reset()
-    returns, record = [], {"seeds": typed.search.seeds, "returns": [], "updates": [], "wall_time_s": []}
+    objective = typed.search.objective
+    scores, record = [], {"seeds": typed.search.seeds, "objective_kind": objective.value, "scores": []}
+    record |= {"returns": [], "updates": [], "wall_time_s": [], "beats_los_wall_time_s": [], "compile_s": []}
     for seed in typed.search.seeds:
         try:
             final = train(training_config(typed, seed), output_dir=out_dir / f"seed{seed}")
@@ -91,11 +137,14 @@ def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
             record["failure"] = f"seed {seed}: {err}"
             (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
             raise TrialFailed(record["failure"]) from err
-        returns.append(final["return"])
+        scores.append(seed_score(final, objective))
+        record["scores"].append(scores[-1])
         for key, value in (("returns", final["return"]), ("updates", final["updates"])):
             record[key].append(value)
-        record["wall_time_s"].append(final["wall_time_s"])
-    record["objective"] = sum(returns) / len(returns)
+        for key in ("wall_time_s", "beats_los_wall_time_s"):
+            record[key].append(final[key])
+        record["compile_s"].append(final["time_split_s"].get("compile", 0.0))
+    record["objective"] = sum(scores) / len(scores)
     (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
     return record["objective"]
 
@@ -155,19 +204,22 @@ _MISSING = object()
 
 def study_table(study) -> str:
     """A study as markdown: its best trial, then every trial (number, state, objective, parameters,
-    failure reason), best first."""
+    failure reason), best first (the highest objective, or the lowest in a minimised study)."""
+    from optuna.study import StudyDirection
     from optuna.trial import TrialState
 
+    sign = -1.0 if study.direction == StudyDirection.MINIMIZE else 1.0
     trials = study.get_trials(deepcopy=False)
     done = [t for t in trials if t.state == TrialState.COMPLETE]
     keys = sorted({k for t in trials for k in t.params})
     lines = [
         f"Study `{study.study_name}`: {len(trials)} trials ({len(done)} complete, "
-        f"{sum(t.state == TrialState.FAIL for t in trials)} failed).",
+        f"{sum(t.state == TrialState.FAIL for t in trials)} failed), objective "
+        f"{'minimised' if sign < 0 else 'maximised'}.",
         "",
     ]
     if done:
-        best = max(done, key=lambda t: t.value)
+        best = max(done, key=lambda t: sign * t.value)
         lines += [
             f"Best: trial {best.number}, objective {best.value:.1f}: "
             + ", ".join(f"`{k}={_fmt(v)}`" for k, v in best.params.items()),
@@ -175,7 +227,7 @@ def study_table(study) -> str:
         ]
     lines += ["| trial | state | objective | " + " | ".join(f"`{k}`" for k in keys) + " | note |"]
     lines += ["|" + "---|" * (len(keys) + 4)]
-    order = sorted(trials, key=lambda t: (t.state != TrialState.COMPLETE, -(t.value or 0.0), t.number))
+    order = sorted(trials, key=lambda t: (t.state != TrialState.COMPLETE, -sign * (t.value or 0.0), t.number))
     for t in order:
         value = f"{t.value:.1f}" if t.value is not None else ""
         note = t.user_attrs.get("failure", "")

@@ -303,6 +303,10 @@ class TrainConfig:
     # another vessel, path or current. Optimisers, replay buffer and counters start afresh; the action
     # bounds are this run's vessel's. The observation layout and network sizes must match.
     init_from: str | None = None
+    # end the run at its first evaluation above the LOS bar, with a checkpoint and the exported actor
+    # (the search's time-to-LOS objective; "train until it beats LOS"); the evaluations decide, so it
+    # stops at an iteration that train.eval_interval divides
+    stop_above_los: bool = False
 
     def __post_init__(self) -> None:
         _require_finite(self, "train")

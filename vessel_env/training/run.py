@@ -431,6 +431,7 @@ RESUME_MAY_CHANGE = (
     "train.progress",
     "train.eval_interval",
     "train.checkpoint_interval",
+    "train.stop_above_los",
     "train.num_threads",
     "train.compile_update",
     "train.device",

@@ -104,6 +104,11 @@ def train(
         progress, clock, metrics = state.progress, state.clock, run.open_metrics(state.metrics)
         if cfg.train.iterations - progress.iteration < 1:
             raise ValueError(f"train.iterations={cfg.train.iterations} but the resumed run is at {progress.iteration}")
+        if cfg.train.stop_above_los and progress.beats_los_wall_time_s >= 0:
+            raise ValueError(
+                f"train.stop_above_los=true but the resumed run beat LOS at {progress.beats_los_wall_time_s:.0f} s "
+                f"(iteration {progress.iteration} or before): set it false to train on"
+            )
         t_start = time.perf_counter() - progress.wall_time_s  # compiling and the LOS bar count as training time
         if cfg.env.compile:
             _compile_env(eval_env, collector, run, clock)
@@ -145,10 +150,15 @@ def train(
                         export_actor(agent.actor, env.action_spec_unbatched, path / "actor_best", extra, fields)
                 if latest_eval["return"] > progress.los_return and progress.beats_los_wall_time_s < 0:
                     progress.beats_los_wall_time_s = progress.wall_time_s
+                    if cfg.train.stop_above_los:
+                        last = True
+                        run.say(f"above LOS at iteration {progress.iteration}: stopping (train.stop_above_los)")
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
                 run.checkpoint(state)
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
-            if run.stop.received is not None and not last:
+            if last:
+                break
+            if run.stop.received is not None:
                 raise TrainingInterrupted(run.stop.received, progress.iteration, run.checkpoint(state))
         with evaluated_weights(agent, cfg.eval.actor):
             export_actor(agent.actor, env.action_spec_unbatched, path / "actor", extra, fields)
