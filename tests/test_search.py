@@ -72,12 +72,12 @@ def test_the_time_to_los_objective_is_minimised_in_its_own_study_with_an_evaluat
     assert (trial.train.iterations, trial.train.eval_interval, trial.train.stop_above_los) == (4, 1, True)
     plain = training_config(to_config(_search_cfg(["agent=ddpg"], hydra=False)), seed=100)
     assert (plain.train.eval_interval, plain.train.stop_above_los) == (4, False)
-    # a seed's score: its seconds to LOS, or twice its whole training where it never got there
-    final = {"return": 512.5, "beats_los_wall_time_s": 41.5, "wall_time_s": 60.0}
-    assert seed_score(final, SearchObjective.time_to_los) == 41.5
+    # a seed's score: its seconds to LOS, or twice its whole training where it never got there, less compiling
+    final = {"return": 512.5, "beats_los_wall_time_s": 41.5, "wall_time_s": 60.0, "time_split_s": {"compile": 10.0}}
+    assert seed_score(final, SearchObjective.time_to_los) == 31.5
     assert seed_score(final, SearchObjective.final_return) == 512.5
     never = final | {"beats_los_wall_time_s": -1.0}
-    assert seed_score(never, SearchObjective.time_to_los) == CENSORED_FACTOR * 60.0 > 60.0
+    assert seed_score(never, SearchObjective.time_to_los) == CENSORED_FACTOR * 50.0 > 50.0
 
 
 def test_a_direction_that_does_not_fit_the_objective_is_refused_naming_both_keys():

@@ -1,5 +1,5 @@
 # @package _global_
-# objective=time_to_los (pipelines/search.py): the mean wall seconds, compiling included, from the start
+# objective=time_to_los (pipelines/search.py): the mean wall seconds, less the compiling, from the start
 # of a training to its first evaluation above LOS (an evaluation after every iteration, the training
 # stopped there), minimised; a seed that never gets there within search.updates counts as twice its
 # whole training's seconds. Its own study, beside the return study of the same agent, vessel and path.

@@ -3,8 +3,8 @@
 A trial trains the configured agent on `search.seeds` (3 seeds, none of the benchmark's 0-4) for
 `search.updates` updates each, on evaluation starts drawn with `search.eval_seed` (7, the LOS tuning's
 seed), never the benchmark's and the reproduction's (2018), and scores `search.objective`: the mean
-over seeds of the final evaluation return (`final_return`, maximised), or of the wall seconds, compiling
-included, to the first evaluation above LOS (`time_to_los`, minimised: an evaluation after every
+over seeds of the final evaluation return (`final_return`, maximised), or of the wall seconds, less
+the compiling, to the first evaluation above LOS (`time_to_los`, minimised: an evaluation after every
 iteration, each training stopped there; a seed that does not get there within the budget counts as
 twice its whole training's seconds). Hydra's Optuna sweeper (`hydra/sweeper=optuna`, with the sweeper class
 `hydra_plugins.vessel_env_sweeper.TolerantOptunaSweeper`) proposes the settings and keeps the study
@@ -110,11 +110,13 @@ def training_config(cfg: SearchConfig, seed: int) -> Config:
 
 def seed_score(final: dict, objective: SearchObjective) -> float:
     """One training's part of the objective: its final evaluation return, or its seconds to the first
-    evaluation above LOS (CENSORED_FACTOR times its whole training's where it never got there)."""
+    evaluation above LOS (CENSORED_FACTOR times its whole training's where it never got there), not
+    counting its compiling: a trial's first training compiles and the next ones reuse its graphs, so
+    the compiling would weigh on the first seed only and vary with the disk cache."""
     if objective is SearchObjective.final_return:
         return float(final["return"])
-    beat = float(final["beats_los_wall_time_s"])
-    return beat if beat >= 0 else CENSORED_FACTOR * float(final["wall_time_s"])
+    beat, compiling = float(final["beats_los_wall_time_s"]), float(final["time_split_s"].get("compile", 0.0))
+    return beat - compiling if beat >= 0 else CENSORED_FACTOR * (float(final["wall_time_s"]) - compiling)
 
 
 def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
