@@ -165,6 +165,20 @@ TINY_SEARCH = [
 ]
 
 
+def test_the_sweep_refuses_a_direction_against_its_objective_before_any_trial(tmp_path):
+    db = tmp_path / "studies.db"
+    cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, "objective=time_to_los"]
+    cmd += [
+        "hydra.sweeper.direction=maximize",
+        f"hydra.sweeper.storage=sqlite:///{db}",
+        f"hydra.sweep.dir={tmp_path}/s",
+    ]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    assert "search.objective=time_to_los is searched with hydra.sweeper.direction=minimize" in done.stderr
+    assert not db.exists() and not (tmp_path / "s").exists()  # no study, no job
+
+
 @pytest.mark.slow
 def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp_path):
     db, sweep = tmp_path / "db" / "studies.db", tmp_path / "sweep"

@@ -142,8 +142,6 @@ def train(
                 with clock("evaluation"), evaluated_weights(agent, cfg.eval.actor):
                     latest_eval = evaluate(agent.actor, eval_env, cfg.eval.seed, progress.iteration, path, on_evaluate)
                 metrics.write({"kind": "eval", **progress.row()} | latest_eval)
-                if cfg.logger.learning_curve:
-                    plot_learning_curve(metrics.rows, path / "learning_curve.png")
                 if latest_eval["return"] > progress.best_return:  # the evaluation fluctuates: keep the best actor
                     progress.best_return, progress.best_iteration = latest_eval["return"], progress.iteration
                     with clock("checkpoints"), evaluated_weights(agent, cfg.eval.actor):
@@ -155,6 +153,8 @@ def train(
                         run.say(f"above LOS at iteration {progress.iteration}: stopping (train.stop_above_los)")
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
                 run.checkpoint(state)
+                if cfg.logger.learning_curve:  # drawn with each checkpoint (~0.3 s), not at every evaluation
+                    plot_learning_curve(metrics.rows, path / "learning_curve.png")
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
             if last:
                 break
