@@ -27,6 +27,8 @@ from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector
 from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
 from vessel_env.training.config import (
+    DDPG_FAST,
+    DDPG_FAST_EXPLORATION_SIGMA,
     DDPG_TUNED,
     DDPG_TUNED_EXPLORATION_SIGMA,
     TD3_EXPLORATION_SIGMA,
@@ -41,20 +43,24 @@ from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
 
 
-def test_ddpg_tuned_is_the_default_ddpg_with_its_searched_settings(tmp_path):
-    """agent=ddpg_tuned: DDPG (the default's loss, networks and penalty) with the searched numbers and
-    OU sigma; the vessel's task still sets gamma; a TD3 key is refused; it trains, exports and resumes
-    through the default path."""
-    cfg = to_config(compose_cfg(["agent=ddpg_tuned"]))
+@pytest.mark.parametrize(
+    ("agent", "preset", "sigma"),
+    [("ddpg_tuned", DDPG_TUNED, DDPG_TUNED_EXPLORATION_SIGMA), ("ddpg_fast", DDPG_FAST, DDPG_FAST_EXPLORATION_SIGMA)],
+)
+def test_a_searched_ddpg_is_the_default_ddpg_with_its_searched_settings(agent, preset, sigma, tmp_path):
+    """agent=ddpg_tuned and agent=ddpg_fast: DDPG (the default's loss, networks and penalty) with the
+    searched numbers and OU sigma; the vessel's task still sets gamma; a TD3 key is refused; it trains,
+    exports and resumes through the default path."""
+    cfg = to_config(compose_cfg([f"agent={agent}"]))
     default = to_config(compose_cfg([])).agent
-    assert type(cfg.agent) is AgentConfig and cfg.exploration.sigma == DDPG_TUNED_EXPLORATION_SIGMA
-    assert {k: getattr(cfg.agent, k) for k in DDPG_TUNED} == DDPG_TUNED
-    assert dataclasses.replace(cfg.agent, **{k: getattr(default, k) for k in DDPG_TUNED}) == default
-    tanker = to_config(compose_cfg(["agent=ddpg_tuned", "vessel=tanker"]))
-    assert tanker.agent.gamma != cfg.agent.gamma and tanker.agent.batch_size == DDPG_TUNED["batch_size"]
+    assert type(cfg.agent) is AgentConfig and cfg.exploration.sigma == sigma
+    assert {k: getattr(cfg.agent, k) for k in preset} == preset
+    assert dataclasses.replace(cfg.agent, **{k: getattr(default, k) for k in preset}) == default
+    tanker = to_config(compose_cfg([f"agent={agent}", "vessel=tanker"]))
+    assert tanker.agent.gamma != cfg.agent.gamma and tanker.agent.batch_size == preset["batch_size"]
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):
-        compose_cfg(["agent=ddpg_tuned", "agent.policy_noise=0.1"])
-    run = [*TINY, "agent=ddpg_tuned", "agent.batch_size=8", "agent.updates_per_frame=0.34"]
+        compose_cfg([f"agent={agent}", "agent.policy_noise=0.1"])
+    run = [*TINY, f"agent={agent}", "agent.batch_size=8", "agent.updates_per_frame=0.34"]
     final = train(compose_cfg(run), output_dir=tmp_path / "run")
     assert final["updates"] == 2 * 4
     assert load_actor(tmp_path / "run" / "actor")(torch.zeros(2, 6)).shape == (2, 1)

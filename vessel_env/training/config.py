@@ -376,6 +376,10 @@ class LoggerConfig:
 # frame and, set beside the agent node, the OU noise's sigma (rad/sqrt(s))
 DDPG_TUNED = dict(actor_lr=1.92e-4, critic_lr=2.81e-3, tau=0.0185, batch_size=256, n_steps=5, updates_per_frame=0.03125)
 DDPG_TUNED_EXPLORATION_SIGMA = 0.144
+# `agent=ddpg_fast`: the best trial of the DDPG time study `ddpg_mariner_line_time` (objective=time_to_los:
+# the fewest seconds to beat LOS; checked the same way), in the same keys
+DDPG_FAST = dict(actor_lr=8.24e-4, critic_lr=6.70e-4, tau=0.0347, batch_size=64, n_steps=3, updates_per_frame=0.0625)
+DDPG_FAST_EXPLORATION_SIGMA = 0.294
 
 
 def paper_agent() -> AgentConfig:
@@ -437,6 +441,8 @@ def register_configs() -> None:
     cs.store(group="agent", name="paper", node=paper_agent())
     ddpg_tuned = {"agent": AgentConfig(**DDPG_TUNED), "exploration": {"sigma": DDPG_TUNED_EXPLORATION_SIGMA}}
     cs.store(group="agent", name="ddpg_tuned", node=ddpg_tuned, package="_global_")
+    ddpg_fast = {"agent": AgentConfig(**DDPG_FAST), "exploration": {"sigma": DDPG_FAST_EXPLORATION_SIGMA}}
+    cs.store(group="agent", name="ddpg_fast", node=ddpg_fast, package="_global_")
     # agent=td3 writes two packages: its agent node and its preset's OU sigma (after `exploration` in the
     # defaults lists, so an exploration option does not reset it; an exploration.sigma override still wins)
     td3 = {"agent": TD3Config(), "exploration": {"sigma": TD3_EXPLORATION_SIGMA}}
