@@ -37,7 +37,7 @@ from vessel_env.training.config import Config, LoggerConfig, to_config, updates_
 
 class SearchObjective(Enum):
     final_return = "final_return"  # the mean final evaluation return over the seeds
-    time_to_los = "time_to_los"  # the mean wall seconds to the first evaluation above LOS
+    time_to_los = "time_to_los"  # the mean wall seconds, less compiling, to the first evaluation above LOS
 
     @property
     def direction(self) -> str:
