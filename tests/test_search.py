@@ -214,6 +214,34 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
     assert "5 trials (4 complete, 1 failed)" in (sweep / "study.md").read_text()
 
 
+@pytest.mark.slow
+def test_a_time_to_los_search_minimises_the_seconds_each_trial_records(tmp_path):
+    """objective=time_to_los end to end: its own minimised study, one training per seed that stops at
+    its first evaluation above LOS, and the trial's value the mean of `seed_score` over what the
+    trainings recorded (at 4 updates no seed gets above LOS: censored at twice its training's seconds)."""
+    db, sweep = tmp_path / "studies.db", tmp_path / "sweep"
+    cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, "objective=time_to_los"]
+    cmd += [f"hydra.sweeper.storage=sqlite:///{db}", f"hydra.sweep.dir={sweep}", "hydra.sweeper.n_trials=2"]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    study = optuna.load_study(study_name="sac_mariner_line_time", storage=f"sqlite:///{db}")
+    assert study.direction == optuna.study.StudyDirection.MINIMIZE
+    trials = study.get_trials()
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2
+    for t in trials:
+        record = json.loads((sweep / str(t.number) / "trial.json").read_text())
+        assert record["objective_kind"] == "time_to_los" and record["seeds"] == [100]
+        final = {
+            "beats_los_wall_time_s": record["beats_los_wall_time_s"][0],
+            "wall_time_s": record["wall_time_s"][0],
+            "time_split_s": {"compile": record["compile_s"][0]},
+        }
+        assert t.value == pytest.approx(seed_score(final, SearchObjective.time_to_los)) and t.value > 0
+        if final["beats_los_wall_time_s"] < 0:
+            assert t.value == pytest.approx(CENSORED_FACTOR * final["wall_time_s"])  # eager: nothing compiled
+    assert "objective minimised" in (sweep / "study.md").read_text()
+
+
 @pytest.mark.parametrize(
     ("agent", "study"),
     [
