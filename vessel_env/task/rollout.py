@@ -5,14 +5,14 @@ LOS, ILOS) runs through `run_episode`, so comparisons are like for like.
 
 On the project's own env (a `ShipPathEnv`, bare or behind its `InitTracker`) `run_episode` steps
 the env itself (`direct_rollout`) and returns what TorchRL's `env.rollout(auto_reset=False,
-break_when_any_done=False)` returns, key for key and bit for bit (tests/test_evaluation.py): the
+break_when_any_done=False)` returns, key for key and bit for bit (tests/test_rollout.py): the
 policy on the whole step output, the env's `_step` (the action check and the compiled control
 step), TorchRL's `step_mdp` rule (next's entries but the reward, and the root's other entries but
 the action, carried on: a policy's integrator state such as LOS's ("los", "y_int")), the partial
 reset of a done ship through TorchRL's `maybe_reset`, and the (ships, steps) stack once, leaf by
-leaf. At 16 ships this costs about a third of TorchRL's rollout, whose per-step spec, transform and
-stacking work is most of an evaluation there (docs/performance.md). Any other env goes through
-`env.rollout`.
+leaf. At 16 ships an episode takes about two thirds of the time of TorchRL's rollout, which adds
+per-step spec, transform and stacking work (docs/performance.md, "Evaluation"). Any other env goes
+through `env.rollout`.
 """
 
 from __future__ import annotations
