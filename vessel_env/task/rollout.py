@@ -22,6 +22,8 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.envs import EnvBase, InitTracker, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from vessel_env.task.env import ShipPathEnv
+
 
 def run_episode(
     env: EnvBase, policy, scenario: TensorDictBase | None = None, seed: int | None = None
@@ -45,8 +47,6 @@ def run_episode(
 def steps_directly(env: EnvBase) -> bool:
     """Whether `direct_rollout` reproduces `env.rollout` for `env`: the project's ship env, bare or
     behind the one InitTracker (on "is_init") the project puts around it."""
-    from vessel_env.task.env import ShipPathEnv  # the env module imports nothing from here
-
     if isinstance(env, TransformedEnv):
         transforms = list(env.transform) if hasattr(env.transform, "__iter__") else [env.transform]
         tracker_only = len(transforms) == 1 and isinstance(transforms[0], InitTracker)
