@@ -49,7 +49,9 @@ sys.path.insert(0, str(ROOT))
 from vessel_env.study.stats import fmt_ci, mean_ci  # noqa: E402
 
 
-def run_one(run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterations: int, extra: list[str]) -> Path:
+def run_one(
+    run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterations: int | None, extra: list[str]
+) -> Path:
     if (run_dir / "final_metrics.json").exists():
         return run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -60,7 +62,7 @@ def run_one(run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterat
         f"vessel={vessel}",
         f"path={path}",
         f"train.seed={seed}",
-        f"train.iterations={iterations}",
+        *([f"train.iterations={iterations}"] if iterations is not None else []),
         "train.eval_interval=1",
         "train.progress=false",
         "logger.rerun=false",
@@ -82,14 +84,17 @@ def read_run(run_dir: Path) -> dict | None:
         return None
     with (run_dir / "metrics.csv").open() as f:
         rows = list(csv.DictReader(f))
-    los = next(float(r["return"]) for r in rows if r["kind"] == "los")
+    final = json.loads((run_dir / "final_metrics.json").read_text())
+    # the run's bar: the strongest LOS on its starts (tuned, the paper's, previewing where observed)
+    los = float(final["los_return"])
+    paper = next((float(r["return"]) for r in rows if r["kind"] == "los_paper"), None)
+    preview = next((float(r["return"]) for r in rows if r["kind"] == "los_preview"), None)
     evals = [
         {"updates": int(r["updates"]), "wall_time_s": float(r["wall_time_s"]), "return": float(r["return"])}
         for r in rows
         if r["kind"] == "eval"
     ]
     beats = next((e for e in evals if e["return"] > los), None)
-    final = json.loads((run_dir / "final_metrics.json").read_text())
     config = OmegaConf.load(run_dir / "config_resolved.yaml")
     return {
         "seed": int(config["train"]["seed"]),
@@ -97,6 +102,9 @@ def read_run(run_dir: Path) -> dict | None:
         "episode_length_s": float(config["env"]["episode_length"]),
         "updates": int(final["updates"]),
         "los": los,
+        "los_tuned": next(float(r["return"]) for r in rows if r["kind"] == "los"),
+        "los_paper": paper,
+        "los_preview": preview,
         "evals": evals,
         "final": evals[-1]["return"],
         "best": max(e["return"] for e in evals),
@@ -120,6 +128,8 @@ def cell_summary(runs: list[dict]) -> dict:
         "final": mean_ci([r["final"] for r in runs]),
         "best": mean_ci([r["best"] for r in runs]),
         "final_above_los": sum(r["final"] > r["los"] for r in runs),
+        "final_below_90pct": sum(r["final"] < 0.9 * r["los"] for r in runs),
+        "worst_over_los": min(r["final"] / r["los"] for r in runs),
         "reached_los": len(reached),
         **to_beat,
         "steady_abs_y_e": mean_ci([r["steady_abs_y_e"] for r in runs]),
@@ -131,10 +141,10 @@ def report_markdown(summary: dict, header: str) -> str:
     lines = [
         header,
         "",
-        "| agent | vessel:path | budget (iterations x episode) | final return | best return | LOS | "
-        "seeds ending above LOS | updates to beat LOS (median / worst) | s to beat LOS (median / worst) | "
-        "settled abs(y_e) (m) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|",
+        "| agent | vessel:path | budget (iterations x episode) | final return | best return | bar (LOS) | "
+        "seeds ending above the bar | lowest final / bar | updates to beat the bar (median / worst) | "
+        "s to beat the bar (median / worst) | settled abs(y_e) (m) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for agent, cells in summary.items():
         for cell, s in cells.items():
@@ -145,9 +155,15 @@ def report_markdown(summary: dict, header: str) -> str:
             lines.append(
                 f"| {agent} | {cell} | {s['budget']} | {fmt_ci(s['final'], 1)} | {fmt_ci(s['best'], 1)} | "
                 f"{s['los']:.1f} | "
-                f"{s['final_above_los']} of {s['seeds']} | {upd} | {sec} | {fmt_ci(s['steady_abs_y_e'], 2)} |"
+                f"{s['final_above_los']} of {s['seeds']} | {_worst(s)} | {upd} | {sec} | "
+                f"{fmt_ci(s['steady_abs_y_e'], 2)} |"
             )
     return "\n".join(lines) + "\n"
+
+
+def _worst(s: dict) -> str:
+    """The lowest seed's final return over the bar (reports from before it was recorded: blank)."""
+    return f"{s['worst_over_los']:.3f}" if "worst_over_los" in s else ""
 
 
 def plot_curves(results: dict, out: Path) -> None:
@@ -176,7 +192,7 @@ def plot_curves(results: dict, out: Path) -> None:
             ax.fill_between(updates, returns.min(0), returns.max(0), color=line.get_color(), alpha=0.15)
             los = runs[0]["los"]
         if los is not None:
-            ax.axhline(los, color="k", ls="--", lw=1, label="LOS, tuned")
+            ax.axhline(los, color="k", ls="--", lw=1, label="bar: the strongest LOS")
         ax.set(title=cell, xlabel="updates", ylabel="evaluation return per ship")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)  # per panel: the seed counts differ while a benchmark is under way
@@ -200,7 +216,9 @@ def main() -> None:
     parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     parser.add_argument("--paths", nargs="+", default=["line", "curved"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    parser.add_argument("--iterations", type=int, default=10)
+    parser.add_argument(
+        "--iterations", type=int, default=None, help="the budget of every vessel (default: each vessel's task's own)"
+    )
     parser.add_argument(
         "--vessel-iterations", nargs="+", default=[], metavar="VESSEL=N", help="a vessel's own budget, in iterations"
     )

@@ -1,4 +1,4 @@
-"""Train the paper's DDPG agent on the batched Mariner env.
+"""Train a DDPG agent (the default: the paper's DDPG with searched settings) on the batched ship env.
 
 python pipelines/train.py                                   # defaults (conf/config.yaml)
 python pipelines/train.py reward=gaussian current=random    # switch config groups
@@ -21,7 +21,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from vessel_env.study.recording import evaluation_recorder
-from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.config import check_removed_choices, register_configs, to_config
 from vessel_env.training.run import TrainingInterrupted
 from vessel_env.training.trainer import train
 
@@ -31,6 +31,7 @@ register_configs()
 @hydra.main(config_path="../conf", config_name="config", version_base="1.3")
 def main(cfg: DictConfig) -> float:
     try:
+        check_removed_choices(HydraConfig.get().runtime.choices)
         checked = to_config(cfg)  # every value checked before anything is written
     except (ValueError, KeyError, TypeError):
         _remove_if_untouched(Path(HydraConfig.get().runtime.output_dir))

@@ -35,6 +35,9 @@ class TolerantImpl(OptunaSweeperImpl):
         )
 
         assert self.config is not None and self.launcher is not None
+        from vessel_env.training.config import check_removed_choices
+
+        check_removed_choices(self.config.hydra.runtime.get("choices"))
         self._process_searchspace_config()
         distributions, fixed = parse_search_space([*self._parse_sweeper_params_config(), *arguments])
         check_search_space(distributions, self.config)

@@ -276,17 +276,24 @@ class Study(StrEnum):
 PENALTY = EvaluateConfig.rudder_penalty  # c of the penalised variants (deg/s squared per step)
 
 
+# the DDPG and budget the committed reproduction (docs/reproduction/) was trained with: the paper's
+# DDPG with 10-step targets, the pre-tanh penalty and 1/16 update per frame, 20 iterations. Named, so
+# that the committed numbers keep their meaning while the default agent and budget move on
+REPRODUCTION_AGENT = ["agent=paper_nstep", "train.iterations=20"]
+
+
 def main_variants() -> dict[str, list[str]]:
-    """The trainings of `study=main`: Table 1's four reward variants, the current-trained policy,
-    and the paper's DDPG as printed (agent=paper: 1-step targets, no pre-tanh penalty, one update per
-    environment step, on one ship; 80 episodes = 80k frames and updates, ~6 min of a core)."""
+    """The trainings of `study=main`: Table 1's four reward variants and the current-trained policy
+    (REPRODUCTION_AGENT), and the paper's DDPG as printed (agent=paper: 1-step targets, no pre-tanh
+    penalty, one update per environment step, on one ship; 80 episodes = 80k frames and updates, ~6 min
+    of a core)."""
     penalty = f"reward.c_delta_dot={PENALTY}"
     return {
-        "boundary": ["reward=boundary"],
-        "boundary_rudder": ["reward=boundary", penalty],
-        "gaussian": ["reward=gaussian"],
-        "gaussian_rudder": ["reward=gaussian", penalty],
-        "gaussian_current": ["reward=gaussian", "current=random"],
+        "boundary": [*REPRODUCTION_AGENT, "reward=boundary"],
+        "boundary_rudder": [*REPRODUCTION_AGENT, "reward=boundary", penalty],
+        "gaussian": [*REPRODUCTION_AGENT, "reward=gaussian"],
+        "gaussian_rudder": [*REPRODUCTION_AGENT, "reward=gaussian", penalty],
+        "gaussian_current": [*REPRODUCTION_AGENT, "reward=gaussian", "current=random"],
         "paper_ddpg": ["reward=boundary", "agent=paper", "env.num_envs=1", "train.iterations=80"],
     }
 
@@ -308,11 +315,14 @@ def rudder_variants() -> dict[str, list[str]]:
         suffix, extra = ("_observed", ["env.observe_rudder=true"]) if observed else ("", [])
         for c in RUDDER_PENALTIES:
             name = "boundary" if c == 0 else "boundary_rudder" if c == PENALTY else f"boundary_c{c:g}"
-            variants[name + suffix] = ["reward=boundary", *([f"reward.c_delta_dot={c:g}"] if c else []), *extra]
-        variants["boundary_nopretanh" + suffix] = ["reward=boundary", "agent.preactivation_penalty=0", *extra]
+            c_override = [f"reward.c_delta_dot={c:g}"] if c else []
+            variants[name + suffix] = [*REPRODUCTION_AGENT, "reward=boundary", *c_override, *extra]
+        nopretanh = [*REPRODUCTION_AGENT, "reward=boundary", "agent.preactivation_penalty=0", *extra]
+        variants["boundary_nopretanh" + suffix] = nopretanh
     command = ["reward.rudder_rate_on=command", "env.observe_previous_action=true"]
     for c in RUDDER_PENALTIES:
         variants[f"boundary_c{c:g}_command"] = [
+            *REPRODUCTION_AGENT,
             "reward=boundary",
             *([f"reward.c_delta_dot={c:g}"] if c else []),
             *command,

@@ -382,6 +382,10 @@ class VesselTask:
     corridor at least 1.59x the worst start's peak |y_e|, the Mariner's margin. The measurement:
     `python -m vessel_env.study.recovery`, docs/vessels/task.md.
 
+    `iterations` is the training budget (`train.iterations`, which `vessel=<name>` sets), in iterations
+    of one episode per ship: the default DDPG beats LOS after 2-8 of them on every 1000 s task and
+    after 3-7 on the tanker's lines (docs/learners/benchmark.md), so 12 leaves it room to settle.
+
     `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
     for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
     Mariner's T. A vessel with a longer T gets the same horizon in its own T (the tanker's 0.9957, about
@@ -394,10 +398,11 @@ class VesselTask:
     corridor: float  # m
     episode_length: float  # s
     gamma: float = 0.99  # discount per control step: agent.gamma
+    iterations: int = 12  # the training budget: train.iterations
 
     def env_values(self) -> dict[str, float]:
         """The `env.*` keys of the task."""
-        return {k: v for k, v in asdict(self).items() if k != "gamma"}
+        return {k: v for k, v in asdict(self).items() if k not in ("gamma", "iterations")}
 
 
 MARINER_GAMMA = 0.99  # the paper's discount (Martinsen & Lekkas 2018), agent.gamma's default

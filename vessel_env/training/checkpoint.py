@@ -9,6 +9,7 @@ from pathlib import Path
 
 import torch
 from torch import nn
+from torchrl.modules import ProbabilisticActor
 
 from vessel_env.task.env import (
     NEXT_CURVATURE_OBSERVATION,
@@ -21,6 +22,7 @@ from vessel_env.task.env import (
 )
 from vessel_env.training.builders import actor_backbone, observation_size
 from vessel_env.training.config import saved_agent_schema
+from vessel_env.training.overrides import tanh_module_map, tanh_normal_map
 
 
 def save_atomic(state: dict, path: Path) -> Path:
@@ -98,19 +100,20 @@ INPUT_UNITS = ("m", "m/s", "rad, wrapped to (-pi, pi]", "rad/s", "m/s (surge per
 
 
 class BoundedPolicy(nn.Module):
-    """The actor as a plain module: raw observation (..., 6 or 7) -> rudder command (..., 1) in rad (a
-    stochastic actor's deterministic action: the bound map of tanh of its Gaussian's mean)."""
+    """The actor as a plain module: raw observation (..., 6 or 7) -> rudder command (..., 1) in rad,
+    through the training actor's own bound map, so that both give the same bits: TorchRL's TanhModule
+    for a deterministic actor (DDPG, TD3), its TanhNormal's deterministic sample (the bound map of tanh
+    of the Gaussian's mean) for a stochastic one (SAC, CrossQ)."""
 
-    def __init__(self, backbone: nn.Module, low: torch.Tensor, high: torch.Tensor) -> None:
+    def __init__(self, backbone: nn.Module, low: torch.Tensor, high: torch.Tensor, stochastic: bool) -> None:
         super().__init__()
         self.backbone = backbone
+        self.bound_map = tanh_normal_map if stochastic else tanh_module_map
         self.register_buffer("low", low.detach().clone().reshape(-1)[:1])
         self.register_buffer("high", high.detach().clone().reshape(-1)[:1])
 
     def forward(self, observation: torch.Tensor) -> torch.Tensor:
-        # the same map as torchrl's TanhModule: tanh onto [low, high]
-        mid, half = (self.high + self.low) / 2, (self.high - self.low) / 2
-        return mid + half * torch.tanh(self.backbone(observation))
+        return self.bound_map(self.backbone(observation), self.low, self.high)
 
 
 ACTOR_FILE = "actor.pt2"  # a torch.export program (older versions exported a TorchScript actor.pt, still read)
@@ -143,7 +146,8 @@ def export_actor(
         raise ValueError(f"the actor reads {n_obs} observation entries, but {len(fields)} are named: {fields}")
     names = list(fields)
     units = list(INPUT_UNITS) + [EXTRA_UNITS[name] for name in names[len(INPUT_UNITS) :]]
-    policy = BoundedPolicy(backbone, action_spec.space.low, action_spec.space.high).to("cpu").eval()
+    low, high = action_spec.space.low, action_spec.space.high
+    policy = BoundedPolicy(backbone, low, high, stochastic=isinstance(actor, ProbabilisticActor)).to("cpu").eval()
     program = torch.export.export(policy, (torch.zeros(2, n_obs),), dynamic_shapes=({0: torch.export.Dim("batch")},))
     torch.export.save(program, out_dir / ACTOR_FILE)
     conventions = {

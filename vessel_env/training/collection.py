@@ -36,7 +36,7 @@ from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.task.env import ShipPathEnv
-from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map
+from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map, tanh_normal_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
 COLLECTED_KEYS = (
@@ -110,10 +110,7 @@ def _sample(
     """A stochastic actor's sample with TorchRL's TanhNormal formulas (`_explore`'s signature; the OU
     arguments are unused): loc + scale * gaussian, then its safe tanh, then the affine map onto the bounds."""
     loc, scale = net(observation)
-    squashed = torch.tanh(loc + scale * gaussian)
-    lim = 1.0 - torch.finfo(squashed.dtype).resolution  # SafeTanhTransform's clamp
-    action = (high + low) / 2 + (high - low) / 2 * squashed.clamp(-lim, lim)
-    return action, gaussian, noise_steps + 1
+    return tanh_normal_map(loc + scale * gaussian, low, high), gaussian, noise_steps + 1
 
 
 class FusedCollector:

@@ -2,9 +2,11 @@
 
 The task's own groups (env, reward, current, sse) come from `vessel_env.task.config`; this module adds
 the agent, exploration, training, evaluation and logging groups and registers every group's
-options, so `conf/config.yaml` only picks defaults. The defaults are the paper's (Martinsen &
-Lekkas 2018, §4): actor and critic 400-300 ReLU, Adam lr 1e-4 / 1e-3, tau = 1e-3, gamma = 0.99,
-batch 64, Ornstein-Uhlenbeck exploration.
+options, so `conf/config.yaml` only picks defaults. The default agent, `agent=ddpg`, is the paper's
+DDPG (Martinsen & Lekkas 2018, §4: actor and critic 400-300 ReLU, gamma = 0.99, batch 64, Ornstein-Uhlenbeck
+exploration) with searched learning rates, tau, n-step targets and OU sigma; `agent=paper` is the paper's
+as printed (Adam lr 1e-4 / 1e-3, tau = 1e-3). What a task needs (its discount, budget and observation)
+comes with `vessel=` and `path=` (`VESSEL_TASKS`, `curved_path`).
 """
 
 from __future__ import annotations
@@ -51,19 +53,26 @@ SEARCHED_TARGET_ENTROPY = -1.0 - math.log(mariner.DELTA_MAX)
 
 @dataclass
 class AgentConfig:
-    """DDPG networks and optimisation."""
+    """DDPG networks and optimisation: `agent=ddpg`, the default. The paper's networks (actor and critic
+    400-300 ReLU), discount and batch (Martinsen & Lekkas 2018, §4), with the learning rates, tau,
+    n-step targets and update rate of the best trial of the DDPG time study `ddpg_mariner_line_time`
+    (objective=time_to_los, docs/learners/, 3 significant digits; tests/test_search.py checks them against
+    docs/learners/studies.db) and, set beside the agent node, its OU sigma (DDPG_EXPLORATION_SIGMA).
+    `agent=paper` is the paper's DDPG as printed."""
 
     actor_hidden: list[int] = field(default_factory=lambda: [400, 300])
     critic_hidden: list[int] = field(default_factory=lambda: [400, 300])  # action enters at the 2nd layer
-    actor_lr: float = 1e-4
-    critic_lr: float = 1e-3
-    tau: float | None = 1e-3  # soft target update rate (None only for agent=crossq, which has no targets)
+    actor_lr: float = 8.24e-4  # the paper's: 1e-4
+    critic_lr: float = 6.70e-4  # the paper's: 1e-3
+    # soft target update rate (None only for agent=crossq, which has no targets); the paper's 1e-3
+    # averages the last ~1000 updates, this the last ~30
+    tau: float | None = 0.0347
     gamma: float = MARINER_GAMMA  # discount per control step (the paper's; vessel=tanker sets its own)
     batch_size: int = 64
-    # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With tau = 1e-3
-    # the target network moves ~1/1000 per update, so a 1-step value needs ~10^5 updates to see the
-    # reward 50-100 steps ahead; 10 steps per backup brings it within ~10^4 (docs/reproduction.md)
-    n_steps: int = 10
+    # n-step TD targets (TorchRL MultiStep); 1 is the paper's one-step DDPG target. With a slow target
+    # network (the paper's tau = 1e-3, ~1/1000 per update) a 1-step value needs ~10^5 updates to see the
+    # reward 50-100 steps ahead; n steps per backup shorten that n-fold (docs/reproduction.md)
+    n_steps: int = 3
     # weight of mean(pre-tanh actor output^2) added to the actor's objective; 0 is the paper's DDPG.
     # Without it, Adam drives the bounded actor into tanh saturation (hard-over rudder) within ~2000
     # updates whenever dQ/da keeps one sign early in training; 0.01 keeps it out of saturation
@@ -73,8 +82,8 @@ class AgentConfig:
     observation_scale: list[float] = field(default_factory=lambda: [50.0, 5.0, 1.0, 0.01, 1.0, 1.0])
     # DDPG updates per collected frame. The paper updates once per environment step (1.0); the
     # default run does 1000 updates after each 16-ship episode (16,000 frames), 1/16: at 1.0 the
-    # default run's frames would cost 16x the updates (~21 min instead of ~2.5), and per update the
-    # two learn about as fast (docs/training.md; agent=paper is the paper's setting)
+    # default run's frames would cost 16x the updates, and per update the two learn about as fast
+    # (docs/training.md; agent=paper is the paper's setting)
     updates_per_frame: float = 0.0625
 
     def __post_init__(self) -> None:
@@ -279,7 +288,7 @@ class TrainConfig:
 
     device: str = "cpu"
     seed: int = 0
-    iterations: int = 20
+    iterations: int = 12  # the Mariner's task's budget; vessel=<name> sets its own (VESSEL_TASKS)
     buffer_size: int = 1_000_000
     eval_interval: int = 5  # iterations between evaluations (and one at the end)
     checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
@@ -370,22 +379,41 @@ class LoggerConfig:
         _require(self.hull_every >= 1, "logger.hull_every", "must be >= 1", self.hull_every)
 
 
-# `agent=ddpg_tuned`: the best trial of the DDPG search `ddpg_mariner_line` (docs/learners/, 3 significant
-# digits; tests/test_search.py checks it against docs/learners/studies.db): the default DDPG's algorithm,
-# networks and pre-tanh penalty with the searched learning rates, tau, batch, n-step targets, updates per
-# frame and, set beside the agent node, the OU noise's sigma (rad/sqrt(s))
-DDPG_TUNED = dict(actor_lr=1.92e-4, critic_lr=2.81e-3, tau=0.0185, batch_size=256, n_steps=5, updates_per_frame=0.03125)
-DDPG_TUNED_EXPLORATION_SIGMA = 0.144
-# `agent=ddpg_fast`: the best trial of the DDPG time study `ddpg_mariner_line_time` (objective=time_to_los:
-# the fewest seconds to beat LOS; checked the same way), in the same keys
-DDPG_FAST = dict(actor_lr=8.24e-4, critic_lr=6.70e-4, tau=0.0347, batch_size=64, n_steps=3, updates_per_frame=0.0625)
-DDPG_FAST_EXPLORATION_SIGMA = 0.294
+# the OU noise's sigma (rad/sqrt(s)) of agent=ddpg: its time study's best trial, which set it with the
+# agent's keys (agent=ddpg sets exploration.sigma beside the agent node; exploration.* overrides win)
+DDPG_EXPLORATION_SIGMA = 0.294
+
+# the paper's DDPG learning rates and target update rate (Martinsen & Lekkas 2018, §4)
+PAPER_RATES = dict(actor_lr=1e-4, critic_lr=1e-3, tau=1e-3)
 
 
 def paper_agent() -> AgentConfig:
-    """`agent=paper`: the DDPG of the paper as printed: 1-step TD targets, no pre-tanh penalty, one
-    update per environment step (networks, learning rates, tau, gamma and batch as the default)."""
-    return AgentConfig(n_steps=1, preactivation_penalty=0.0, updates_per_frame=1.0)
+    """`agent=paper`: the DDPG of the paper as printed: its learning rates and tau, 1-step TD targets,
+    no pre-tanh penalty, one update per environment step (networks, gamma and batch as the default)."""
+    return AgentConfig(**PAPER_RATES, n_steps=1, preactivation_penalty=0.0, updates_per_frame=1.0)
+
+
+def paper_nstep_agent() -> AgentConfig:
+    """`agent=paper_nstep`: the paper's DDPG (its learning rates and tau) with 10-step TD targets, the
+    pre-tanh penalty and 1/16 update per frame; the committed reproduction (Table 1, the claims) was
+    trained with it (pipelines/reproduce.py names it), and it was the default before agent=ddpg took the
+    time study's settings."""
+    return AgentConfig(**PAPER_RATES, n_steps=10, preactivation_penalty=0.01, updates_per_frame=0.0625)
+
+
+# agent presets that were removed, with what replaced them: a config naming one is refused with this
+# (`check_removed_choices`); runs saved with them keep their values (config_resolved.yaml) and still load
+REMOVED_AGENTS = {
+    "ddpg_fast": "agent=ddpg, whose settings it was (the time study's best trial)",
+    "ddpg_tuned": "agent=ddpg (the time study's settings, above LOS on more seeds sooner; docs/learners.md)",
+}
+
+
+def check_removed_choices(choices: Any) -> None:
+    """Refuse a config group option that was removed (Hydra's `runtime.choices`), naming its successor."""
+    agent = (choices or {}).get("agent")
+    if agent in REMOVED_AGENTS:
+        raise ValueError(f"agent={agent} was removed: use {REMOVED_AGENTS[agent]} (CHANGELOG.md)")
 
 
 @dataclass
@@ -423,26 +451,36 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
-    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length and
-    # the learner's discount: VESSEL_TASKS), so these options write three packages; they come after
-    # `agent` in the defaults lists (conf/config.yaml), and `env.*` / `agent.*` overrides after them
+    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length, the
+    # learner's discount and the budget: VESSEL_TASKS), so these options write four packages; they come
+    # after `agent` and `train` in the defaults lists (conf/config.yaml), and overrides after them
     for name in VesselName:
         task = VESSEL_TASKS[name.value]
-        node = {"vessel": VesselConfig(name=name), "env": task.env_values(), "agent": {"gamma": task.gamma}}
+        node = {
+            "vessel": VesselConfig(name=name),
+            "env": task.env_values(),
+            "agent": {"gamma": task.gamma},
+            "train": {"iterations": task.iterations},
+        }
         cs.store(group="vessel", name=name.value, node=node, package="_global_")
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
-    cs.store(group="path", name="line", node=PathConfig(), package="env.path")
-    cs.store(group="path", name="curved", node=curved_path(), package="env.path")
+    # with the path ahead observed (env.observe_path_preview: a ship that turns onto an arc more slowly
+    # than it comes, the tanker, cannot follow it unseen; the bar is then the previewing LOS as well)
+    cs.store(group="path", name="line", node={"env": {"path": PathConfig()}}, package="_global_")
+    curved = {"env": {"path": curved_path(), "observe_path_preview": True}}
+    cs.store(group="path", name="curved", node=curved, package="_global_")
     cs.store(group="guidance", name="tuned", node=GuidanceConfig(kind=GuidanceKind.tuned))
     cs.store(group="guidance", name="paper", node=GuidanceConfig(kind=GuidanceKind.paper))
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
-    cs.store(group="agent", name="ddpg", node=AgentConfig)
+    # agent=ddpg writes two packages: its agent node and its OU sigma (after `exploration` in the defaults
+    # lists, so an exploration option does not reset it; an exploration.sigma override still wins)
+    ddpg = {"agent": AgentConfig(), "exploration": {"sigma": DDPG_EXPLORATION_SIGMA}}
+    cs.store(group="agent", name="ddpg", node=ddpg, package="_global_")
     cs.store(group="agent", name="paper", node=paper_agent())
-    ddpg_tuned = {"agent": AgentConfig(**DDPG_TUNED), "exploration": {"sigma": DDPG_TUNED_EXPLORATION_SIGMA}}
-    cs.store(group="agent", name="ddpg_tuned", node=ddpg_tuned, package="_global_")
-    ddpg_fast = {"agent": AgentConfig(**DDPG_FAST), "exploration": {"sigma": DDPG_FAST_EXPLORATION_SIGMA}}
-    cs.store(group="agent", name="ddpg_fast", node=ddpg_fast, package="_global_")
+    cs.store(group="agent", name="paper_nstep", node=paper_nstep_agent())
+    for removed in REMOVED_AGENTS:  # composes, so that check_removed_choices can name the successor
+        cs.store(group="agent", name=removed, node=ddpg, package="_global_")
     # agent=td3 writes two packages: its agent node and its preset's OU sigma (after `exploration` in the
     # defaults lists, so an exploration option does not reset it; an exploration.sigma override still wins)
     td3 = {"agent": TD3Config(), "exploration": {"sigma": TD3_EXPLORATION_SIGMA}}

@@ -2,7 +2,8 @@
 
     CompiledReLU        nn.ReLU whose backward Inductor compiles without boolean masks (compiled update)
     AnnealedOU          TorchRL's OU exploration, its `step(frames)` annealing in closed form
-    tanh_module_map, ou_noise    TanhModule's and the OU process's formulas on plain tensors, for the
+    tanh_module_map, tanh_normal_map, ou_noise
+                        TanhModule's, TanhNormal's and the OU process's formulas on plain tensors, for the
                         fused collection step (`vessel_env.training.collection`)
     FusedSoftUpdate     TorchRL's SoftUpdate, as one foreach lerp
     PenalisedDDPGLoss   TorchRL's DDPGLoss, plus a pre-tanh penalty read off its actor forward
@@ -77,9 +78,17 @@ class AnnealedOU(OrnsteinUhlenbeckProcessModule):
         self.eps.data.copy_(torch.maximum(self.eps_end, self.eps - frames * decrement))
 
 
-def tanh_module_map(x: Tensor, low: float, high: float) -> Tensor:
+def tanh_module_map(x: Tensor, low: float | Tensor, high: float | Tensor) -> Tensor:
     """TorchRL's TanhModule on a plain tensor (its `clamp=False` default): tanh onto [low, high]."""
     return low + (high - low) * (x.tanh() + 1) / 2
+
+
+def tanh_normal_map(x: Tensor, low: float | Tensor, high: float | Tensor) -> Tensor:
+    """TorchRL's TanhNormal transforms on a plain tensor: its safe tanh (clamped inside (-1, 1) by the
+    dtype's resolution), then the affine map onto [low, high]."""
+    squashed = x.tanh()
+    lim = 1.0 - torch.finfo(squashed.dtype).resolution  # SafeTanhTransform's clamp
+    return (high + low) / 2 + (high - low) / 2 * squashed.clamp(-lim, lim)
 
 
 def ou_noise(prev_noise: Tensor, steps: Tensor, gaussian: Tensor, ou: OUConstants) -> Tensor:

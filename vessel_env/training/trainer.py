@@ -192,10 +192,11 @@ def _compile_update(agent, buffer, buffer_rng: torch.Generator, cfg: Config, run
 
 
 def _los_bar(cfg: Config, eval_env, run: RunDirectory, metrics, progress) -> float:
-    """LOS guidance (`cfg.guidance`) on the evaluation scenarios, logged as the "los" row: the return
-    to beat; with tuned guidance the paper's LOS (3 ship lengths) beside it as the "los_paper" row; on a
-    curved path whose preview the agent observes, the previewing LOS (the same information) as the
-    "los_preview" row."""
+    """The bar to beat: the strongest LOS the project has for the run's task on the evaluation
+    scenarios. LOS guidance (`cfg.guidance`) is logged as the "los" row; with tuned guidance the
+    paper's LOS (3 ship lengths) beside it as the "los_paper" row; on a curved path whose preview the
+    agent observes, the previewing LOS (the same information) as the "los_preview" row. Returns the
+    highest of them (on the tanker's starts the paper's LOS scores above the tuned one)."""
     run.say("LOS on the evaluation scenarios (the bar to clear) ...")
     vessel, path = cfg.vessel.name.value, path_key(cfg.env.path)
     bars = {"los": (cfg.guidance, "los")}
@@ -210,7 +211,7 @@ def _los_bar(cfg: Config, eval_env, run: RunDirectory, metrics, progress) -> flo
         run.say(f"  {guidance.label(controller)} return {result['return']:.1f} per ship")
         metrics.write({"kind": kind, **progress.row()} | result)
         returns[kind] = result["return"]
-    return returns["los"]
+    return max(returns.values())
 
 
 def _set_up_torch(cfg: Config) -> None:
