@@ -30,8 +30,8 @@ preset's sigma; SB3 has no pre-tanh penalty, ours keeps its preset's. SAC: its t
 batch, gamma, 10-step targets, the initial entropy temperature, its alpha lr and its target entropy
 on the action normalised to [-1, 1]. SB3 again does one gradient step per environment step, ours its
 preset's 1 per 32 frames. The rows are labelled sb3-td3 / ours-td3 and sb3-sac / ours-sac. `--ours-agent`
-races another preset of ours against the same SB3 learner (`--algo ddpg --ours-agent ddpg_tuned`: SB3's
-DDPG with the paper's settings against our searched DDPG preset; rows ours-ddpg_tuned). Every
+races another preset of ours against the same SB3 learner (`--algo ddpg --ours-agent paper_nstep`: SB3's
+DDPG with the paper's settings against our former default; rows ours-paper_nstep). Every
 result in `--out` is tabled, so the races run into one directory give every ratio: each row of ours
 against SB3's DDPG and, where present, against SB3 running the same algorithm.
 
@@ -268,7 +268,7 @@ def main() -> None:
     )
     parser.add_argument("--algo", choices=ALGOS, default="ddpg", help="the algorithm both sides run")
     parser.add_argument(
-        "--ours-agent", default=None, help="ours' agent preset (default: --algo), e.g. ddpg_tuned against SB3's DDPG"
+        "--ours-agent", default=None, help="ours' agent preset (default: --algo), e.g. paper_nstep against SB3's DDPG"
     )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     parser.add_argument("--sb3-train-freq", type=int, default=1, help="SB3 env steps per gradient step")

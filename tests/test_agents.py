@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import signal
+import subprocess
+import sys
 import warnings
 
 import pytest
@@ -13,7 +15,7 @@ import yaml
 from hydra.errors import ConfigCompositionException
 from interrupting import signal_at
 from tensordict import TensorDict
-from test_training import TINY, compose_cfg, read_metrics
+from test_training import ROOT, TINY, compose_cfg, read_metrics
 from torchrl.collectors import Collector
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives import CrossQLoss, SACLoss, TD3Loss
@@ -27,45 +29,68 @@ from vessel_env.training.builders import REPLAY_KEYS, make_agent, make_collector
 from vessel_env.training.checkpoint import export_actor, load_actor, load_checkpoint
 from vessel_env.training.collection import COLLECTED_KEYS
 from vessel_env.training.config import (
-    DDPG_FAST,
-    DDPG_FAST_EXPLORATION_SIGMA,
-    DDPG_TUNED,
-    DDPG_TUNED_EXPLORATION_SIGMA,
+    DDPG_EXPLORATION_SIGMA,
+    PAPER_RATES,
+    REMOVED_AGENTS,
     TD3_EXPLORATION_SIGMA,
     AgentConfig,
     CrossQConfig,
+    ExplorationConfig,
     ExplorationKind,
     SACConfig,
     TD3Config,
+    check_removed_choices,
     to_config,
 )
 from vessel_env.training.run import Progress, TrainingInterrupted, run_config
 from vessel_env.training.trainer import train
 
 
-@pytest.mark.parametrize(
-    ("agent", "preset", "sigma"),
-    [("ddpg_tuned", DDPG_TUNED, DDPG_TUNED_EXPLORATION_SIGMA), ("ddpg_fast", DDPG_FAST, DDPG_FAST_EXPLORATION_SIGMA)],
-)
-def test_a_searched_ddpg_is_the_default_ddpg_with_its_searched_settings(agent, preset, sigma, tmp_path):
-    """agent=ddpg_tuned and agent=ddpg_fast: DDPG (the default's loss, networks and penalty) with the
-    searched numbers and OU sigma; the vessel's task still sets gamma; a TD3 key is refused; it trains,
-    exports and resumes through the default path."""
-    cfg = to_config(compose_cfg([f"agent={agent}"]))
-    default = to_config(compose_cfg([])).agent
-    assert type(cfg.agent) is AgentConfig and cfg.exploration.sigma == sigma
-    assert {k: getattr(cfg.agent, k) for k in preset} == preset
-    assert dataclasses.replace(cfg.agent, **{k: getattr(default, k) for k in preset}) == default
-    tanker = to_config(compose_cfg([f"agent={agent}", "vessel=tanker"]))
-    assert tanker.agent.gamma != cfg.agent.gamma and tanker.agent.batch_size == preset["batch_size"]
+def test_the_default_ddpg_is_the_time_studys_and_the_paper_presets_keep_the_papers_rates(tmp_path):
+    """agent=ddpg (the default): the paper's networks, batch and discount with the time study's rates,
+    tau, n-step targets and OU sigma (set beside the agent node); agent=paper and agent=paper_nstep keep
+    the paper's rates and tau; the vessel's task still sets gamma; a TD3 key is refused; it trains,
+    exports and resumes."""
+    cfg = to_config(compose_cfg(["agent=ddpg"]))
+    assert cfg == to_config(compose_cfg([]))
+    assert type(cfg.agent) is AgentConfig and cfg.agent == AgentConfig()
+    assert cfg.exploration.sigma == DDPG_EXPLORATION_SIGMA != ExplorationConfig().sigma
+    assert (cfg.agent.actor_hidden, cfg.agent.critic_hidden, cfg.agent.batch_size) == ([400, 300], [400, 300], 64)
+    assert (cfg.agent.n_steps, cfg.agent.preactivation_penalty, cfg.agent.updates_per_frame) == (3, 0.01, 0.0625)
+    paper, nstep = (to_config(compose_cfg([f"agent={name}"])) for name in ("paper", "paper_nstep"))
+    for preset in (paper, nstep):
+        assert {k: getattr(preset.agent, k) for k in PAPER_RATES} == PAPER_RATES
+        assert preset.exploration.sigma == ExplorationConfig().sigma  # the OU process's 0.2, as before
+    assert (paper.agent.n_steps, paper.agent.preactivation_penalty, paper.agent.updates_per_frame) == (1, 0.0, 1.0)
+    assert (nstep.agent.n_steps, nstep.agent.preactivation_penalty, nstep.agent.updates_per_frame) == (10, 0.01, 0.0625)
+    tanker = to_config(compose_cfg(["vessel=tanker"]))
+    assert tanker.agent.gamma != cfg.agent.gamma and tanker.agent.batch_size == cfg.agent.batch_size
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):
-        compose_cfg([f"agent={agent}", "agent.policy_noise=0.1"])
-    run = [*TINY, f"agent={agent}", "agent.batch_size=8", "agent.updates_per_frame=0.34"]
+        compose_cfg(["agent=ddpg", "agent.policy_noise=0.1"])
+    run = [*TINY, "agent.batch_size=8"]
     final = train(compose_cfg(run), output_dir=tmp_path / "run")
     assert final["updates"] == 2 * 4
     assert load_actor(tmp_path / "run" / "actor")(torch.zeros(2, 6)).shape == (2, 1)
     train(compose_cfg([*run, "train.iterations=3", f"train.resume={tmp_path / 'run'}"]), output_dir=tmp_path / "run")
     assert [r["kind"] for r in read_metrics(tmp_path / "run")].count("eval") == 3
+
+
+@pytest.mark.parametrize("removed", sorted(REMOVED_AGENTS))
+def test_a_removed_preset_is_refused_naming_what_replaced_it(removed, tmp_path):
+    """agent=ddpg_fast and agent=ddpg_tuned are refused by the entry point before anything is written,
+    naming agent=ddpg; a run saved with one still loads (its values are in its resolved config)."""
+    out = tmp_path / "refused"
+    result = subprocess.run(
+        [sys.executable, str(ROOT / "pipelines" / "train.py"), f"agent={removed}", f"hydra.run.dir={out}"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    assert result.returncode != 0 and f"agent={removed} was removed: use agent=ddpg" in result.stderr
+    assert not out.exists()
+    with pytest.raises(ValueError, match=rf"agent={removed} was removed: use agent=ddpg"):
+        check_removed_choices({"agent": removed, "vessel": "mariner"})
+    check_removed_choices({"agent": "ddpg"})  # what replaced them passes
 
 
 def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():
@@ -75,7 +100,7 @@ def test_td3_composes_with_its_own_keys_and_refuses_them_on_ddpg():
     assert cfg.exploration.sigma == TD3_EXPLORATION_SIGMA  # the preset's OU noise, set beside the agent
     assert to_config(compose_cfg(["agent=td3", "exploration=ou"])).exploration.sigma == TD3_EXPLORATION_SIGMA
     assert to_config(compose_cfg(["agent=td3", "exploration.sigma=0.3"])).exploration.sigma == 0.3
-    assert to_config(compose_cfg([])).exploration.sigma == 0.2  # DDPG's
+    assert to_config(compose_cfg([])).exploration.sigma == DDPG_EXPLORATION_SIGMA  # DDPG's preset
     with pytest.raises(ConfigCompositionException, match=r"agent\.policy_noise"):  # a TD3 key on DDPG
         compose_cfg(["agent=ddpg", "agent.policy_noise=0.1"])
 
@@ -283,8 +308,25 @@ def test_stochastic_agents_export_their_deterministic_action(name, tmp_path):
         expected = agent.actor(TensorDict({"observation": observation}, [5]))["action"]
         sampled = [agent.actor(TensorDict({"observation": observation}, [5]))["action"] for _ in range(2)]
     export_actor(agent.actor, env.action_spec_unbatched, tmp_path)
-    torch.testing.assert_close(load_actor(tmp_path)(observation), expected)
+    assert torch.equal(load_actor(tmp_path)(observation), expected)  # the same bits: TanhNormal's own map
     assert torch.equal(sampled[0], sampled[1])  # deterministic outside exploration
+
+
+@pytest.mark.parametrize("name", ["ddpg", "td3"])
+def test_deterministic_agents_export_their_actor_to_the_bit(name, tmp_path):
+    """The exported actor maps onto the rudder bounds with TanhModule's formula, the training actor's,
+    so both give the same bits (a Mariner's +-40 deg and a tanker's +-10 deg rudder; a near-saturated
+    command included)."""
+    for vessel in ("mariner", "tanker"):
+        cfg = to_config(compose_cfg([*TINY, f"agent={name}", f"vessel={vessel}"]))
+        env = make_env(cfg)
+        agent = make_agent(cfg, env.action_spec_unbatched, env.fake_tensordict())
+        observation = torch.randn(64, 6) * torch.tensor([30.0, 2.0, 1.0, 0.01, 0.5, 0.5])
+        observation[0] = torch.tensor([5e4, 50.0, 3.0, 1.0, 5.0, 5.0])  # far out: tanh near +-1
+        with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+            expected = agent.actor(TensorDict({"observation": observation}, [64]))["action"]
+        export_actor(agent.actor, env.action_spec_unbatched, tmp_path / vessel)
+        assert torch.equal(load_actor(tmp_path / vessel)(observation), expected), vessel
 
 
 @pytest.mark.slow

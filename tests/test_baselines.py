@@ -114,10 +114,12 @@ def test_tuned_guidance_without_an_entry_names_the_command_that_makes_it(tmp_pat
 
 @pytest.mark.slow
 def test_training_logs_the_tuned_bar_and_the_papers_beside_it(tmp_path):
-    train(_compose(TINY), tmp_path / "tuned")
+    final = train(_compose(TINY), tmp_path / "tuned")
     rows = read_metrics(tmp_path / "tuned")
     kinds = [r["kind"] for r in rows]
     assert kinds.count("los") == 1 and kinds.count("los_paper") == 1 and kinds.count("los_preview") == 0
+    # the bar is the stronger of the two on the same starts
+    assert final["los_return"] == max(float(r["return"]) for r in rows if r["kind"] in ("los", "los_paper"))
     train(_compose([*TINY, "guidance=paper"]), tmp_path / "paper")
     paper_rows = read_metrics(tmp_path / "paper")
     assert [r["kind"] for r in paper_rows].count("los_paper") == 0
@@ -128,8 +130,11 @@ def test_training_logs_the_tuned_bar_and_the_papers_beside_it(tmp_path):
     train_rows = [r for r in rows if r["kind"] == "train"]
     assert [r["loss_value"] for r in train_rows] == [r["loss_value"] for r in paper_rows if r["kind"] == "train"]
     # an agent that observes the path ahead on a curved path gets the previewing LOS beside LOS
-    train(_compose([*TINY, "guidance=paper", "path=curved", "env.observe_path_preview=true"]), tmp_path / "preview")
-    assert [r["kind"] for r in read_metrics(tmp_path / "preview")].count("los_preview") == 1
+    # (path=curved observes it), and its bar is the stronger of the two
+    final = train(_compose([*TINY, "guidance=paper", "path=curved"]), tmp_path / "preview")
+    preview_rows = read_metrics(tmp_path / "preview")
+    assert [r["kind"] for r in preview_rows].count("los_preview") == 1
+    assert final["los_return"] == max(float(r["return"]) for r in preview_rows if r["kind"].startswith("los"))
 
 
 def _tiny(tmp_path, **values) -> TuneLOSConfig:

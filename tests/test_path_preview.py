@@ -15,6 +15,7 @@ from vessel_env.study.scenarios import load_policy
 from vessel_env.study.transfer import observation_overrides
 from vessel_env.task.config import VesselConfig
 from vessel_env.task.env import ShipPathEnv, observation_names
+from vessel_env.training.config import to_config
 from vessel_env.training.trainer import train
 
 # a 60 deg turn to port at (5 km, 0), rounded at 2 km radius: the arc starts 1155 m before the corner
@@ -105,7 +106,9 @@ def test_the_compiled_step_observes_the_same_preview():
 
 @pytest.mark.slow
 def test_a_run_observing_the_preview_trains_exports_and_is_loaded_with_its_columns(tmp_path):
-    train(compose_cfg([*TINY, "path=curved", "env.observe_path_preview=true"]), tmp_path)
+    assert to_config(compose_cfg(["path=curved"])).env.observe_path_preview  # the curved task observes it
+    assert not to_config(compose_cfg(["path=line"])).env.observe_path_preview
+    train(compose_cfg([*TINY, "path=curved"]), tmp_path)
     meta = json.loads((tmp_path / "actor" / "actor.json").read_text())
     assert meta["input"]["shape"] == [-1, 8] and meta["input"]["fields"][-2:] == ["piece_remaining", "next_curvature"]
     assert meta["input_units"][-2].startswith("m,") and meta["input_units"][-1].startswith("1/m")
@@ -119,4 +122,7 @@ def test_a_run_observing_the_preview_trains_exports_and_is_loaded_with_its_colum
     overrides = observation_overrides(loaded.config["env"])
     assert "env.observe_path_preview=True" in overrides and "env.observe_yaw_rate=False" in overrides
     with pytest.raises(ValueError, match=r"train\.init_from=.*env\.observe_path_preview=True"):
-        train(compose_cfg([*TINY, "path=curved", f"train.init_from={tmp_path}"]), output_dir=tmp_path / "again")
+        train(
+            compose_cfg([*TINY, "path=curved", "env.observe_path_preview=false", f"train.init_from={tmp_path}"]),
+            output_dir=tmp_path / "again",
+        )

@@ -51,7 +51,7 @@ def _groups(name: str) -> list:
 def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
     assert _groups("search.yaml")[:-2] == _groups("config.yaml")
     assert _groups("search.yaml")[-2:] == [{"space": "${agent}"}, {"objective": "final_return"}]
-    for agent in ("ddpg", "paper", "ddpg_tuned", "ddpg_fast", "td3", "sac", "crossq"):
+    for agent in ("ddpg", "paper", "paper_nstep", "td3", "sac", "crossq"):
         cfg = _search_cfg([f"agent={agent}"])
         assert cfg.hydra.sweeper.study_name == f"{agent}_mariner_line" and cfg.hydra.sweeper.params
         distributions, _ = parse_search_space([f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()])
@@ -247,13 +247,12 @@ def test_a_time_to_los_search_minimises_the_seconds_each_trial_records(tmp_path)
     [
         ("sac", "sac_mariner_line"),
         ("td3", "td3_mariner_line"),
-        ("ddpg_tuned", "ddpg_mariner_line"),
-        ("ddpg_fast", "ddpg_mariner_line_time"),
+        ("ddpg", "ddpg_mariner_line_time"),
     ],
 )
 def test_a_searched_preset_is_the_best_trial_of_its_committed_study(agent, study):
-    """agent=sac's, agent=td3's and agent=ddpg_tuned's defaults are the best trial of `<algorithm>_mariner_line`
-    in docs/learners/studies.db (to 3 significant digits), agent=ddpg_fast's that of the time study
+    """agent=sac's and agent=td3's defaults are the best trial of `<algorithm>_mariner_line` in
+    docs/learners/studies.db (to 3 significant digits), agent=ddpg's (the default) that of the time study
     `ddpg_mariner_line_time`: a study that finds better settings fails this until the preset follows
     it. TD3's and DDPG's trials also set the OU noise, which their presets set beside the agent node."""
     params = best_params(f"sqlite:///{ROOT / 'docs' / 'learners' / 'studies.db'}", study)

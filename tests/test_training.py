@@ -63,7 +63,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random"],
     "sse": ["off", "integral"],
-    "agent": ["ddpg", "paper"],  # the paper's networks and rates; td3, sac and crossq have searched or own presets
+    "agent": ["ddpg", "paper", "paper_nstep"],  # the paper's networks; td3, sac and crossq have their own presets
     "exploration": ["auto", "ou"],
     "train": ["default"],
     "eval": ["default"],
@@ -90,10 +90,14 @@ def read_metrics(run_dir: Path) -> list[dict]:
 def test_every_group_option_composes(group, option):
     cfg = to_config(compose_cfg([f"{group}={option}"]))
     assert cfg.agent.actor_hidden == [400, 300] and cfg.agent.critic_hidden == [400, 300]
-    assert (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau) == (1e-4, 1e-3, 1e-3)
+    rates = (cfg.agent.actor_lr, cfg.agent.critic_lr, cfg.agent.tau)
+    paper = group == "agent" and option in ("paper", "paper_nstep")
+    assert rates == ((1e-4, 1e-3, 1e-3) if paper else (8.24e-4, 6.70e-4, 0.0347))
     assert cfg.agent.batch_size == 64
     task = VESSEL_TASKS[cfg.vessel.name.value]  # the vessel's task: 0.99 but on the tanker (test_tasks.py)
     assert (cfg.env.episode_length, cfg.agent.gamma) == (task.episode_length, task.gamma)
+    assert cfg.train.iterations == task.iterations  # and its budget
+    assert cfg.env.observe_path_preview == (option == "curved")  # a curved path observes the path ahead
 
 
 def test_group_options_carry_their_values():

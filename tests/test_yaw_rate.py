@@ -62,7 +62,7 @@ def test_the_optional_entries_keep_their_order():
 
 @pytest.mark.slow
 def test_a_run_observing_the_yaw_rate_trains_exports_and_is_loaded_with_its_columns(tmp_path):
-    train(compose_cfg([*TINY, "path=curved", "env.observe_yaw_rate=true"]), tmp_path)
+    train(compose_cfg([*TINY, "path=curved", "env.observe_path_preview=false", "env.observe_yaw_rate=true"]), tmp_path)
     meta = json.loads((tmp_path / "actor" / "actor.json").read_text())
     assert meta["input"]["shape"] == [-1, 7] and meta["input"]["fields"][-1] == "yaw_rate"
     assert meta["input_units"][-1].startswith("rad/s")
@@ -76,4 +76,7 @@ def test_a_run_observing_the_yaw_rate_trains_exports_and_is_loaded_with_its_colu
     overrides = observation_overrides(loaded.config["env"])
     assert "env.observe_yaw_rate=True" in overrides and "env.observe_rudder=False" in overrides
     with pytest.raises(ValueError, match=r"train\.init_from=.*env\.observe_yaw_rate=True"):
-        train(compose_cfg([*TINY, "path=curved", f"train.init_from={tmp_path}"]), output_dir=tmp_path / "again")
+        train(
+            compose_cfg([*TINY, "path=curved", "env.observe_path_preview=false", f"train.init_from={tmp_path}"]),
+            output_dir=tmp_path / "again",
+        )

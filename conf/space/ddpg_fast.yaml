@@ -1,6 +1,6 @@
 # @package _global_
 # The search space of agent=ddpg's time-to-LOS study (pipelines/search.py agent=ddpg space=ddpg_fast
-# objective=time_to_los), whose best trial is agent=ddpg_fast: agent=ddpg's keys, with the ranges widened
+# objective=time_to_los), whose best trial is agent=ddpg's settings: agent=ddpg's keys, with the ranges widened
 # where a run's seconds, not its updates, are the cost (smaller batches, faster rates, fewer updates
 # per frame) and without the 1-step targets, which learned nothing in 4000 updates in the return study.
 hydra:

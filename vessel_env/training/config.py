@@ -404,7 +404,7 @@ def paper_nstep_agent() -> AgentConfig:
 # agent presets that were removed, with what replaced them: a config naming one is refused with this
 # (`check_removed_choices`); runs saved with them keep their values (config_resolved.yaml) and still load
 REMOVED_AGENTS = {
-    "ddpg_fast": "agent=ddpg, whose settings it was (the time study's best trial)",
+    "ddpg_fast": "agent=ddpg, which has its settings now (the time study's best trial)",
     "ddpg_tuned": "agent=ddpg (the time study's settings, above LOS on more seeds sooner; docs/learners.md)",
 }
 
