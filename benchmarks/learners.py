@@ -1,31 +1,35 @@
-"""The learner benchmark: agents x vessels x path kinds x seeds at one budget, side by side.
+"""The learner benchmark: agents x vessels x path kinds x seeds, each on its task's budget, side by side.
 
     python benchmarks/learners.py --out outputs/bench_learners [--agents ddpg td3 sac crossq]
         [--vessels mariner container tanker] [--paths line curved] [--seeds 0 1 2 3 4]
-        [--iterations 10] [--vessel-iterations tanker=6] [--jobs 2] [--report docs/learners]
+        [--iterations N] [--vessel-iterations tanker=6] [--jobs 2] [--report docs/learners]
         [--variant ddpg-target ddpg eval.actor=target] [-- extra overrides]
 
 Each training is `pipelines/train.py agent=<a> vessel=<v> path=<p> train.seed=<s>` with an evaluation
 after every iteration (`train.eval_interval=1`: every 1000 updates at the default 1/16 update per
 frame, the resolution of "updates to beat LOS") and no recordings, in `<out>/<a>/<v>_<p>/seed_<s>/`,
-as its own process with one torch thread, on that vessel's task (`vessel=<v>`: its start
-distribution, corridor and episode length, VESSEL_TASKS). `--iterations` is the budget, in
-iterations of one episode per ship; `--vessel-iterations tanker=6` gives a vessel its own (the
-tanker's episodes are 2307 s, the others' 1000 s). `--variant LABEL AGENT OVERRIDE...` adds an agent
-with its own overrides, reported (and stored under --out) as LABEL. A training whose final_metrics.json exists is not
-redone, and one with a checkpoint but no final metrics continues from it (`train.resume`), so an
-interrupted benchmark resumes; `--jobs 2` runs two at a time (one per core); `--no-train`
-reports what is finished and starts nothing. `--merge docs/learners/benchmark.json` reports the
-trainings an earlier run of the benchmark recorded there (each with its seed) where `--out` holds no
-finished training of that label, cell and seed, so a report grows across machines.
+as its own process with one torch thread, on that vessel's and path kind's task (`vessel=<v>
+path=<p>`: start distribution, corridor, episode length, discount, budget, observation; VESSEL_TASKS).
+The budget is the task's own (`train.iterations`, in iterations of one episode per ship) unless
+`--iterations N` gives every vessel N, or `--vessel-iterations tanker=6` one vessel its own.
+`--variant LABEL AGENT OVERRIDE...` adds an agent with its own overrides, reported (and stored under
+--out) as LABEL. A training whose final_metrics.json exists is not redone, and one with a checkpoint
+but no final metrics continues from it (`train.resume`), so an interrupted benchmark resumes;
+`--jobs 2` runs two at a time (one per core); `--no-train` reports what is finished and starts
+nothing. `--merge docs/learners/benchmark.json` reports the trainings an earlier run of the benchmark
+recorded there (each with its seed) where `--out` holds no finished training of that label, cell and
+seed, so a report grows across machines.
 
 Per cell (agent, vessel:path), over seeds: the final and the best evaluation return with 95 %
-bootstrap intervals (`vessel_env.study.stats.mean_ci`), how many seeds end above that vessel's LOS
-(the run's `los` bar: the tuned LOS, `guidance=tuned`), the updates and the wall seconds (compiling
-included) to the first evaluation above LOS (median and worst over the seeds that get there), and the
-settled |y_e| (mean over each ship's last 200 s) of the final evaluation. Writes `<out>/summary.json`,
-and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json) and DIR/learning_curves.png
-(median and band of the evaluation return against updates, per agent, one panel per vessel:path).
+bootstrap intervals (`vessel_env.study.stats.mean_ci`), the run's bar (`los_return`: the strongest LOS
+on its starts, the highest of the tuned LOS, the paper's and, where the path ahead is observed, the
+previewing LOS), how many seeds end above it and the lowest seed's final return over it, the updates
+and the wall seconds (compiling included) to the first evaluation above it (median and worst over the
+seeds that get there), and the settled |y_e| (mean over each ship's last 200 s) of the final
+evaluation. Writes `<out>/summary.json`,
+and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json), DIR/learning_curves.png
+(median and band of the evaluation return against updates, per agent, one panel per vessel:path) and
+DIR/front_table.md (a row per cell, a column per agent: the README's table).
 """
 
 from __future__ import annotations
@@ -161,6 +165,30 @@ def report_markdown(summary: dict, header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def front_table(summary: dict) -> str:
+    """One row per vessel:path, one column per agent: final return, seeds above the bar, median seconds
+    to beat it (the README's table)."""
+    agents = list(summary)
+    cells = list(dict.fromkeys(c for per_agent in summary.values() for c in per_agent))
+    lines = [
+        "| vessel:path | bar (strongest LOS) | " + " | ".join(f"`{a}`" for a in agents) + " |",
+        "|---|---:|" + "---:|" * len(agents),
+    ]
+    for cell in cells:
+        bar = next(summary[a][cell]["los"] for a in agents if cell in summary[a])
+        row = [cell, f"{bar:.1f}"]
+        for a in agents:
+            s = summary[a].get(cell)
+            if s is None:
+                row.append("not run")
+                continue
+            w = s["beats_los_wall_s"]
+            seconds = f", {w['median']:.0f} s" if w else ""
+            row.append(f"{fmt_ci(s['final'], 1)}, {s['final_above_los']} of {s['seeds']}{seconds}")
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def _worst(s: dict) -> str:
     """The lowest seed's final return over the bar (reports from before it was recorded: blank)."""
     return f"{s['worst_over_los']:.3f}" if "worst_over_los" in s else ""
@@ -283,6 +311,7 @@ def main() -> None:
     if args.report is not None:
         args.report.mkdir(parents=True, exist_ok=True)
         (args.report / "benchmark.md").write_text(text)
+        (args.report / "front_table.md").write_text(front_table(summary))
         (args.report / "benchmark.json").write_text((out / "summary.json").read_text())
         plot_curves(results, args.report / "learning_curves.png")
 

@@ -14,7 +14,7 @@ defaults:
   - train: default
   - eval: default
   - logger: default
-  - vessel: mariner  # after agent and train: the vessel's task sets agent.gamma and train.iterations
+  - vessel: mariner  # after agent: the vessel's task sets agent.gamma
   - override hydra/launcher: joblib
   - _self_
 

@@ -18,7 +18,7 @@ defaults:
   - train: default
   - eval: default
   - logger: default
-  - vessel: mariner  # after agent and train: the vessel's task sets agent.gamma and train.iterations
+  - vessel: mariner  # after agent: the vessel's task sets agent.gamma
   - space: ${agent}
   - objective: final_return  # search.objective with the sweeper's direction and study name
   - override hydra/sweeper: optuna

@@ -36,7 +36,7 @@ from vessel_env.training.builders import (
     make_replay_buffer,
 )
 from vessel_env.training.checkpoint import load_actor, save_atomic
-from vessel_env.training.config import register_configs, to_config
+from vessel_env.training.config import Config, register_configs, to_config
 from vessel_env.training.overrides import CompiledReLU, FusedSoftUpdate, NStepTargets
 from vessel_env.training.run import Progress, RunDirLock, TrainingInterrupted, resume_source
 from vessel_env.training.sweep import summarize_sweep
@@ -96,8 +96,23 @@ def test_every_group_option_composes(group, option):
     assert cfg.agent.batch_size == 64
     task = VESSEL_TASKS[cfg.vessel.name.value]  # the vessel's task: 0.99 but on the tanker (test_tasks.py)
     assert (cfg.env.episode_length, cfg.agent.gamma) == (task.episode_length, task.gamma)
-    assert cfg.train.iterations == task.iterations  # and its budget
+    assert cfg.train.iterations == task.budget(cfg.env.path)  # and its budget on this path kind
     assert cfg.env.observe_path_preview == (option == "curved")  # a curved path observes the path ahead
+
+
+def test_the_budget_is_the_tasks_unless_set():
+    """train.iterations left unset is the task's budget by vessel and path kind: 12 iterations, 24 on the
+    tanker's curved paths; a value given wins; the resolved number is what a run records."""
+    budgets = {
+        (vessel, path): to_config(compose_cfg([f"vessel={vessel}", f"path={path}"])).train.iterations
+        for vessel in ("mariner", "container", "tanker")
+        for path in ("line", "curved")
+    }
+    assert budgets == {k: 24 if k == ("tanker", "curved") else 12 for k in budgets}
+    assert to_config(compose_cfg(["vessel=tanker", "path=curved", "train.iterations=3"])).train.iterations == 3
+    assert Config().train.iterations == VESSEL_TASKS["mariner"].iterations  # Python users get it too
+    with pytest.raises(ValueError, match=r"train\.iterations"):
+        to_config(compose_cfg(["train.iterations=0"]))
 
 
 def test_group_options_carry_their_values():

@@ -10,7 +10,7 @@ naming its key. Degrees appear only here, with a `_deg` suffix; everything insid
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields, replace
 from enum import Enum, StrEnum
 
 from vessel_env.ships import tanker
@@ -382,9 +382,11 @@ class VesselTask:
     corridor at least 1.59x the worst start's peak |y_e|, the Mariner's margin. The measurement:
     `python -m vessel_env.study.recovery`, docs/vessels/task.md.
 
-    `iterations` is the training budget (`train.iterations`, which `vessel=<name>` sets), in iterations
-    of one episode per ship: the default DDPG beats LOS after 2-8 of them on every 1000 s task and
-    after 3-7 on the tanker's lines (docs/learners/benchmark.md), so 12 leaves it room to settle.
+    `iterations` and `iterations_curved` are the training budget on straight-line and on curved paths
+    (`train.iterations` when it is left unset), in iterations of one episode per ship. The default DDPG
+    beats the bar within 2-8 of them on every 1000 s task and within 3-7 on the tanker's lines, so 12
+    leaves it room to settle; on the tanker's curved paths it was still far below the previewing LOS and
+    rising after 12 (docs/learners/benchmark.md), and the DDPGs that beat it there took 24.
 
     `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
     for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
@@ -398,11 +400,16 @@ class VesselTask:
     corridor: float  # m
     episode_length: float  # s
     gamma: float = 0.99  # discount per control step: agent.gamma
-    iterations: int = 12  # the training budget: train.iterations
+    iterations: int = 12  # the training budget on straight-line paths: train.iterations
+    iterations_curved: int = 12  # and on curved paths
 
     def env_values(self) -> dict[str, float]:
         """The `env.*` keys of the task."""
-        return {k: v for k, v in asdict(self).items() if k not in ("gamma", "iterations")}
+        return {k: v for k, v in asdict(self).items() if k not in ("gamma", "iterations", "iterations_curved")}
+
+    def budget(self, path: PathConfig) -> int:
+        """The training budget on `path`'s kind, in iterations of one episode per ship."""
+        return self.iterations_curved if path.turn_radius > 0 else self.iterations
 
 
 MARINER_GAMMA = 0.99  # the paper's discount (Martinsen & Lekkas 2018), agent.gamma's default
@@ -432,7 +439,7 @@ VESSEL_TASKS: dict[str, VesselTask] = {
     "mariner": _mariners(),
     "container": _mariners(),
     # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
-    "tanker": _in_own_units("tanker", 25.0),
+    "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=24),
 }
 
 

@@ -288,7 +288,8 @@ class TrainConfig:
 
     device: str = "cpu"
     seed: int = 0
-    iterations: int = 12  # the Mariner's task's budget; vessel=<name> sets its own (VESSEL_TASKS)
+    # None: the task's budget, by vessel and path kind (VESSEL_TASKS: 12, the tanker's curved paths 24)
+    iterations: int | None = None
     buffer_size: int = 1_000_000
     eval_interval: int = 5  # iterations between evaluations (and one at the end)
     checkpoint_interval: int = 5  # iterations between checkpoints (and one at the end)
@@ -320,7 +321,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         _require_finite(self, "train")
         _require(_is_device(self.device), "train.device", "must be cpu, cuda or cuda:<index>", self.device)
-        for key in ("iterations", "eval_interval", "checkpoint_interval", "buffer_size"):
+        if self.iterations is not None:
+            _require(
+                self.iterations >= 1, "train.iterations", "must be >= 1 (or unset: the task's budget)", self.iterations
+            )
+        for key in ("eval_interval", "checkpoint_interval", "buffer_size"):
             _require(getattr(self, key) >= 1, f"train.{key}", "must be >= 1", getattr(self, key))
         _require(self.num_threads >= 0, "train.num_threads", "must be >= 0", self.num_threads)
         _require(0 <= self.seed < 2**63, "train.seed", "must be in [0, 2**63)", self.seed)
@@ -430,6 +435,10 @@ class Config:
     eval: EvalConfig = field(default_factory=EvalConfig)
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
+    def __post_init__(self) -> None:
+        if self.train.iterations is None:  # the task's budget on this vessel and path kind
+            self.train.iterations = VESSEL_TASKS[self.vessel.name.value].budget(self.env.path)
+
 
 def curved_path() -> PathConfig:
     """`path=curved`: three legs of 4.5-5.5 km turning by 30-90 deg, corners rounded at 2 km radius.
@@ -451,16 +460,15 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
-    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length, the
-    # learner's discount and the budget: VESSEL_TASKS), so these options write four packages; they come
-    # after `agent` and `train` in the defaults lists (conf/config.yaml), and overrides after them
+    # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length and the
+    # learner's discount: VESSEL_TASKS; its budget is resolved with the path kind, Config), so these
+    # options write three packages; they come after `agent` in the defaults lists (conf/config.yaml)
     for name in VesselName:
         task = VESSEL_TASKS[name.value]
         node = {
             "vessel": VesselConfig(name=name),
             "env": task.env_values(),
             "agent": {"gamma": task.gamma},
-            "train": {"iterations": task.iterations},
         }
         cs.store(group="vessel", name=name.value, node=node, package="_global_")
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
