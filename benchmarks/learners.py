@@ -243,6 +243,9 @@ def main() -> None:
     )
     parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     parser.add_argument("--paths", nargs="+", default=["line", "curved"])
+    parser.add_argument(
+        "--cells", nargs="+", default=None, metavar="VESSEL:PATH", help="these cells instead of --vessels x --paths"
+    )
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     parser.add_argument(
         "--iterations", type=int, default=None, help="the budget of every vessel (default: each vessel's task's own)"
@@ -262,6 +265,11 @@ def main() -> None:
     )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
+    if args.cells is not None:
+        pairs = [tuple(c.split(":")) for c in args.cells]
+        if any(len(p) != 2 or p[1] not in ("line", "curved") for p in pairs):
+            parser.error(f"--cells takes VESSEL:PATH with PATH line or curved, got {args.cells}")
+        args.vessels = list(dict.fromkeys(v for v, _ in pairs))
     budget = {v: args.iterations for v in args.vessels}
     for item in args.vessel_iterations:
         vessel, _, n = item.partition("=")
@@ -274,7 +282,7 @@ def main() -> None:
         if len(variant) < 2 or variant[0] in agents or "/" in variant[0]:
             parser.error(f"--variant takes LABEL AGENT [OVERRIDE ...] with a new label (no '/'), got {variant}")
         agents[variant[0]] = (variant[1], variant[2:])
-    cells = [(v, p) for v in args.vessels for p in args.paths]
+    cells = pairs if args.cells is not None else [(v, p) for v in args.vessels for p in args.paths]
     # seed-major, so that an interrupted benchmark has every cell at a few seeds rather than a few cells
     jobs = [(a, v, p, s) for s in args.seeds for v, p in cells for a in agents]
     out = args.out.resolve()
