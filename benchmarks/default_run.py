@@ -10,9 +10,10 @@ exists) is not redone, so an interrupted study resumes. With `--jobs 2` the runs
 taken in the order seed 0 of every tree, seed 1 of every tree, ...: with two trees on two cores,
 each pair runs side by side under the same machine conditions.
 
-Printed per tree: process wall time and the training's own wall time (mean and range), the final
-and best evaluation return, time to beat LOS, each as mean +- 95 % t-interval over seeds, and the
-per-seed values. `<out>/summary.json` holds everything.
+Printed per tree: process wall time and the training's own wall time, the final and best evaluation
+return, time to beat LOS, and the seconds of each phase of the training (compile, collection, updates,
+evaluation, checkpoints, other: the trainer's `time_split_s`), each as mean +- 95 % t-interval over
+seeds with the per-seed values. `<out>/summary.json` holds everything.
 """
 
 from __future__ import annotations
@@ -105,6 +106,15 @@ def main() -> None:
             summary[label][key] = {"mean": m, "ci95": h, "values": values}
             per_seed = ", ".join(f"{v:.1f}" for v in values)
             print(f"  {key:<22} {m:9.1f} +- {h:6.1f} {unit:<2} [{per_seed}]")
+        # where each run's time went (the trainer's phase clock), so a regression shows its phase
+        phases = list(dict.fromkeys(p for r in rows for p in r.get("time_split_s", {})))
+        summary[label]["time_split_s"] = {}
+        for phase in phases:
+            values = [float(r.get("time_split_s", {}).get(phase, math.nan)) for r in rows]
+            m, h = mean_ci(values)
+            summary[label]["time_split_s"][phase] = {"mean": m, "ci95": h, "values": values}
+            per_seed = ", ".join(f"{v:.1f}" for v in values)
+            print(f"  {'phase ' + phase:<22} {m:9.1f} +- {h:6.1f} s  [{per_seed}]")
     (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
 
 
