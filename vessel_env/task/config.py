@@ -384,9 +384,10 @@ class VesselTask:
 
     `iterations` and `iterations_curved` are the training budget on straight-line and on curved paths
     (`train.iterations` when it is left unset), in iterations of one episode per ship. The default DDPG
-    beats the bar within 2-8 of them on every 1000 s task and within 3-7 on the tanker's lines, so 12
-    leaves it room to settle; on the tanker's curved paths it was still far below the previewing LOS and
-    rising after 12 (docs/learners/benchmark.md), and the DDPGs that beat it there took 24.
+    first beats the bar after 3-7 of them on the Mariner's paths and the container's lines, 6-10 on the
+    container's curved paths and 3-9 on the tanker's lines, so 12 leaves it room to settle; on the
+    tanker's curved paths it was still far below the previewing LOS and rising after 12, and passed it
+    after 17-24 of 24 on 7 of 10 seeds (docs/learners/benchmark.md).
 
     `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
     for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
