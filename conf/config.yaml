@@ -11,10 +11,10 @@ defaults:
   - guidance: tuned
   - exploration: auto  # before agent: an agent's preset may set its exploration noise (agent=td3)
   - agent: ddpg
+  - vessel: mariner  # after agent: the vessel's task sets agent.gamma
   - train: default
   - eval: default
   - logger: default
-  - vessel: mariner  # after agent: the vessel's task sets agent.gamma
   - override hydra/launcher: joblib
   - _self_
 

@@ -465,11 +465,7 @@ def register_configs() -> None:
     # options write three packages; they come after `agent` in the defaults lists (conf/config.yaml)
     for name in VesselName:
         task = VESSEL_TASKS[name.value]
-        node = {
-            "vessel": VesselConfig(name=name),
-            "env": task.env_values(),
-            "agent": {"gamma": task.gamma},
-        }
+        node = {"vessel": VesselConfig(name=name), "env": task.env_values(), "agent": {"gamma": task.gamma}}
         cs.store(group="vessel", name=name.value, node=node, package="_global_")
     # `path=...` sets env.path: random straight lines (the paper's training), or random curved paths
     # with the path ahead observed (env.observe_path_preview: a ship that turns onto an arc more slowly
