@@ -147,16 +147,17 @@ def test_an_interrupted_tuning_resumes_without_repeating_finished_trials(tmp_pat
     first = tune(_tiny(tmp_path, trials=2), tmp_path / "a")
     assert first["trials"] == 2
     storage = f"sqlite:///{tmp_path}/s.db"
-    before = [(t.number, t.params, t.value) for t in optuna.load_study("los:mariner:line", storage).trials]
+    study = optuna.load_study(study_name="los:mariner:line", storage=storage)
+    before = [(t.number, t.params, t.value) for t in study.trials]
     second = tune(_tiny(tmp_path, trials=3), tmp_path / "b")
-    after = optuna.load_study("los:mariner:line", storage).trials
+    after = optuna.load_study(study_name="los:mariner:line", storage=storage).trials
     assert second["trials"] == 3 and len(after) == 3  # one trial more, not three
     assert [(t.number, t.params, t.value) for t in after[:2]] == before  # the finished ones untouched
     assert after[2].params != after[0].params  # the resumed sampler does not replay the first suggestion
     # a study started with other settings is not extended with incomparable trials
     with pytest.raises(ValueError, match=r"started with ships=2, not ships=3"):
         tune(_tiny(tmp_path, trials=4, ships=3), tmp_path / "c")
-    assert len(optuna.load_study("los:mariner:line", storage).trials) == 3
+    assert len(optuna.load_study(study_name="los:mariner:line", storage=storage).trials) == 3
 
 
 @pytest.mark.slow

@@ -1,10 +1,12 @@
-"""The learners' search: pipelines/search.py with Hydra's Optuna sweeper (the project's TolerantOptunaSweeper)."""
+"""The learners' search: pipelines/search.py with the project's Optuna sweeper (hydra/sweeper=study)."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import optuna
@@ -17,9 +19,10 @@ from hydra.errors import ConfigCompositionException
 from optuna.trial import TrialState
 from test_training import CONF, compose_cfg
 
-from hydra_plugins.vessel_env_sweeper._tolerant_impl import TolerantImpl
+from hydra_plugins.vessel_env_sweeper._study_loop import _tell, make_pruner, study_settings
 from vessel_env.study.search import (
     CENSORED_FACTOR,
+    Pruned,
     SearchConfig,
     SearchObjective,
     TrialFailed,
@@ -27,10 +30,12 @@ from vessel_env.study.search import (
     check_direction,
     check_search_space,
     parse_search_space,
+    run_trial,
     seed_score,
     study_table,
     training_config,
 )
+from vessel_env.study.studies import HEARTBEAT_ATTR, check_study_settings, open_storage
 from vessel_env.training.config import register_configs, to_config
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -49,8 +54,8 @@ def _groups(name: str) -> list:
 
 
 def test_the_search_config_has_the_trainings_defaults_and_a_space_per_agent():
-    assert _groups("search.yaml")[:-2] == _groups("config.yaml")
-    assert _groups("search.yaml")[-2:] == [{"space": "${agent}"}, {"objective": "final_return"}]
+    assert _groups("search.yaml")[:-3] == _groups("config.yaml")
+    assert _groups("search.yaml")[-3:] == [{"space": "${agent}"}, {"objective": "final_return"}, {"prune": "none"}]
     for agent in ("ddpg", "paper", "paper_nstep", "td3", "sac", "crossq"):
         cfg = _search_cfg([f"agent={agent}"])
         assert cfg.hydra.sweeper.study_name == f"{agent}_mariner_line" and cfg.hydra.sweeper.params
@@ -93,9 +98,9 @@ def test_a_direction_that_does_not_fit_the_objective_is_refused_naming_both_keys
 
 def test_a_minimised_study_table_puts_the_lowest_objective_first():
     study = optuna.create_study(direction="minimize")
-    tau = {"agent.tau": optuna.distributions.UniformDistribution(0, 1)}
+    tau = {"agent.tau": optuna.distributions.FloatDistribution(0, 1)}
     for value in (50.0, 20.0, 35.0):
-        TolerantImpl._tell(study, study.ask(tau), _returned(value))
+        _tell(study, study.ask(tau), _returned(value))
     table = study_table(study)
     assert "Best: trial 1, objective 20.0" in table and "minimised" in table
     rows = [line.split("|")[3].strip() for line in table.splitlines() if line.startswith("| ") and "trial" not in line]
@@ -141,15 +146,20 @@ def test_a_diverged_trial_fails_with_its_reason_and_the_study_goes_on():
         _returned(value=512.5),
     ]
     for ret in told:
-        TolerantImpl._tell(study, study.ask(), ret)
+        assert _tell(study, study.ask(), ret) is None
     trials = study.get_trials()
     assert [t.state for t in trials] == [TrialState.FAIL] * 3 + [TrialState.COMPLETE]
     assert trials[0].user_attrs["failure"] == "TrialFailed: seed 101: non-finite loss at update 7"
     assert "FloatingPointError" in trials[1].user_attrs["failure"] and "non-finite" in trials[2].user_attrs["failure"]
     assert study.best_value == 512.5 and "3 failed" in study_table(study)
-    with pytest.raises(KeyError):  # anything else is a bug, not a trial's outcome: the sweep stops
-        TolerantImpl._tell(study, study.ask(), _returned(error=KeyError("agent.x")))
+    # anything else is a bug, not a trial's outcome: the sweep stops with it
+    assert isinstance(_tell(study, study.ask(), _returned(error=KeyError("agent.x"))), KeyError)
     assert study.get_trials()[-1].state == TrialState.FAIL
+    # a pruned trial's job returns the pruner's reason: the trial ends PRUNED at its last report
+    trial = study.ask()
+    trial.report(12.5, step=1000)
+    assert _tell(study, trial, _returned(value=Pruned("trial 6 pruned at step 1000"))) is None
+    assert study.get_trials()[-1].state == TrialState.PRUNED and study.get_trials()[-1].value == 12.5
 
 
 TINY_SEARCH = [
@@ -179,39 +189,127 @@ def test_the_sweep_refuses_a_direction_against_its_objective_before_any_trial(tm
     assert not db.exists() and not (tmp_path / "s").exists()  # no study, no job
 
 
+def _search(storage, sweep: Path, *extra: str, timeout: int = 900) -> subprocess.CompletedProcess:
+    where = [f"hydra.sweeper.storage={storage}", f"hydra.sweep.dir={sweep}"]
+    cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, *where, *extra]
+    return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.mark.slow
 def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp_path):
     db, sweep = tmp_path / "db" / "studies.db", tmp_path / "sweep"
 
     def search(n_trials: int) -> str:
-        where = [
-            f"hydra.sweeper.storage=sqlite:///{db}",
-            f"hydra.sweep.dir={sweep}",
-            f"hydra.sweeper.n_trials={n_trials}",
-        ]
-        cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, *where]
-        done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+        done = _search(f"sqlite:///{db}", sweep, f"hydra.sweeper.n_trials={n_trials}")
         assert done.returncode == 0, done.stderr[-3000:]
         return done.stdout + done.stderr
 
-    assert "0 trials finished, 2 to go" in search(2)
-    study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
-    study.ask()  # a trial a stopped sweep left running
+    assert "0 trials held, 2 to go" in search(2)
+    storage = open_storage(f"sqlite:///{db}")
+    study = optuna.load_study(study_name="sac_mariner_line", storage=storage)
+    dist = {"agent.tau": optuna.distributions.FloatDistribution(1e-3, 2e-2, log=True)}
+    stale = study.ask(dist)  # a trial whose worker stopped an hour ago (its last heartbeat)
+    storage.set_trial_system_attr(stale._trial_id, HEARTBEAT_ATTR, time.time() - 3600)
     known = {"agent.actor_lr": 2e-4, "agent.critic_lr": 1e-3, "agent.alpha_init": 0.05, "agent.tau": 0.01}
     known |= {"agent.batch_size": 64, "agent.n_steps": 10, "agent.updates_per_frame": 0.0625}
     study.enqueue_trial(known)  # a known point, run before the sampler's next
-    assert "3 trials finished, 2 to go" in search(5)  # resumed: the stale trial failed, only the missing ones run
+    # resumed: the stale trial failed as interrupted and its point enqueued again; only the missing ones run
+    out = search(5)
+    assert "2 trials held, 3 to go" in out and "interrupted trials [2] enqueued again" in out
     study = optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}")
     trials = study.get_trials()
-    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL] + [TrialState.COMPLETE] * 2
-    assert trials[2].user_attrs["failure"].startswith("interrupted")
+    assert [t.state for t in trials] == [TrialState.COMPLETE] * 2 + [TrialState.FAIL] + [TrialState.COMPLETE] * 3
+    assert trials[2].user_attrs["failure"].startswith("interrupted: no heartbeat for")
     assert trials[3].params == pytest.approx(known)
-    trials = [t for t in trials if t.state == TrialState.COMPLETE]
-    assert len({tuple(sorted(t.params.items())) for t in trials}) == 4  # the resumed sampler proposed anew
-    for t in trials:  # job directories are numbered by trial (the enqueued one too); each records its training
+    assert trials[4].user_attrs["retry_of"] == 2 and trials[4].params["agent.tau"] == trials[2].params["agent.tau"]
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert len({tuple(sorted(t.params.items())) for t in complete}) == 5  # the resumed sampler proposed anew
+    for t in complete:  # job directories are numbered by trial (the enqueued ones too); each records its training
         record = json.loads((sweep / str(t.number) / "trial.json").read_text())
         assert record["objective"] == pytest.approx(t.value) and record["seeds"] == [100]
-    assert "5 trials (4 complete, 1 failed)" in (sweep / "study.md").read_text()
+        assert record["trial"] == t.number
+    assert "6 trials (5 complete, 1 failed)" in (sweep / "study.md").read_text()
+    assert "5 trials held, 0 to go" in search(5)  # a finished study: nothing more runs
+    assert len(optuna.load_study(study_name="sac_mariner_line", storage=f"sqlite:///{db}").trials) == 6
+
+
+@pytest.mark.slow
+def test_a_pruned_search_reports_as_it_trains_and_its_pruner_stops_trials(tmp_path):
+    """prune=median's path end to end with a pruner that must prune (a threshold above any tiny
+    training's return): each trial reports its first evaluation and ends PRUNED, its job recording why,
+    in a journal file storage."""
+    journal, sweep = tmp_path / "sac.journal", tmp_path / "sweep"
+    pruner = "hydra.sweeper.pruner={_target_:optuna.pruners.ThresholdPruner,lower:1000}"
+    done = _search(journal, sweep, "hydra.sweeper.n_trials=2", "search.updates=12", pruner)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "Error executing job" not in done.stdout + done.stderr  # pruned is an outcome, not an error
+    study = optuna.load_study(study_name="sac_mariner_line", storage=open_storage(str(journal)))
+    for t in study.get_trials():
+        assert t.state == TrialState.PRUNED and len(t.intermediate_values) == 1
+        (step,) = t.intermediate_values
+        record = json.loads((sweep / str(t.number) / "trial.json").read_text())
+        assert record["pruned"].startswith(f"seed 100: trial {t.number} pruned at step {step}")
+    assert "2 pruned" in (sweep / "study.md").read_text()
+
+
+def test_a_trial_reports_the_mean_over_its_seeds_so_far_at_its_updates_so_far(tmp_path):
+    reports = []
+
+    class Reporter:
+        def report(self, step, value):
+            reports.append((step, value))
+
+    cfg = to_config(_search_cfg([*TINY_SEARCH, "search.seeds=[100,101]", "search.updates=8"], hydra=False))
+    objective = run_trial(cfg, tmp_path, Reporter())
+    record = json.loads((tmp_path / "trial.json").read_text())
+    per_seed = training_config(cfg, 100, reporting=True).train
+    assert per_seed.eval_interval == 1  # search.report_interval
+    rows = {}
+    for seed in (100, 101):
+        with (tmp_path / f"seed{seed}" / "metrics.csv").open() as f:
+            rows[seed] = [r for r in csv.DictReader(f) if r["kind"] == "eval"]
+    first = [(int(r["updates"]), float(r["return"])) for r in rows[100]]
+    second = [(8 + int(r["updates"]), (record["returns"][0] + float(r["return"])) / 2) for r in rows[101]]
+    assert [step for step, _ in reports] == [step for step, _ in first + second]
+    assert [value for _, value in reports] == pytest.approx([value for _, value in first + second])
+    assert reports[-1][1] == pytest.approx(objective)  # the last report is the trial's objective
+
+
+def test_bad_pruners_storages_and_study_settings_are_refused_before_any_trial(tmp_path):
+    cfg = _search_cfg(["prune=median", "hydra.sweeper.pruner.n_startup_trials=-1"])
+    with pytest.raises(ValueError, match=r"hydra.sweeper.pruner=.*n_startup_trials.*-1.* is refused"):
+        make_pruner(cfg.hydra.sweeper.pruner, SearchObjective.final_return)
+    with pytest.raises(ValueError, match=r"hydra.sweeper.pruner: pruning .* search.objective=time_to_los"):
+        make_pruner(_search_cfg(["prune=median"]).hydra.sweeper.pruner, SearchObjective.time_to_los)
+    # /proc takes no new files, even for root: a read-only disk
+    with pytest.raises(ValueError, match=r"hydra.sweeper.storage=/proc/vessel_env/s.journal: can't be opened"):
+        open_storage("/proc/vessel_env/s.journal")
+    with pytest.raises(ValueError, match=r"hydra.sweeper.storage=nosuchdb://x: can't be opened"):
+        open_storage("nosuchdb://x")
+    # a worker whose settings differ from the study's: refused by key, the study's record kept
+    study = optuna.create_study(study_name="s", direction="maximize")
+
+    def settings(*overrides):
+        cfg = _search_cfg(list(overrides))
+        params = [f"{k}={v}" for k, v in cfg.hydra.sweeper.params.items()]
+        distributions, fixed = parse_search_space(params)
+        return study_settings(cfg, distributions, fixed, "maximize", cfg.hydra.sweeper.pruner)
+
+    check_study_settings(study, settings())
+    check_study_settings(study, settings("train.num_threads=2", "logger.rerun=true"))  # how it runs: accepted
+    with pytest.raises(ValueError, match=r"study_name=s was started with other settings: agent.gamma: 0.99 there, 0.9"):
+        check_study_settings(study, settings("agent.gamma=0.9"))
+    with pytest.raises(ValueError, match=r"hydra.sweeper.pruner: null there"):
+        check_study_settings(study, settings("prune=median"))
+    assert study.user_attrs["settings"]["agent.gamma"] == 0.99
+
+
+def test_the_sweep_refuses_a_bad_storage_or_pruner_before_any_trial(tmp_path):
+    done = _search(tmp_path / "s.journal", tmp_path / "s", "prune=median", "hydra.sweeper.pruner.n_warmup_steps=-5")
+    assert done.returncode != 0 and "hydra.sweeper.pruner=" in done.stderr and "n_warmup_steps" in done.stderr
+    assert not (tmp_path / "s.journal").exists() and not (tmp_path / "s").exists()
+    done = _search("/proc/vessel_env/s.journal", tmp_path / "s")
+    assert done.returncode != 0 and "hydra.sweeper.storage=/proc/vessel_env/s.journal: can't be opened" in done.stderr
 
 
 @pytest.mark.slow

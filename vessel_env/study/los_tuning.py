@@ -84,7 +84,7 @@ class TuneLOSConfig:
     # s, each tuning episode (None: the vessel's task, VESSEL_TASKS, as its training's episode); the
     # start distribution and corridor are always the vessel's task
     episode_length: float | None = None
-    storage: str = "sqlite:///outputs/tune_los/studies.db"
+    storage: str = "sqlite:///outputs/tune_los/studies.db"  # or a journal file's path (vessel_env.study.studies)
     space: SearchSpace = field(default_factory=SearchSpace)
     write: bool = True  # store the best values in vessel_env/task/tuned_guidance.json
     compile: bool = True  # compile the env step (~10 s once, then several times faster episodes)
@@ -161,11 +161,10 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    if cfg.storage.startswith("sqlite:///"):
-        Path(cfg.storage.removeprefix("sqlite:///")).parent.mkdir(parents=True, exist_ok=True)
-    study = optuna.create_study(
-        study_name=cfg.study_name, storage=cfg.storage, direction="maximize", load_if_exists=True
-    )
+    from vessel_env.study.studies import open_storage
+
+    storage = open_storage(cfg.storage, key="storage")
+    study = optuna.create_study(study_name=cfg.study_name, storage=storage, direction="maximize", load_if_exists=True)
     check_study_settings(study, cfg)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     # seeded per invocation by the trials stored: a resumed study does not replay its first suggestions

@@ -1,15 +1,17 @@
 """The learners' hyperparameter search: one Optuna trial is one job of `pipelines/search.py -m`.
 
-A trial trains the configured agent on `search.seeds` (3 seeds, none of the benchmark's 0-4) for
+A trial trains the configured agent on `search.seeds` (3 seeds, none of the benchmark's 0-9) for
 `search.updates` updates each, on evaluation starts drawn with `search.eval_seed` (7, the LOS tuning's
 seed), never the benchmark's and the reproduction's (2018), and scores `search.objective`: the mean
 over seeds of the final evaluation return (`final_return`, maximised), or of the wall seconds, less
 the compiling, to the first evaluation above LOS (`time_to_los`, minimised: an evaluation after every
 iteration, each training stopped there; a seed that does not get there within the budget counts as
-twice its whole training's seconds). Hydra's Optuna sweeper (`hydra/sweeper=optuna`, with the sweeper class
-`hydra_plugins.vessel_env_sweeper.TolerantOptunaSweeper`) proposes the settings and keeps the study
-in sqlite, so a search resumes; a trial whose training diverges ends as a failed trial with its
-reason, and the study goes on.
+twice its whole training's seconds). The project's Hydra sweeper (`hydra/sweeper=study`,
+hydra_plugins/vessel_env_sweeper) asks Optuna for the settings and keeps the study in its storage, so a
+search resumes and several workers share it (vessel_env.study.studies); a trial whose training diverges
+ends as a failed trial with its reason, and the study goes on. With a pruner (`prune=median`) a
+trial evaluates every `search.report_interval` iterations and reports the mean over its seeds so far
+at its updates so far (`run_trial`); the pruner stops it where it is clearly behind the trials before it.
 
     SearchObjective    what a trial scores, and the sweeper direction it needs
     SearchSettings     the trial's seeds, update budget, evaluation seed and objective (`search.*`)
@@ -56,6 +58,8 @@ class SearchSettings:
     updates: int = 4000  # updates per training; the iterations follow from agent.updates_per_frame
     eval_seed: int = 7  # the evaluation starts of a trial (the benchmark and the reproduction use 2018)
     objective: SearchObjective = SearchObjective.final_return  # conf/objective/ sets it with its direction
+    report_interval: int = 1  # with a pruner: iterations between the evaluations a trial reports
+    trial: int | None = None  # the Optuna trial this job runs (its number; the sweeper sets it)
 
     def __post_init__(self) -> None:
         self.objective = _enum("search.objective", SearchObjective, self.objective)
@@ -63,11 +67,17 @@ class SearchSettings:
         _require(len(set(self.seeds)) == len(self.seeds), "search.seeds", "must not repeat a seed", self.seeds)
         _require(self.updates >= 1, "search.updates", "must be >= 1", self.updates)
         _require(self.eval_seed != 2018, "search.eval_seed", "must not be the evaluation's seed (2018)", self.eval_seed)
+        _require(self.report_interval >= 1, "search.report_interval", "must be >= 1", self.report_interval)
 
 
 @dataclass
 class SearchConfig(Config):
     search: SearchSettings = field(default_factory=SearchSettings)
+
+
+class Pruned(str):
+    """What a pruned trial's job returns (the pruner's reason): a value, not an error, so that Hydra
+    does not log a pruned trial as a failed job."""
 
 
 class TrialFailed(Exception):
@@ -84,10 +94,11 @@ def check_direction(objective: SearchObjective, direction) -> None:
         )
 
 
-def training_config(cfg: SearchConfig, seed: int) -> Config:
+def training_config(cfg: SearchConfig, seed: int, reporting: bool = False) -> Config:
     """One training of a trial: the trial's config on `seed`, `search.updates` updates on the search's
-    evaluation starts, no recordings; one evaluation at the end (`final_return`), or one after every
-    iteration and a stop at the first above LOS (`time_to_los`)."""
+    evaluation starts, no recordings; one evaluation at the end (`final_return`; with `reporting`, one
+    every `search.report_interval` iterations too), or one after every iteration and a stop at the
+    first above LOS (`time_to_los`)."""
     plain = Config(**{f.name: getattr(cfg, f.name) for f in fields(Config)})
     per_iteration = updates_per_iteration(plain)
     upf = cfg.agent.updates_per_frame
@@ -98,7 +109,7 @@ def training_config(cfg: SearchConfig, seed: int) -> Config:
         plain.train,
         seed=seed,
         iterations=iterations,
-        eval_interval=1 if timed else iterations,
+        eval_interval=1 if timed else min(cfg.search.report_interval, iterations) if reporting else iterations,
         checkpoint_interval=iterations,
         progress=False,
         resume=None,
@@ -119,8 +130,13 @@ def seed_score(final: dict, objective: SearchObjective) -> float:
     return beat - compiling if beat >= 0 else CENSORED_FACTOR * (float(final["wall_time_s"]) - compiling)
 
 
-def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
-    """Train every seed of the trial; the mean of their scores (`seed_score`). Writes trial.json."""
+def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path, reporter=None) -> float:
+    """Train every seed of the trial; the mean of their scores (`seed_score`). Writes trial.json.
+
+    With a `reporter` (vessel_env.study.studies.TrialReporter), each evaluation reports the mean over
+    the seeds so far of their latest evaluation return at step `seed index x search.updates + updates`
+    (in updates, so that trials of different updates per iteration meet at common steps), and the trial
+    stops where the pruner says (optuna.TrialPruned, recorded in trial.json)."""
     import torch
 
     from vessel_env.training.trainer import train  # the search module is imported by the sweeper process
@@ -132,13 +148,35 @@ def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
     objective = typed.search.objective
     scores, record = [], {"seeds": typed.search.seeds, "objective_kind": objective.value, "scores": []}
     record |= {"returns": [], "updates": [], "wall_time_s": [], "beats_los_wall_time_s": [], "compile_s": []}
-    for seed in typed.search.seeds:
+    if typed.search.trial is not None:
+        record["trial"] = typed.search.trial
+    finals: list[float] = []
+
+    def write() -> None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
+
+    for index, seed in enumerate(typed.search.seeds):
+        one = training_config(typed, seed, reporting=reporter is not None)
+        hook = None
+        if reporter is not None:
+
+            def hook(row: dict, index=index) -> None:
+                value = (sum(finals) + float(row["return"])) / (len(finals) + 1)
+                reporter.report(index * typed.search.updates + int(row["updates"]), value)
+
         try:
-            final = train(training_config(typed, seed), output_dir=out_dir / f"seed{seed}")
+            final = train(one, output_dir=out_dir / f"seed{seed}", on_eval_metrics=hook)
         except FloatingPointError as err:  # the training diverged: the trial fails, the study goes on
             record["failure"] = f"seed {seed}: {err}"
-            (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
+            write()
             raise TrialFailed(record["failure"]) from err
+        except Exception as err:
+            if type(err).__name__ == "TrialPruned":  # optuna's, raised by the reporter
+                record["pruned"] = f"seed {seed}: {err}"
+                write()
+            raise
+        finals.append(float(final["return"]))
         scores.append(seed_score(final, objective))
         record["scores"].append(scores[-1])
         for key, value in (("returns", final["return"]), ("updates", final["updates"])):
@@ -147,27 +185,62 @@ def run_trial(cfg: DictConfig | SearchConfig, out_dir: Path) -> float:
             record[key].append(final[key])
         record["compile_s"].append(final["time_split_s"].get("compile", 0.0))
     record["objective"] = sum(scores) / len(scores)
-    (out_dir / "trial.json").write_text(json.dumps(record, indent=2))
+    write()
     return record["objective"]
 
 
 def parse_search_space(params: list[str]) -> tuple[dict[str, Any], dict[str, Any]]:
-    """The sweeper's `key=value` strings as Optuna distributions and fixed values (upstream's
-    `create_params_from_overrides`), one at a time, so that a range Optuna refuses names its key."""
-    from hydra_plugins.hydra_optuna_sweeper._impl import create_params_from_overrides
+    """The sweeper's `key=value` strings (Hydra's override grammar) as Optuna distributions and fixed
+    values, one at a time, so that a range that is refused names its key:
+    `interval(a, b)` a uniform range (integers where both ends are), `tag(log, interval(a, b))` a
+    log-uniform one, `range(a, b, step)` a stepped one, `choice(x, y, ...)` a categorical one, and a
+    plain value a fixed override of every trial."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
 
+    parser = OverridesParser.create()
     distributions, fixed = {}, {}
     for param in params:
+        key, _, text = param.partition("=")
         try:
-            dist, value = create_params_from_overrides([param])
-        except (ValueError, TypeError) as err:
-            key = param.split("=", 1)[0]
-            raise ValueError(f"hydra.sweeper.params.{key}: {param.split('=', 1)[-1]} is refused ({err})") from None
-        distributions |= dist
-        fixed |= value
+            (override,) = parser.parse_overrides([param])
+            value = _distribution(override)
+        except Exception as err:  # Hydra's grammar errors and Optuna's refusals alike
+            raise ValueError(f"hydra.sweeper.params.{key}: {text} is refused ({err})") from None
+        if value is _FIXED:
+            fixed[override.get_key_element()] = override.get_value_element_as_str()
+        else:
+            distributions[override.get_key_element()] = value
     for name in fixed:
         distributions.pop(name, None)
     return distributions, fixed
+
+
+_FIXED = object()
+
+
+def _distribution(override):
+    """An override's Optuna distribution, or _FIXED for a plain value."""
+    from hydra.core.override_parser.types import Transformer
+    from optuna.distributions import CategoricalDistribution, FloatDistribution, IntDistribution
+
+    if not override.is_sweep_override():
+        return _FIXED
+    value = override.value()
+    if override.is_choice_sweep() or (override.is_range_sweep() and value.shuffle):
+        choices = list(override.sweep_iterator(transformer=Transformer.encode))
+        if not all(isinstance(x, str | int | float | bool | type(None)) for x in choices):
+            raise TypeError(f"a choice takes str, int, float, bool or null values, got {choices}")
+        return CategoricalDistribution(choices)
+    if override.is_range_sweep():
+        if any(isinstance(x, float) for x in (value.start, value.stop, value.step)):
+            return FloatDistribution(value.start, value.stop, step=value.step)
+        return IntDistribution(int(value.start), int(value.stop), step=int(value.step))
+    if override.is_interval_sweep():
+        log = "log" in value.tags
+        if isinstance(value.start, int) and isinstance(value.end, int):
+            return IntDistribution(value.start, value.end, log=log)
+        return FloatDistribution(float(value.start), float(value.end), log=log)
+    raise ValueError(f"{override.input_line} is not a sweep Optuna can sample")
 
 
 def check_search_space(distributions: dict[str, Any], config: DictConfig) -> None:
@@ -216,7 +289,8 @@ def study_table(study) -> str:
     keys = sorted({k for t in trials for k in t.params})
     lines = [
         f"Study `{study.study_name}`: {len(trials)} trials ({len(done)} complete, "
-        f"{sum(t.state == TrialState.FAIL for t in trials)} failed), objective "
+        + (f"{pruned} pruned, " if (pruned := sum(t.state == TrialState.PRUNED for t in trials)) else "")
+        + f"{sum(t.state == TrialState.FAIL for t in trials)} failed), objective "
         f"{'minimised' if sign < 0 else 'maximised'}.",
         "",
     ]
@@ -233,6 +307,9 @@ def study_table(study) -> str:
     for t in order:
         value = f"{t.value:.1f}" if t.value is not None else ""
         note = t.user_attrs.get("failure", "")
+        if t.state == TrialState.PRUNED and t.intermediate_values:
+            step = max(t.intermediate_values)
+            note = f"pruned at step {step} ({t.intermediate_values[step]:.1f})"
         cells = [str(t.number), t.state.name.lower(), value, *(_fmt(t.params.get(k, "")) for k in keys), note]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
@@ -242,45 +319,35 @@ def _fmt(value) -> str:
     return f"{value:.3g}" if isinstance(value, float) else str(value)
 
 
-def fail_interrupted(study) -> int:
-    """Tell FAIL ("interrupted") every trial still running: one sweep runs a study at a time, so a
-    running trial at the start of a sweep was left by a stopped one. Returns how many there were."""
-    import optuna
-    from optuna.trial import TrialState
-
-    stale = [t for t in study.get_trials(deepcopy=False) if t.state == TrialState.RUNNING]
-    for trial in stale:
-        optuna.Trial(study, trial._trial_id).set_user_attr("failure", "interrupted: its sweep stopped first")
-        study.tell(trial.number, state=TrialState.FAIL)
-    return len(stale)
-
-
 def best_params(storage: str, study_name: str) -> dict[str, Any]:
     """The parameters of a study's best complete trial."""
     import optuna
 
-    return dict(optuna.load_study(study_name=study_name, storage=storage).best_trial.params)
+    from vessel_env.study.studies import open_storage
+
+    study = optuna.load_study(study_name=study_name, storage=open_storage(storage, key="storage"))
+    return dict(study.best_trial.params)
 
 
 def main() -> None:
-    """`python -m vessel_env.study.search --storage URL --out DIR [--close-interrupted]`: every study's
-    table to DIR/<study>.md."""
+    """`python -m vessel_env.study.search --storage STORAGE --out DIR`: every study's table to
+    DIR/<study>.md (STORAGE: an RDB URL or a journal file's path, vessel_env.study.studies)."""
     import argparse
 
     import optuna
 
+    from vessel_env.study.studies import open_storage
+
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--storage", default="sqlite:///outputs/search/studies.db")
     parser.add_argument("--out", type=Path, default=Path("docs/learners"))
-    parser.add_argument("--close-interrupted", action="store_true", help="fail the trials a stopped sweep left")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    for summary in optuna.get_all_study_summaries(storage=args.storage):
-        study = optuna.load_study(study_name=summary.study_name, storage=args.storage)
-        if args.close_interrupted:
-            fail_interrupted(study)
-        path = args.out / f"{summary.study_name}.md"
-        path.write_text(f"# Search: `{summary.study_name}`\n\n" + study_table(study))
+    storage = open_storage(args.storage, key="--storage")
+    for name in optuna.get_all_study_names(storage=storage):
+        study = optuna.load_study(study_name=name, storage=storage)
+        path = args.out / f"{name}.md"
+        path.write_text(f"# Search: `{name}`\n\n" + study_table(study))
         print(path)
 
 

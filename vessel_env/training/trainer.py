@@ -66,12 +66,18 @@ from vessel_env.training.run import (
 # a hook called with each evaluation's rollout, its iteration and the run directory (the pipeline
 # passes `vessel_env.study.recording.evaluation_recorder(cfg)`, which writes a rerun recording)
 EvaluationHook = Callable[[TensorDictBase, int, Path], None]
+# a hook called with each evaluation's metrics row (iteration, updates, frames, wall time, return, ...)
+# once it is written; it may stop the run by raising (the search's pruning raises optuna.TrialPruned)
+MetricsHook = Callable[[dict], None]
 ACTOR_EXTRA = {"config": "config_resolved.yaml"}  # what actor.json points to
 TARGET_WEIGHTS = "the target actor: the Polyak average of the trained actor (eval.actor=target)"
 
 
 def train(
-    cfg_in: DictConfig | Config, output_dir: str | Path | None = None, on_evaluate: EvaluationHook | None = None
+    cfg_in: DictConfig | Config,
+    output_dir: str | Path | None = None,
+    on_evaluate: EvaluationHook | None = None,
+    on_eval_metrics: MetricsHook | None = None,
 ) -> dict:
     """Train, evaluate and export; returns the final evaluation metrics."""
     cfg = to_config(cfg_in)  # validates every value before anything runs
@@ -141,7 +147,8 @@ def train(
             if progress.iteration % cfg.train.eval_interval == 0 or last:
                 with clock("evaluation"), evaluated_weights(agent, cfg.eval.actor):
                     latest_eval = evaluate(agent.actor, eval_env, cfg.eval.seed, progress.iteration, path, on_evaluate)
-                metrics.write({"kind": "eval", **progress.row()} | latest_eval)
+                row = {"kind": "eval", **progress.row()} | latest_eval
+                metrics.write(row)
                 if latest_eval["return"] > progress.best_return:  # the evaluation fluctuates: keep the best actor
                     progress.best_return, progress.best_iteration = latest_eval["return"], progress.iteration
                     with clock("checkpoints"), evaluated_weights(agent, cfg.eval.actor):
@@ -151,6 +158,8 @@ def train(
                     if cfg.train.stop_above_los:
                         last = True
                         run.say(f"above LOS at iteration {progress.iteration}: stopping (train.stop_above_los)")
+                if on_eval_metrics is not None:
+                    on_eval_metrics(row)
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
                 run.checkpoint(state)
                 if cfg.logger.learning_curve:  # drawn with each checkpoint (~0.3 s), not at every evaluation
