@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -151,3 +153,84 @@ def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     assert json.loads((run / "final_metrics.json").read_text())["iteration"] == iterations
     assert alone.wait(timeout=600) == 0
     assert _without_timing(_rows(run)) == _without_timing(_rows(tmp_path / "alone"))
+
+
+TINY_SEARCH = [  # tests/test_search.py's tiny search, a few seconds per trial
+    "agent=sac",
+    "env.num_envs=2",
+    "env.episode_length=40",
+    "env.compile=false",
+    "train.compile_update=false",
+    "train.buffer_size=1000",
+    "eval.num_envs=2",
+    "search.seeds=[100]",
+    "search.updates=40",
+]
+
+
+def _study(journal: Path):
+    import optuna
+
+    from vessel_env.study.studies import open_storage
+
+    return optuna.load_study(study_name="sac_mariner_line", storage=open_storage(str(journal)))
+
+
+def _squeue_has(job: str) -> bool:
+    out = subprocess.run(["squeue", "--noheader", "-j", job], capture_output=True, text=True)
+    return job in out.stdout
+
+
+def test_two_slurm_workers_share_one_study_and_it_survives_a_killed_worker(tmp_path):
+    """pipelines/search_workers.py --slurm: two SLURM jobs work one journal-file study. Worker 0 is
+    killed (SIGKILL: no word to anyone) while its first trial runs; worker 1 runs the rest, finds the
+    lost trial by its stale heartbeat, fails it as interrupted and runs its parameters again, so the
+    study ends with its n_trials complete trials, no trial run twice."""
+    from optuna.trial import TrialState
+
+    journal, sweep, n_trials = tmp_path / "sac.journal", tmp_path / "sweep", 4
+    search = [
+        *TINY_SEARCH,
+        f"hydra.sweeper.storage={journal}",
+        f"hydra.sweep.dir={sweep}",
+        f"hydra.sweeper.n_trials={n_trials}",
+        "hydra.sweeper.heartbeat_interval=2",
+        "hydra.sweeper.grace_period=20",
+    ]
+    cmd = [sys.executable, "pipelines/search_workers.py", "--workers", "2", "--slurm", "--timeout-min", "15"]
+    cmd += ["--cpus", "1", "--logs", str(tmp_path / "logs"), "--no-wait", "--", *search]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-3000:]
+    jobs = [line.split("SLURM job ")[1].split(",")[0] for line in done.stdout.splitlines() if "SLURM job" in line]
+    assert len(jobs) == 2, done.stdout
+    try:
+        deadline = time.monotonic() + 300
+        killed = None
+        while time.monotonic() < deadline and killed is None:
+            if journal.is_file() and "sac_mariner_line" in journal.read_text():  # the study exists
+                running = _study(journal).get_trials(states=(TrialState.RUNNING,))
+                mine = [t for t in running if t.user_attrs.get("worker", "").startswith(f"slurm:{jobs[0]} ")]
+                if mine:  # the worker's own process (this one node), as a lost node would leave it
+                    os.kill(int(mine[0].user_attrs["worker"].rsplit(":", 1)[1]), signal.SIGKILL)
+                    killed = mine[0].number
+            time.sleep(0.5)
+        assert killed is not None, "worker 0 never ran a trial"
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline and _squeue_has(jobs[1]):
+            time.sleep(2)
+        assert not _squeue_has(jobs[1]), "worker 1 did not finish"
+    finally:
+        for job in jobs:
+            subprocess.run(["scancel", job], capture_output=True)
+    trials = _study(journal).get_trials()
+    complete = [t for t in trials if t.state == TrialState.COMPLETE]
+    assert len(complete) == n_trials, [(t.number, t.state, t.user_attrs) for t in trials]
+    lost = trials[killed]
+    assert lost.state == TrialState.FAIL and lost.user_attrs["failure"].startswith("interrupted: no heartbeat")
+    (retry,) = [t for t in complete if t.user_attrs.get("retry_of") == killed]
+    assert retry.params == lost.params and retry.user_attrs["worker"].startswith(f"slurm:{jobs[1]} ")
+    assert {t.user_attrs["worker"].split()[0] for t in trials} == {f"slurm:{jobs[0]}", f"slurm:{jobs[1]}"}
+    # no trial run twice: one job directory per trial number, each recording its own trial once
+    records = [json.loads(p.read_text()) for p in sweep.glob("*/trial.json")]
+    assert sorted(r["trial"] for r in records) == sorted(t.number for t in complete)
+    assert len(trials) == n_trials + 1  # the lost one and its rerun: nothing more asked

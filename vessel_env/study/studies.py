@@ -213,9 +213,10 @@ class TrialReporter:
 
 
 def worker_label() -> str:
-    """Who runs a trial: the SLURM job (array task) or the host and process."""
+    """Who runs a trial: the host and process, after the SLURM job (array task) where there is one."""
+    here = f"{os.uname().nodename}:{os.getpid()}"
     job = os.environ.get("SLURM_ARRAY_JOB_ID") or os.environ.get("SLURM_JOB_ID")
     if job:
         task = os.environ.get("SLURM_ARRAY_TASK_ID")
-        return f"slurm:{job}" + (f"_{task}" if task else "")
-    return f"{os.uname().nodename}:{os.getpid()}"
+        return f"slurm:{job}" + (f"_{task}" if task else "") + f" {here}"
+    return here
