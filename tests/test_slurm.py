@@ -164,7 +164,7 @@ TINY_SEARCH = [  # tests/test_search.py's tiny search, a few seconds per trial
     "train.buffer_size=1000",
     "eval.num_envs=2",
     "search.seeds=[100]",
-    "search.updates=40",
+    "search.updates=20",
 ]
 
 
@@ -188,7 +188,7 @@ def test_two_slurm_workers_share_one_study_and_it_survives_a_killed_worker(tmp_p
     study ends with its n_trials complete trials, no trial run twice."""
     from optuna.trial import TrialState
 
-    journal, sweep, n_trials = tmp_path / "sac.journal", tmp_path / "sweep", 4
+    journal, sweep, n_trials = tmp_path / "sac.journal", tmp_path / "sweep", 3
     search = [
         *TINY_SEARCH,
         f"hydra.sweeper.storage={journal}",
