@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_search import TINY_SEARCH
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = [  # tests/test_training.py's tiny training
@@ -155,19 +156,6 @@ def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     assert _without_timing(_rows(run)) == _without_timing(_rows(tmp_path / "alone"))
 
 
-TINY_SEARCH = [  # tests/test_search.py's tiny search, a few seconds per trial
-    "agent=sac",
-    "env.num_envs=2",
-    "env.episode_length=40",
-    "env.compile=false",
-    "train.compile_update=false",
-    "train.buffer_size=1000",
-    "eval.num_envs=2",
-    "search.seeds=[100]",
-    "search.updates=20",
-]
-
-
 def _study(journal: Path):
     import optuna
 
@@ -190,7 +178,8 @@ def test_two_slurm_workers_share_one_study_and_it_survives_a_killed_worker(tmp_p
 
     journal, sweep, n_trials = tmp_path / "sac.journal", tmp_path / "sweep", 3
     search = [
-        *TINY_SEARCH,
+        *TINY_SEARCH,  # tests/test_search.py's tiny search, a few seconds per trial
+        "search.updates=20",
         f"hydra.sweeper.storage={journal}",
         f"hydra.sweep.dir={sweep}",
         f"hydra.sweeper.n_trials={n_trials}",

@@ -222,16 +222,7 @@ def make_pruner(conf, objective) -> optuna.pruners.BasePruner:
             f"hydra.sweeper.pruner: pruning compares evaluation returns as trials go, and "
             f"search.objective={objective.value} has none to compare (its trainings stop at LOS): use prune=none"
         )
-    try:
-        pruner = instantiate(conf)
-    except Exception as err:
-        cause = err.__cause__ or err
-        raise ValueError(
-            f"hydra.sweeper.pruner={OmegaConf.to_container(conf)} is refused ({type(cause).__name__}: {cause})"
-        ) from None
-    if not isinstance(pruner, optuna.pruners.BasePruner):
-        raise ValueError(f"hydra.sweeper.pruner: {conf.get('_target_')} is not an Optuna pruner")
-    return pruner
+    return _instantiate("hydra.sweeper.pruner", conf, optuna.pruners.BasePruner)
 
 
 def sampler_factory(conf):
@@ -242,19 +233,23 @@ def sampler_factory(conf):
     seed = conf.get("seed")
 
     def make(size: int):
-        try:
-            sampler = instantiate(conf, **({"seed": int(seed) + size} if seed is not None else {}))
-        except Exception as err:
-            cause = err.__cause__ or err
-            raise ValueError(
-                f"hydra.sweeper.sampler={OmegaConf.to_container(conf)} is refused ({type(cause).__name__}: {cause})"
-            ) from None
-        if not isinstance(sampler, optuna.samplers.BaseSampler):
-            raise ValueError(f"hydra.sweeper.sampler: {conf.get('_target_')} is not an Optuna sampler")
-        return sampler
+        given = {"seed": int(seed) + size} if seed is not None else {}
+        return _instantiate("hydra.sweeper.sampler", conf, optuna.samplers.BaseSampler, **given)
 
     make(0)  # refused before any trial
     return make
+
+
+def _instantiate(key: str, conf, kind: type, **kwargs):
+    """`conf` instantiated, refused naming `key` where Optuna refuses its settings or it is not a `kind`."""
+    try:
+        made = instantiate(conf, **kwargs)
+    except Exception as err:
+        cause = err.__cause__ or err
+        raise ValueError(f"{key}={OmegaConf.to_container(conf)} is refused ({type(cause).__name__}: {cause})") from None
+    if not isinstance(made, kind):
+        raise ValueError(f"{key}: {conf.get('_target_')} is not an Optuna {kind.__name__}")
+    return made
 
 
 def study_settings(config: DictConfig, distributions: dict, fixed: dict, direction: str, pruner_conf) -> dict:
