@@ -9,8 +9,9 @@ hydra.sweeper.n_jobs=1 hydra.sweeper.n_trials=<trials>` on its own journal file 
 and sweep directory `<out>/<arm>/`, so an interrupted benchmark resumes both studies. Both samplers are
 seeded alike, so the arms propose the same points until the first pruned trial makes them differ.
 
-Per arm it prints the trials finished (complete / pruned / failed), their busy hours (the sum of the
-trials' own durations, so that a pause between sessions does not count), trials per busy hour, the
+Per arm it prints the trials finished (complete / pruned / failed; an interrupted trial, run again
+later, is left out), their busy hours (the sum of the trials' own durations, so that a pause between
+sessions does not count), trials per busy hour, the
 best value and its trial, and the best value after each arm's first k trials for k = 4, 8, ...: the
 figures docs/learners/searches.md reports.
 """
@@ -46,7 +47,7 @@ def summary(out: Path, arm: str, study_name: str) -> dict | None:
     import optuna
     from optuna.trial import TrialState
 
-    from vessel_env.study.studies import open_storage
+    from vessel_env.study.studies import is_interrupted, open_storage
 
     journal = out / f"{arm}.journal"
     if not journal.is_file():
@@ -55,7 +56,8 @@ def summary(out: Path, arm: str, study_name: str) -> dict | None:
     if study_name not in optuna.get_all_study_names(storage=storage):
         return None
     trials = optuna.load_study(study_name=study_name, storage=storage).get_trials()
-    done = [t for t in trials if t.state.is_finished() and t.datetime_complete is not None]
+    # an interrupted trial (its worker stopped) is run again from the queue: neither counted nor timed
+    done = [t for t in trials if t.state.is_finished() and t.datetime_complete is not None and not is_interrupted(t)]
     if not done:
         return None
     busy = sum((t.datetime_complete - t.datetime_start).total_seconds() for t in done) / 3600
