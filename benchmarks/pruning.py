@@ -7,11 +7,11 @@ one worker each (one core each), the same agent, space, sampler seed and trial b
 Each arm is `pipelines/search.py -m agent=<agent> prune=<arm> hydra.launcher.n_jobs=1
 hydra.sweeper.n_jobs=1 hydra.sweeper.n_trials=<trials>` on its own journal file `<out>/<arm>.journal`
 and sweep directory `<out>/<arm>/`, so an interrupted benchmark resumes both studies. Both samplers are
-seeded alike, so the arms propose the same points until the first pruned trial makes them differ.
+seeded alike, so the arms propose the same points until a pruned trial moves the sampler.
 
 Per arm it prints the trials finished (complete / pruned / failed; an interrupted trial, run again
-later, is left out), their busy hours (the sum of the trials' own durations, so that a pause between
-sessions does not count), trials per busy hour, the
+later, is left out), their busy hours (the sum of the trials' own durations, so that time between runs of the
+benchmark does not count), trials per busy hour, the
 best value and its trial, and the best value after each arm's first k trials for k = 4, 8, ...: the
 figures docs/learners/searches.md reports.
 """
