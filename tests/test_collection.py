@@ -45,7 +45,8 @@ def _two_iterations(collect, env, ou, frames):
 
 
 def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
-    cfg = _cfg([*SHORT, *extra])
+    short = [o for o in SHORT if not (o.startswith("current=") and any(e.startswith("current=") for e in extra))]
+    cfg = _cfg([*short, *extra])
     torch.manual_seed(0)
     env = make_env(cfg)
     extras = observed_extras(cfg.env)
@@ -64,9 +65,11 @@ def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
 
 # the previous command carried as state: observed, and penalised on its change
 COMMAND = ("env.observe_previous_action=true", "reward.rudder_rate_on=command", "reward.c_delta_dot=0.01")
+# the drifting current: its samples carried from step to step, its draws from the env's generator
+DRIFT = ("current=gauss_markov", "current.speed_diffusion=0.05", "current.direction_diffusion_deg=3")
 
 
-@pytest.mark.parametrize("extra", [(), COMMAND], ids=["default", "previous-command"])
+@pytest.mark.parametrize("extra", [(), COMMAND, DRIFT], ids=["default", "previous-command", "drifting-current"])
 def test_fused_collection_equals_torchrl_collector(extra):
     """Eagerly, the same transitions as Collector(env, actor + OU, reset_at_each_iter=True)."""
     reference, fused = _fused_and_torchrl(compile_fused=False, extra=extra)
@@ -109,10 +112,11 @@ def test_active_segment_selects_like_a_gather():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("command", [False, True], ids=["default", "previous-command"])
+@pytest.mark.parametrize("command", [False, True], ids=["default", "previous-command-drifting-current"])
 def test_compiled_env_step_matches_eager_through_switches_terminations_and_resets(command):
     """env.compile changes nothing but speed: waypoint switches, corridor exits, partial resets (and
-    the carried previous command, observed and penalised, with commands that change every step)."""
+    the carried state: the previous command, observed and penalised, with commands that change every
+    step, under a drifting current)."""
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [600.0, 0.0], [600.0, 1500.0]], switch_radius=200.0)
     rolls = []
     for compile_step in (False, True):
@@ -126,7 +130,7 @@ def test_compiled_env_step_matches_eager_through_switches_terminations_and_reset
                 observe_previous_action=command,
             ),
             reward=RewardConfig(c_delta_dot=0.01, rudder_rate_on="command" if command else "actual"),
-            current=CurrentConfig(kind="random"),
+            current=CurrentConfig(kind="gauss_markov" if command else "random", direction_diffusion_deg=3.0),
             seed=5,
         )
         torch.manual_seed(0)
@@ -144,8 +148,10 @@ def test_compiled_env_step_matches_eager_through_switches_terminations_and_reset
     assert eager["next", "terminated"].any() and (eager["next", "wp_index"] == 1).any()
     for key in ("terminated", "truncated", "done", "wp_index"):
         assert torch.equal(eager["next", key], compiled["next", key]), key
-    for key in ("observation", "reward", "y_e", "t", ("ship", "delta")):
+    for key in ("observation", "reward", "y_e", "t", ("ship", "delta"), ("current", "beta_c")):
         torch.testing.assert_close(eager["next", key], compiled["next", key], rtol=1e-5, atol=1e-3)
+    if command:
+        assert eager["next", "current", "beta_c"].std(1).min() > 0.01  # the current drifted
 
 
 def test_compile_failure_falls_back_to_eager_with_one_warning():

@@ -1,5 +1,6 @@
-"""The drifting current against MSS `oceanCurrents.m` ('stochastic') run under Octave with its draws
-recorded (tests/data/mss/currents): the same normal draws give the same current, rate and BODY view."""
+"""The drifting current: against MSS `oceanCurrents.m` ('stochastic') run under Octave with its draws
+recorded (tests/data/mss/currents), where the same normal draws give the same current, rate and BODY
+view; then in the env, where it moves the ships as relative-velocity dynamics say it must."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from conftest import constant_policy
+from torchrl.envs.utils import check_env_specs
 
+from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, VesselConfig
 from vessel_env.task.currents import (
     GaussMarkov,
     NedCurrent,
@@ -20,6 +24,7 @@ from vessel_env.task.currents import (
     interpolate,
     ned_current,
 )
+from vessel_env.task.env import ShipPathEnv
 
 REFS = Path(__file__).parent / "data" / "mss" / "currents"
 
@@ -106,3 +111,108 @@ def test_the_ned_rate_is_the_derivative_of_the_ned_current():
     assert isinstance(rate, NedCurrent)
     torch.testing.assert_close(rate.north_dot, (ahead.north - behind.north) / (2 * eps), rtol=1e-6, atol=0)
     torch.testing.assert_close(rate.east_dot, (ahead.east - behind.east) / (2 * eps), rtol=1e-6, atol=0)
+
+
+# --- the drifting current in the env ---------------------------------------------------------------
+
+NORTH_LINE = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [100_000.0, 0.0]])
+# a lively drift, so that a test sees it within a few hundred seconds
+LIVELY = dict(kind="gauss_markov", speed_diffusion=0.05, direction_diffusion_deg=3.0, speed_time_constant=60.0)
+
+
+def _env(current: CurrentConfig, vessel: str = "mariner", **env_kw) -> ShipPathEnv:
+    env_kw.setdefault("path", NORTH_LINE)
+    env_kw.setdefault("corridor", 1e6)
+    return ShipPathEnv(EnvConfig(**env_kw), current=current, vessel=VesselConfig(name=vessel), seed=4)
+
+
+@pytest.mark.parametrize("vessel", ["mariner", "tanker"])
+def test_a_turning_ship_in_a_drifting_current_moves_as_in_calm_water_plus_the_current(vessel):
+    """nu_dot = f(nu_r) + nu_c_dot: through the water the ship moves as in calm water whatever the current
+    does, and over ground it is carried by the current's integral. Without the current's own rate in
+    nu_c_dot (a drift treated as stationary) the heading parts from calm water's."""
+    runs = {}
+    for kind in ("none", "gauss_markov"):
+        env = _env(CurrentConfig(**{**LIVELY, "kind": kind}), vessel, num_envs=1, dtype="float64", sub_step=0.5)
+        V_c = 1.0 if kind == "gauss_markov" else 0.0  # the drift's mean
+        td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, V_c=V_c, beta_c=math.radians(60.0)), set_state=True)
+        runs[kind] = env.rollout(150, constant_policy(math.radians(5.0)), tensordict=td, auto_reset=False)
+    calm, drift = runs["none"]["next"], runs["gauss_markov"]
+    V, beta = drift["current", "V_c"][0].numpy(), drift["current", "beta_c"][0].numpy()
+    V1, beta1 = drift["current", "V_c_next"][0].numpy(), drift["current", "beta_c_next"][0].numpy()
+    assert np.ptp(V) > 0.1 and np.ptp(beta) > math.radians(5)  # the current did drift
+    # the current's displacement over each 1 s interval, V and beta linear in it (Gauss-Legendre, 8 points)
+    tau, weights = np.polynomial.legendre.leggauss(8)
+    tau, weights = (tau + 1) / 2, weights / 2
+    Vt, bt = V[:, None] + tau * (V1 - V)[:, None], beta[:, None] + tau * (beta1 - beta)[:, None]
+    north = np.cumsum((Vt * np.cos(bt)) @ weights)
+    east = np.cumsum((Vt * np.sin(bt)) @ weights)
+    dx = (drift["next", "ship", "x"][0] - calm["ship", "x"][0]).numpy()
+    dy = (drift["next", "ship", "y"][0] - calm["ship", "y"][0]).numpy()
+    np.testing.assert_allclose(dx, north, atol=1e-3, rtol=0)
+    np.testing.assert_allclose(dy, east, atol=1e-3, rtol=0)
+    torch.testing.assert_close(drift["next", "ship", "psi"], calm["ship", "psi"], atol=1e-7, rtol=0)
+
+
+def test_the_env_current_is_the_gauss_markov_process_of_its_draws():
+    """Each step moves the samples on by one Gauss-Markov step of the env's own draws about each ship's
+    mean, within mean +- the deviations; with no diffusion the current stays at its mean."""
+    cfg = CurrentConfig(**LIVELY, speed_deviation_max=0.2, direction_deviation_max_deg=10.0)
+    env = _env(cfg, num_envs=256, dtype="float64", sub_step=1.0, integrator="euler")  # the ships don't matter
+    ro = env.rollout(150, constant_policy(0.0))
+    V, beta, mean_V, mean_beta = (ro["current", k] for k in ("V_c", "beta_c", "V_c_mean", "beta_c_mean"))
+    assert torch.equal(ro["next", "current", "V_c"][:, :-1], V[:, 1:])  # the next step starts where this ends
+    assert torch.equal(ro["next", "current", "V_c"], ro["current", "V_c_next"])
+    assert torch.equal(mean_V, mean_V[:, :1].expand_as(mean_V))  # the mean holds over the episode
+    assert ((mean_V - 0.2).clamp_min(0) - 1e-12 <= V).all() and (mean_V + 0.2 + 1e-12 >= V).all()
+    assert ((beta - mean_beta).abs() <= math.radians(10.0) + 1e-12).all()
+    at_limit = ((beta - mean_beta).abs() > math.radians(10.0) - 1e-9).float().mean()
+    assert 0.01 < at_limit < 0.5  # the limits are reached, not stuck at
+    still = _env(
+        CurrentConfig(kind="gauss_markov", speed_diffusion=0.0, direction_diffusion_deg=0.0), num_envs=8, sub_step=1.0
+    )
+    ro = still.rollout(50, constant_policy(0.0))
+    assert torch.equal(ro["next", "current", "V_c"], ro["current", "V_c_mean"])
+    assert torch.equal(ro["next", "current", "beta_c"], ro["current", "beta_c_mean"])
+
+
+def test_a_stationary_current_carries_no_drift_state():
+    """The drift's keys exist only where the current drifts: the other currents' specs, state and
+    control-step calls are as before."""
+    for kind in ("none", "fixed", "random"):
+        env = _env(CurrentConfig(kind=kind), num_envs=2)
+        assert set(env.state_spec["current"].keys()) == {"V_c", "beta_c"} and not env.drifts
+    drifting = _env(CurrentConfig(kind="gauss_markov"), num_envs=2)
+    assert set(drifting.state_spec["current"].keys()) == {
+        "V_c",
+        "beta_c",
+        "V_c_next",
+        "beta_c_next",
+        "V_c_mean",
+        "beta_c_mean",
+    }
+    check_env_specs(drifting)
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ({"speed_time_constant": 0.0}, "current.speed_time_constant must be > 0 s, got 0.0"),
+        ({"direction_time_constant": -5.0}, "current.direction_time_constant must be > 0 s, got -5.0"),
+        ({"speed_diffusion": -0.01}, "current.speed_diffusion must be >= 0, got -0.01"),
+        ({"speed_deviation_max": float("nan")}, "current.speed_deviation_max must be finite"),
+        ({"direction_deviation_max_deg": 200.0}, r"current.direction_deviation_max_deg must be in \[0, 180\]"),
+    ],
+)
+def test_bad_drift_settings_are_refused_naming_the_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        CurrentConfig(kind="gauss_markov", **override)
+
+
+def test_a_drift_that_can_outrun_the_ship_is_refused():
+    """The fastest current the drift allows (mean at speed_max plus the deviation) must stay below the
+    ship's speed, as for the random current."""
+    _env(CurrentConfig(kind="random", speed_max=7.5), "tanker", num_envs=1)  # 8.1 m/s: the mean alone is slower
+    fast = CurrentConfig(kind="gauss_markov", speed_max=7.5, speed_deviation_max=1.0)
+    with pytest.raises(ValueError, match=r"current.speed_max \+ current.speed_deviation_max must be below"):
+        _env(fast, "tanker", num_envs=1)

@@ -293,7 +293,7 @@ class TestBadInput:
         [
             (
                 lambda: CurrentConfig(kind="tidal"),
-                r"current.kind must be one of \['none', 'fixed', 'random'\], got 'tidal'",
+                r"current.kind must be one of \['none', 'fixed', 'random', 'gauss_markov'\], got 'tidal'",
             ),
             (lambda: RewardConfig(sigma=-1.0), "reward.sigma must be > 0 m, got -1.0"),
             (lambda: RewardConfig(b=0.0), "reward.b must be > 0 m, got 0.0"),

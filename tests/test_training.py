@@ -61,7 +61,7 @@ TINY = [
 GROUPS = {
     "env": ["default"],
     "reward": ["boundary", "gaussian"],
-    "current": ["none", "fixed", "random"],
+    "current": ["none", "fixed", "random", "gauss_markov"],
     "sse": ["off", "integral"],
     "agent": ["ddpg", "paper", "paper_nstep"],  # the paper's networks; td3, sac and crossq have their own presets
     "exploration": ["auto", "ou"],
@@ -227,7 +227,11 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward(agent_name):
     assert not torch.allclose(grads[0.5][0], grads[0.0][0])  # and the penalty reaches the actor
 
 
-COMBOS = list(itertools.product(GROUPS["reward"], GROUPS["current"], GROUPS["sse"]))
+# every stationary current with every reward and SSE; the drifting current once
+COMBOS = [
+    *itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"]),
+    ("gaussian", "gauss_markov", "integral"),
+]
 
 
 @pytest.mark.parametrize(("reward", "current", "sse"), COMBOS)

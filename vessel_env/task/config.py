@@ -60,6 +60,7 @@ class CurrentKind(StrEnum):
     none = "none"
     fixed = "fixed"
     random = "random"
+    gauss_markov = "gauss_markov"  # random's mean, drifting about it (MSS oceanCurrents.m 'stochastic')
 
 
 class PathKind(StrEnum):
@@ -110,13 +111,24 @@ class RewardConfig:
 
 @dataclass
 class CurrentConfig:
-    """Ocean current, stationary in NED, drawn per ship at each reset."""
+    """Ocean current in NED, drawn per ship at each reset: stationary (fixed, random), or drifting
+    about a random mean (gauss_markov: MSS's bounded Gauss-Markov speed and direction, Fossen 2027
+    §10.3.2, `vessel_env.task.currents`, sampled every env.control_interval and linear in between)."""
 
     kind: CurrentKind = CurrentKind.random
     speed: float = 0.9  # m/s, V_c of the fixed current
     direction_deg: float = 45.0  # deg, beta_c of the fixed current (direction it flows towards)
-    speed_min: float = 0.0  # m/s, random current: V_c ~ U[speed_min, speed_max]
+    speed_min: float = 0.0  # m/s, random current (and gauss_markov's mean): V_c ~ U[speed_min, speed_max]
     speed_max: float = 2.0  # m/s; its direction is uniform on the circle
+    # gauss_markov: dX = -(X - mean) / T dt + sigma dW for the speed and the direction, saturated at
+    # mean +- the deviation (the speed at >= 0); it starts at its mean. The stationary spread of an
+    # unsaturated component is sigma sqrt(T / 2): 0.12 m/s and 8.7 deg with these values
+    speed_time_constant: float = 300.0  # s
+    direction_time_constant: float = 300.0  # s
+    speed_diffusion: float = 0.01  # (m/s)/sqrt(s)
+    direction_diffusion_deg: float = 0.5  # deg/sqrt(s)
+    speed_deviation_max: float = 0.5  # m/s
+    direction_deviation_max_deg: float = 30.0  # deg, at most 180
 
     def __post_init__(self) -> None:
         _require_finite(self, "current")
@@ -124,6 +136,30 @@ class CurrentConfig:
         _require(self.speed >= 0, "current.speed", "must be >= 0 m/s", self.speed)
         _require(self.speed_min >= 0, "current.speed_min", "must be >= 0 m/s", self.speed_min)
         _require(self.speed_max >= self.speed_min, "current.speed_max", "must be >= current.speed_min", self.speed_max)
+        for key in ("speed_time_constant", "direction_time_constant"):
+            _require(getattr(self, key) > 0, f"current.{key}", "must be > 0 s", getattr(self, key))
+        for key in ("speed_diffusion", "direction_diffusion_deg", "speed_deviation_max"):
+            _require(getattr(self, key) >= 0, f"current.{key}", "must be >= 0", getattr(self, key))
+        _require(
+            0 <= self.direction_deviation_max_deg <= 180,
+            "current.direction_deviation_max_deg",
+            "must be in [0, 180] deg (the limits lie within half a turn of the mean)",
+            self.direction_deviation_max_deg,
+        )
+
+    @property
+    def drifts(self) -> bool:
+        """Whether the current changes during an episode."""
+        return self.kind == CurrentKind.gauss_markov
+
+    @property
+    def highest_speed(self) -> float:
+        """The fastest current this config gives any ship (m/s); 0 with none."""
+        if self.kind == CurrentKind.none:
+            return 0.0
+        if self.kind == CurrentKind.fixed:
+            return self.speed
+        return self.speed_max + (self.speed_deviation_max if self.drifts else 0.0)
 
 
 @dataclass
@@ -450,11 +486,10 @@ def check_current_below_ship_speed(env: EnvConfig, current: CurrentConfig, ship_
     speed_name, ship_speed = ("env.U0", env.U0) if ship_speed is None else ("the vessel's nominal speed", ship_speed)
     if current.kind == CurrentKind.none:
         return
-    key, speed = (
-        ("current.speed", current.speed)
-        if current.kind == CurrentKind.fixed
-        else ("current.speed_max", current.speed_max)
+    key = {CurrentKind.fixed: "current.speed", CurrentKind.random: "current.speed_max"}.get(
+        current.kind, "current.speed_max + current.speed_deviation_max"
     )
+    speed = current.highest_speed
     _require(
         speed < ship_speed,
         key,

@@ -28,6 +28,7 @@ from torch import Tensor
 from torch._higher_order_ops.while_loop import while_loop
 
 from vessel_env.ships.vessels import VESSELS
+from vessel_env.task.currents import GaussMarkov, gauss_markov_step, ned_current
 from vessel_env.task.dynamics import (
     STATE_TYPES,
     ShipState,
@@ -51,6 +52,47 @@ from vessel_env.task.rewards import boundary_reward, gaussian_reward, rudder_rat
 from vessel_env.task.sse import integrate_steady_state_error
 
 REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
+
+
+@dataclass(frozen=True)
+class DriftParams:
+    """A drifting current's constants (`vessel_env.task.config.CurrentConfig`, SI and radians)."""
+
+    speed_time_constant: float  # s
+    direction_time_constant: float  # s
+    speed_diffusion: float  # (m/s)/sqrt(s)
+    direction_diffusion: float  # rad/sqrt(s)
+    speed_deviation_max: float  # m/s
+    direction_deviation_max: float  # rad
+
+    def components(self, V_mean: Tensor, beta_mean: Tensor) -> tuple[GaussMarkov, GaussMarkov]:
+        """The speed's and the direction's Gauss-Markov constants about each ship's mean."""
+        speed = GaussMarkov(
+            V_mean,
+            self.speed_time_constant,
+            self.speed_diffusion,
+            (V_mean - self.speed_deviation_max).clamp_min(0.0),
+            V_mean + self.speed_deviation_max,
+        )
+        direction = GaussMarkov(
+            beta_mean,
+            self.direction_time_constant,
+            self.direction_diffusion,
+            beta_mean - self.direction_deviation_max,
+            beta_mean + self.direction_deviation_max,
+        )
+        return speed, direction
+
+
+class CurrentDrift(NamedTuple):
+    """A drifting current's carried state, each (B,): the next samples of its speed (m/s) and direction
+    (rad) (the current samples are V_c, beta_c), each ship's mean, and the next step's draws (B, 2)."""
+
+    V_c_next: Tensor
+    beta_c_next: Tensor
+    V_c_mean: Tensor
+    beta_c_mean: Tensor
+    noise: Tensor
 
 
 @dataclass(frozen=True)
@@ -88,6 +130,9 @@ class StepParams:
     U_nominal: float = 0.0  # m/s, the container's or tanker's nominal speed (the observation's u is about it)
     curved: bool = False  # the path is a chain of pieces (lines and arcs), not straight segments
     n_pieces: int = 0
+    # the drifting current (current=gauss_markov): its speed's and direction's Gauss-Markov constants
+    # (vessel_env.task.currents), sampled every control interval; None: the current is stationary
+    drift: DriftParams | None = None
 
     @property
     def carries_command(self) -> bool:
@@ -110,6 +155,8 @@ class StepResult(NamedTuple):
     terminated: Tensor
     truncated: Tensor
     non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
+    # a drifting current's samples after the step: (V_c, beta_c, V_c_next, beta_c_next); None if stationary
+    current: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
 
 
 def surge_over_ground(ship, U0: float, vessel: str = "mariner") -> Tensor:
@@ -182,9 +229,22 @@ def observe(
     return psi_tilde, torch.where(observation.abs() < math.inf, observation, 0.0), finite
 
 
-def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor) -> ShipState:
+def integrate(
+    p: StepParams,
+    ship: ShipState,
+    ui: Tensor,
+    current_north: Tensor,
+    current_east: Tensor,
+    drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None,
+) -> ShipState:
     """`p.substeps` integrator sub-steps of the ship in current, command ui held (rad, positive turns
-    to starboard; the model gets `command_sign * ui`)."""
+    to starboard; the model gets `command_sign * ui`).
+
+    A drifting current comes as `drift` = (V_c, beta_c, V_c_dot, beta_c_dot): its speed and direction
+    at the step's start and their rates, constant over the step (MSS's linear interpolation between
+    samples). They are integrated with the ship, so every integrator stage sees the current of its
+    own time; `current_north` and `current_east` are then unused.
+    """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
     if p.vessel == "mariner":
@@ -193,23 +253,35 @@ def integrate(p: StepParams, ship: ShipState, ui: Tensor, current_north: Tensor,
         derivatives = partial(container_derivatives, delta_c=ui, shaft_rpm=p.shaft_rpm)
     else:
         derivatives = partial(tanker_derivatives, delta_c=-ui, shaft_rpm=p.shaft_rpm, depth=p.depth)
+    n_ship = len(ship)
+
+    def f(x: tuple) -> tuple:
+        if drift is None:
+            return tuple(derivatives(state_type(*x), current_north=current_north, current_east=current_east))
+        V_c_dot, beta_c_dot = drift[2], drift[3]
+        now = ned_current(x[n_ship], x[n_ship + 1], V_c_dot, beta_c_dot)
+        rates = derivatives(
+            state_type(*x[:n_ship]),
+            current_north=now.north,
+            current_east=now.east,
+            current_rate=(now.north_dot, now.east_dot),
+        )
+        return (*rates, V_c_dot, beta_c_dot)
 
     def substep(s: tuple) -> tuple:
-        def f(x: tuple) -> tuple:
-            return tuple(derivatives(state_type(*x), current_north=current_north, current_east=current_east))
-
         return tuple(step(f, s, p.sub_step))
 
+    start = (*ship, *drift[:2]) if drift is not None else tuple(ship)
     if not torch.compiler.is_compiling():
-        state = tuple(ship)
+        state = start
         for _ in range(p.substeps):
             state = substep(state)
-        return state_type(*state)
+        return state_type(*state[:n_ship])
     count = torch.zeros((), dtype=torch.int64, device=ship.x.device)
     # while_loop refuses carries that alias each other (a reset stores one zero tensor as u, v, r, delta)
-    carry = (count, *(x.clone() for x in ship))
+    carry = (count, *(x.clone() for x in start))
     out = while_loop(lambda i, *_: i < p.substeps, lambda i, *s: (i + 1, *substep(s)), carry)
-    return state_type(*out[1:])
+    return state_type(*out[1 : 1 + n_ship])
 
 
 def control_step(
@@ -223,14 +295,29 @@ def control_step(
     t: Tensor,
     y_ss: Tensor,
     ui_prev: Tensor | None = None,
+    drift: CurrentDrift | None = None,
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
 
     `path` is the path's geometry: the waypoints (B, N, 2) on straight-line paths, the lines and arcs
     (B, P, 5) on curved ones (`vessel_env.task.path`); `wp_index` is the active segment or piece.
-    `ui_prev` is the previous command (rad), needed when `p.carries_command`.
+    `ui_prev` is the previous command (rad), needed when `p.carries_command`. A drifting current
+    (`p.drift`) needs `drift`: V_c, beta_c are its samples at the step's start, `drift` the next ones,
+    which the current reaches at the step's end (the sample time is the control interval).
     """
-    ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
+    current = None
+    if p.drift is None:
+        ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
+    else:
+        h = p.control_interval
+        rates = ((drift.V_c_next - V_c) / h, (drift.beta_c_next - beta_c) / h)
+        ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates))
+        speed, direction = p.drift.components(drift.V_c_mean, drift.beta_c_mean)
+        after = (
+            gauss_markov_step(drift.V_c_next, speed, h, drift.noise[..., 0]),
+            gauss_markov_step(drift.beta_c_next, direction, h, drift.noise[..., 1]),
+        )
+        current = (drift.V_c_next, drift.beta_c_next, *after)
     wp_prev = wp_index
     if p.curved:
         wp_index = next_piece_index(piece_errors(ship.x, ship.y, path, wp_index), wp_index, p.n_pieces)
@@ -281,4 +368,5 @@ def control_step(
         terminated.to(dtype),
         truncated.to(dtype),
         (~finite).to(dtype),
+        current,
     )

@@ -12,7 +12,9 @@ nu_r = nu - nu_c, whose surge is U0 + u - u_c, so the relative perturbation is u
     d(nu)/dt = f_mariner(nu_r, delta) + d(nu_c)/dt
     d(eta)/dt = R(psi) nu = R(psi) nu_r + v_c^n
 
-With V_c = 0 this is exactly `mariner.m`.
+With V_c = 0 this is exactly `mariner.m`. A drifting current (`vessel_env.task.currents`) adds its
+own rate to d(nu_c)/dt: -S(r) nu_c + R(psi)^T d(v_c^n)/dt (Fossen 2027, §10.3; MSS `oceanCurrents.m`),
+given as `current_rate` = (north_dot, east_dot) in m/s^2; without it the current is stationary in NED.
 """
 
 from __future__ import annotations
@@ -44,13 +46,30 @@ def current_ned(V_c: Tensor, beta_c: Tensor) -> tuple[Tensor, Tensor]:
     return V_c * torch.cos(beta_c), V_c * torch.sin(beta_c)
 
 
-def ship_derivatives(s: ShipState, ui: Tensor, current_north: Tensor, current_east: Tensor, U0: float) -> ShipState:
+def _drift(psi: Tensor, current_rate: tuple[Tensor, Tensor]) -> tuple[Tensor, Tensor]:
+    """R(psi)^T d(v_c^n)/dt (m/s^2, surge and sway) of a drifting current."""
+    c, s = torch.cos(psi), torch.sin(psi)
+    north_dot, east_dot = current_rate
+    return c * north_dot + s * east_dot, -s * north_dot + c * east_dot
+
+
+def ship_derivatives(
+    s: ShipState,
+    ui: Tensor,
+    current_north: Tensor,
+    current_east: Tensor,
+    U0: float,
+    current_rate: tuple[Tensor, Tensor] | None = None,
+) -> ShipState:
     """Time derivative of the ship state under rudder command ui (rad) in a NED current (m/s)."""
     c, sn = torch.cos(s.psi), torch.sin(s.psi)
     u_c = c * current_north + sn * current_east
     v_c = -sn * current_north + c * current_east
     u_dot_r, v_dot_r, r_dot, _ = hydrodynamic_accelerations(s.u - u_c, s.v - v_c, s.r, s.delta, U0)
     surge = U0 + s.u
+    if current_rate is not None:
+        drift_u, drift_v = _drift(s.psi, current_rate)
+        u_dot_r, v_dot_r = u_dot_r + drift_u, v_dot_r + drift_v
     return ShipState(
         u=u_dot_r + s.r * v_c,
         v=v_dot_r - s.r * u_c,
@@ -103,26 +122,45 @@ def _body_current(psi: Tensor, current_north: Tensor, current_east: Tensor) -> t
 
 
 def container_derivatives(
-    s: ContainerState, delta_c: Tensor, current_north: Tensor, current_east: Tensor, shaft_rpm: float
+    s: ContainerState,
+    delta_c: Tensor,
+    current_north: Tensor,
+    current_east: Tensor,
+    shaft_rpm: float,
+    current_rate: tuple[Tensor, Tensor] | None = None,
 ) -> ContainerState:
     """Time derivative of the container ship under rudder command delta_c (rad, MSS sign) in a NED current."""
     u_c, v_c = _body_current(s.psi, current_north, current_east)
     n_c = torch.full_like(s.n, shaft_rpm)
     d = container_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.p, s.phi, s.delta, s.n, delta_c, n_c)
     psi_dot = d[5]
+    u_dot, v_dot = d[0], d[1]
+    if current_rate is not None:
+        drift_u, drift_v = _drift(s.psi, current_rate)
+        u_dot, v_dot = u_dot + drift_u, v_dot + drift_v
     return ContainerState(
-        d[0] + psi_dot * v_c, d[1] - psi_dot * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:10]
+        u_dot + psi_dot * v_c, v_dot - psi_dot * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:10]
     )
 
 
 def tanker_derivatives(
-    s: TankerState, delta_c: Tensor, current_north: Tensor, current_east: Tensor, shaft_rpm: float, depth: float
+    s: TankerState,
+    delta_c: Tensor,
+    current_north: Tensor,
+    current_east: Tensor,
+    shaft_rpm: float,
+    depth: float,
+    current_rate: tuple[Tensor, Tensor] | None = None,
 ) -> TankerState:
     """Time derivative of the tanker under rudder command delta_c (rad, MSS sign) in a NED current."""
     u_c, v_c = _body_current(s.psi, current_north, current_east)
     n_c = torch.full_like(s.n, shaft_rpm)
     d = tanker_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.delta, s.n, delta_c, n_c, depth)
-    return TankerState(d[0] + s.r * v_c, d[1] - s.r * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:8])
+    u_dot, v_dot = d[0], d[1]
+    if current_rate is not None:
+        drift_u, drift_v = _drift(s.psi, current_rate)
+        u_dot, v_dot = u_dot + drift_u, v_dot + drift_v
+    return TankerState(u_dot + s.r * v_c, v_dot - s.r * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:8])
 
 
 STATE_TYPES: dict[str, type] = {"mariner": ShipState, "container": ContainerState, "tanker": TankerState}

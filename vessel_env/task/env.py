@@ -23,7 +23,10 @@ All episode state lives in the TensorDict (state keys below), never on `self`:
     ("ship", name)                 the vessel's state in MSS layout, units and signs (`env.ship_keys`;
                                    the Mariner's u|v|r|x|y|psi|delta with delta = -ui at rest, see
                                    `vessel_env.ships`)
-    ("current", V_c|beta_c)        current speed (m/s) and direction it flows towards (rad)
+    ("current", V_c|beta_c)        current speed (m/s) and direction it flows towards (rad); with a
+                                   drifting current (current=gauss_markov) its samples at this step, and
+                                   ("current", V_c_next|beta_c_next|V_c_mean|beta_c_mean) the next
+                                   samples and the ship's mean (`vessel_env.task.currents`)
     waypoints (B, N, 2), wp_index  each ship's path and active segment (or piece)
     path_pieces (B, P, 5)          curved paths only: the lines and arcs (`vessel_env.task.path`)
     t                              simulation time (s) since reset
@@ -56,7 +59,16 @@ from vessel_env.task.config import (
     VesselConfig,
     check_current_below_ship_speed,
 )
-from vessel_env.task.control_step import REWARD_TERMS, StepParams, control_step, observe, path_preview
+from vessel_env.task.control_step import (
+    REWARD_TERMS,
+    CurrentDrift,
+    DriftParams,
+    StepParams,
+    control_step,
+    observe,
+    path_preview,
+)
+from vessel_env.task.currents import gauss_markov_step
 from vessel_env.task.dynamics import STATE_TYPES, ShipState, current_ned
 from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_errors, segment_lengths
 
@@ -94,6 +106,8 @@ def observation_names(env) -> tuple[str, ...]:
 
 
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
+# a drifting current's carried state after V_c, beta_c (`control_step.CurrentDrift` without its noise)
+DRIFT_KEYS = (("current", "V_c_next"), ("current", "beta_c_next"), ("current", "V_c_mean"), ("current", "beta_c_mean"))
 PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
@@ -178,6 +192,10 @@ class ShipPathEnv(EnvBase):
         params = self._control_step_params = self._step_params()
         if params.carries_command:
             self.step_state_keys += ("delta_c",)
+        self.drifts = params.drift is not None
+        self.current_keys = CURRENT_KEYS + (DRIFT_KEYS if self.drifts else ())
+        if self.drifts:
+            self.step_state_keys += DRIFT_KEYS
         self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
@@ -216,7 +234,28 @@ class ShipPathEnv(EnvBase):
             U_nominal=0.0 if self.vessel.name == "mariner" else self.nominal_speed,
             curved=self.curved,
             n_pieces=self.n_pieces if self.curved else 0,
+            drift=self._drift_params(),
         )
+
+    def _drift_params(self) -> DriftParams | None:
+        cur = self.current_cfg
+        if not cur.drifts:
+            return None
+        return DriftParams(
+            speed_time_constant=cur.speed_time_constant,
+            direction_time_constant=cur.direction_time_constant,
+            speed_diffusion=cur.speed_diffusion,
+            direction_diffusion=math.radians(cur.direction_diffusion_deg),
+            speed_deviation_max=cur.speed_deviation_max,
+            direction_deviation_max=math.radians(cur.direction_deviation_max_deg),
+        )
+
+    def current_noise(self) -> torch.Tensor | None:
+        """The standard normal draws (B, 2) of a drifting current's next samples (speed, direction),
+        from the env's generator; None when the current is stationary. One call per step, in order."""
+        if not self.drifts:
+            return None
+        return torch.randn((*self.batch_size, 2), generator=self.rng, device=self.device, dtype=self.dtype)
 
     # --- specs -------------------------------------------------------------------------------
     def _make_spec(self) -> None:
@@ -229,7 +268,7 @@ class ShipPathEnv(EnvBase):
         last_index = self.n_pieces - 1 if self.curved else N - 2
         state = Composite(
             ship=Composite({name: scalar() for name in self.state_type._fields}, shape=B),
-            current=Composite(V_c=scalar(), beta_c=scalar(), shape=B),
+            current=Composite({k[-1]: scalar() for k in self.current_keys}, shape=B),
             waypoints=Unbounded(shape=(*B, N, 2), **real),
             wp_index=Bounded(low=0, high=last_index, shape=B, dtype=torch.int64, device=self.device),
             t=scalar(),
@@ -292,7 +331,7 @@ class ShipPathEnv(EnvBase):
         if "n" in ship:  # the shaft turns at the speed it is held at
             ship["n"] = zero + self.vessel_cfg.rpm
         cur = self.current_cfg
-        if cur.kind == CurrentKind.random:
+        if cur.kind in (CurrentKind.random, CurrentKind.gauss_markov):
             V_c, beta_c = self._uniform(cur.speed_min, cur.speed_max), self._uniform(-math.pi, math.pi)
         elif cur.kind == CurrentKind.fixed:
             V_c, beta_c = zero + cur.speed, zero + math.radians(cur.direction_deg)
@@ -325,6 +364,8 @@ class ShipPathEnv(EnvBase):
             given = {key for key in self.scenario_keys if key in tensordict.keys(include_nested=True)}
             for key in given:
                 state[key] = self._checked_scenario_value(key, tensordict.get(key))
+        if self.drifts:  # the drift starts at the mean: V_c, beta_c drawn or given
+            self._start_drift(state)
         # a start not given explicitly moves steadily through the water at U0 (nu_r = 0), so over
         # ground it carries the current's velocity in BODY axes
         current_north, current_east = current_ned(*(state[k] for k in CURRENT_KEYS))
@@ -392,6 +433,17 @@ class ShipPathEnv(EnvBase):
             terminated=done.clone(),
             truncated=done.clone(),
         )
+
+    def _start_drift(self, state: dict) -> None:
+        """A drifting current's first samples: its mean (V_c, beta_c as drawn or given) and the next."""
+        V_mean, beta_mean = state["current", "V_c"], state["current", "beta_c"]
+        speed, direction = self._control_step_params.drift.components(V_mean, beta_mean)
+        noise = self.current_noise()
+        h = self.env_cfg.control_interval
+        state["current", "V_c_mean"], state["current", "beta_c_mean"] = V_mean, beta_mean.clone()
+        state["current", "V_c"], state["current", "beta_c"] = V_mean.clone(), beta_mean.clone()
+        state["current", "V_c_next"] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
+        state["current", "beta_c_next"] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
 
     def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
         """`value` for scenario `key` on the env's device and dtype, or a ValueError naming the key,
@@ -477,7 +529,10 @@ class ShipPathEnv(EnvBase):
         V_c, beta_c = (tensordict.get(k) for k in CURRENT_KEYS)
         waypoints = tensordict.get("waypoints")
         geometry = tensordict.get(PIECES_KEY) if self.curved else waypoints
-        previous = (tensordict.get("delta_c"),) if self._control_step_params.carries_command else ()
+        previous = tensordict.get("delta_c") if self._control_step_params.carries_command else None
+        drift = None
+        if self.drifts:
+            drift = CurrentDrift(*(tensordict.get(k) for k in DRIFT_KEYS), self.current_noise())
         step = self._control_step(
             ship0,
             ui,
@@ -487,12 +542,16 @@ class ShipPathEnv(EnvBase):
             tensordict.get("wp_index"),
             tensordict.get("t"),
             tensordict.get("y_ss"),
-            *previous,
+            previous,
+            drift,
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
+        current = {k: tensordict.get(k) for k in self.current_keys}
+        if step.current is not None:
+            current.update(zip((*CURRENT_KEYS, *DRIFT_KEYS[:2]), step.current, strict=True))
         return self._output(
             step.ship,
-            {k: tensordict.get(k) for k in CURRENT_KEYS},
+            current,
             waypoints,
             step.wp_index,
             step.errors,
@@ -546,7 +605,7 @@ class ShipPathEnv(EnvBase):
         return TensorDict(
             {
                 "ship": ship._asdict(),
-                "current": {k[-1]: state[k] for k in CURRENT_KEYS},
+                "current": {k[-1]: state[k] for k in self.current_keys},
                 "waypoints": waypoints,
                 "wp_index": wp_index,
                 "t": t,

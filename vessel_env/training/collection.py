@@ -35,7 +35,8 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.task.env import ShipPathEnv
+from vessel_env.task.control_step import CurrentDrift
+from vessel_env.task.env import DRIFT_KEYS, ShipPathEnv
 from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map, tanh_normal_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
@@ -63,15 +64,17 @@ class CarriedState(NamedTuple):
     t: Tensor
     y_ss: Tensor
     ui_prev: Tensor | None = None  # the last rudder command, where the step reads it (`carries_command`)
+    # a drifting current's next samples and mean (`env.DRIFT_KEYS`), where the current drifts
+    drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
 
     def flat(self) -> tuple[Tensor, ...]:
         """Its tensors in the order of the env's `step_state_keys`."""
-        return (*self.ship, *(x for x in self[1:] if x is not None))
+        return (*self.ship, *(x for x in self[1:-1] if x is not None), *(self.drift or ()))
 
-    @property
-    def step_args(self) -> tuple[Tensor, ...]:
-        """`control_step`'s arguments after the ship and the command."""
-        return tuple(x for x in self[1:] if x is not None)
+    def step_args(self, noise: Tensor | None) -> tuple:
+        """`control_step`'s arguments after the ship and the command, given the drift's draws."""
+        drift = None if self.drift is None else CurrentDrift(*self.drift, noise)
+        return (*self[1:7], self.ui_prev, drift)
 
 
 def _explore(
@@ -157,8 +160,10 @@ class FusedCollector:
 
     def _carried(self, values) -> CarriedState:
         """A CarriedState from tensors in the order of `step_state_keys`."""
-        n = self._n_ship_fields
-        return CarriedState(self._state_type(*values[:n]), *values[n:])
+        n, values = self._n_ship_fields, list(values)
+        drift = tuple(values[-len(DRIFT_KEYS) :]) if self.env.drifts else None
+        rest = values[n : len(values) - (len(DRIFT_KEYS) if self.env.drifts else 0)]
+        return CarriedState(self._state_type(*values[:n]), *rest, drift=drift)
 
     @property
     def frames_per_batch(self) -> int:
@@ -212,6 +217,9 @@ class FusedCollector:
             observation = step.observation
             ui_prev = None if state.ui_prev is None else action.squeeze(-1)
             state = state._replace(ship=step.ship, wp_index=step.wp_index, t=step.t, y_ss=step.y_ss, ui_prev=ui_prev)
+            if step.current is not None:  # the drifting current's samples move on (its mean stays)
+                V_c, beta_c, V_c_next, beta_c_next = step.current
+                state = state._replace(V_c=V_c, beta_c=beta_c, drift=(V_c_next, beta_c_next, *state.drift[2:]))
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
@@ -221,7 +229,8 @@ class FusedCollector:
     def _step(self, observation, is_init, noise, noise_steps, gaussian, state: CarriedState):
         eps = self._eps if self.ou is None else self.ou.eps
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, eps, gaussian)
-        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args)
+        # the env's own draw for the drifting current, after the exploration's (the order of env.step)
+        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args(self.env.current_noise()))
         return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: CarriedState, done: Tensor):

@@ -460,6 +460,7 @@ def register_configs() -> None:
     cs.store(group="current", name="none", node=CurrentConfig(kind=CurrentKind.none))
     cs.store(group="current", name="fixed", node=CurrentConfig(kind=CurrentKind.fixed))
     cs.store(group="current", name="random", node=CurrentConfig(kind=CurrentKind.random))
+    cs.store(group="current", name="gauss_markov", node=CurrentConfig(kind=CurrentKind.gauss_markov))
     # `vessel=...` picks the ship and sets its task (start distribution, corridor, episode length and the
     # learner's discount: VESSEL_TASKS; its budget is resolved with the path kind, Config), so these
     # options write three packages; they come after `agent` in the defaults lists (conf/config.yaml)
