@@ -67,9 +67,12 @@ def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
 COMMAND = ("env.observe_previous_action=true", "reward.rudder_rate_on=command", "reward.c_delta_dot=0.01")
 # the drifting current: its samples carried from step to step, its draws from the env's generator
 DRIFT = ("current=gauss_markov", "current.speed_diffusion=0.05", "current.direction_diffusion_deg=3")
+WIND = ("wind=constant", "wind.speed_min=5", "wind.speed_max=20")  # carried with the current
 
 
-@pytest.mark.parametrize("extra", [(), COMMAND, DRIFT], ids=["default", "previous-command", "drifting-current"])
+@pytest.mark.parametrize(
+    "extra", [(), COMMAND, (*DRIFT, *WIND)], ids=["default", "previous-command", "drifting-current-wind"]
+)
 def test_fused_collection_equals_torchrl_collector(extra):
     """Eagerly, the same transitions as Collector(env, actor + OU, reset_at_each_iter=True)."""
     reference, fused = _fused_and_torchrl(compile_fused=False, extra=extra)
@@ -256,16 +259,25 @@ def test_warm_up_changes_no_random_stream():
 @pytest.mark.slow
 @pytest.mark.parametrize("vessel", ["container", "tanker"])
 def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vessel):
-    """The compiled control step of the container / tanker through arcs, piece switches and resets."""
-    from vessel_env.task.config import VesselConfig
+    """The compiled control step of the container / tanker through arcs, piece switches and resets,
+    observing the path ahead (as path=curved does); the tanker in wind."""
+    from vessel_env.task.config import VesselConfig, WindConfig
 
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [800.0, 0.0], [800.0, 1500.0]], turn_radius=300.0)
     rolls = []
     for compile_step in (False, True):
         env = MarinerPathEnv(
-            EnvConfig(num_envs=4, path=path, corridor=60.0, episode_length=120.0, compile=compile_step),
+            EnvConfig(
+                num_envs=4,
+                path=path,
+                corridor=60.0,
+                episode_length=120.0,
+                compile=compile_step,
+                observe_path_preview=True,
+            ),
             current=CurrentConfig(kind="random"),
             vessel=VesselConfig(name=vessel),
+            wind=WindConfig(kind="constant", speed_max=20.0) if vessel == "tanker" else None,
             seed=5,
         )
         action = torch.tensor([0.17, -0.17, 0.05, 0.0]).unsqueeze(-1)

@@ -85,23 +85,20 @@ def test_the_preview_comes_after_every_other_optional_entry():
     torch.testing.assert_close(td["observation"][:, 10], torch.full((3,), -1 / 2000.0))
 
 
-@pytest.mark.slow
-def test_the_compiled_step_observes_the_same_preview():
-    outs = []
-    for compile in (False, True):
-        env = ShipPathEnv(
-            EnvConfig(num_envs=3, path=_env().env_cfg.path, observe_path_preview=True, compile=compile),
-            current=CurrentConfig(kind="none"),
-            vessel=VesselConfig(name="container"),
-            seed=3,
-        )
-        td = env.reset(env.scenario(x=torch.tensor([1000.0, 3800.0, 3000.0]), y=0.0, psi=0.0), set_state=True)
-        for _ in range(20):
-            td = env.step(td.set("action", torch.full((3, 1), -0.1)))["next"]
-        outs.append(td["observation"])
-    # the second ship is on the arc by now (next: the last line); the others are still before it
-    torch.testing.assert_close(outs[0][:, 7], torch.tensor([-1 / 2000.0, 0.0, -1 / 2000.0]))
-    torch.testing.assert_close(outs[0], outs[1], rtol=1e-5, atol=1e-4)
+def test_the_preview_follows_the_ship_onto_the_arc():
+    """After 20 steps the second ship is on the arc (next: the last line); the others are still before
+    it. The compiled step observes the same preview: tests/test_collection.py compares the compiled
+    container on a curved path, observing it, with the eager one."""
+    env = ShipPathEnv(
+        EnvConfig(num_envs=3, path=_env().env_cfg.path, observe_path_preview=True),
+        current=CurrentConfig(kind="none"),
+        vessel=VesselConfig(name="container"),
+        seed=3,
+    )
+    td = env.reset(env.scenario(x=torch.tensor([1000.0, 3800.0, 3000.0]), y=0.0, psi=0.0), set_state=True)
+    for _ in range(20):
+        td = env.step(td.set("action", torch.full((3, 1), -0.1)))["next"]
+    torch.testing.assert_close(td["observation"][:, 7], torch.tensor([-1 / 2000.0, 0.0, -1 / 2000.0]))
 
 
 @pytest.mark.slow

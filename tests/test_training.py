@@ -63,6 +63,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random", "gauss_markov"],
     "sse": ["off", "integral"],
+    "wind": ["none", "constant"],
     "agent": ["ddpg", "paper", "paper_nstep"],  # the paper's networks; td3, sac and crossq have their own presets
     "exploration": ["auto", "ou"],
     "train": ["default"],
@@ -227,16 +228,16 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward(agent_name):
     assert not torch.allclose(grads[0.5][0], grads[0.0][0])  # and the penalty reaches the actor
 
 
-# every stationary current with every reward and SSE; the drifting current once
+# every stationary current with every reward and SSE in calm air; the drifting current in wind once
 COMBOS = [
-    *itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"]),
-    ("gaussian", "gauss_markov", "integral"),
+    *((*combo, "none") for combo in itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"])),
+    ("gaussian", "gauss_markov", "integral", "constant"),
 ]
 
 
-@pytest.mark.parametrize(("reward", "current", "sse"), COMBOS)
-def test_tiny_training_writes_every_output(reward, current, sse, tmp_path):
-    cfg = to_config(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}"]))
+@pytest.mark.parametrize(("reward", "current", "sse", "wind"), COMBOS)
+def test_tiny_training_writes_every_output(reward, current, sse, wind, tmp_path):
+    cfg = to_config(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}", f"wind={wind}"]))
     final = train(cfg, output_dir=tmp_path, on_evaluate=evaluation_recorder(cfg))  # as pipelines/train.py
     assert (tmp_path / "checkpoints" / "last.pt").is_file()
     assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from vessel_env.task.wind import (
+from vessel_env.ships.wind import (
     BLENDERMANN_1994,
     RHO_AIR,
     WindArea,
@@ -18,6 +18,7 @@ from vessel_env.task.wind import (
     relative_wind,
     wind_loads,
 )
+from vessel_env.task.config import WindConfig
 
 REFS = Path(__file__).parent / "data" / "mss" / "wind"
 MSS_NUMBERS = {2: "cargo_vessel_loaded", 4: "container_ship_loaded", 15: "tanker_loaded"}
@@ -81,3 +82,113 @@ def test_relative_wind_angles_and_speeds():
     assert V.item() == pytest.approx(5.0) and gamma.item() == pytest.approx(0.0)
     X, _, _, _ = wind_loads(V, gamma, BLENDERMANN_1994["cargo_vessel_loaded"], area)
     assert X.item() == pytest.approx(-0.5 * RHO_AIR * 25.0 * 500.0 * 0.65)  # drag astern, C_X = -C_Dl,AF
+
+
+# --- the loads in each MSS model's own units, and the wind in the env -------------------------------
+
+
+def _one(value: float) -> torch.Tensor:
+    return torch.tensor([value], dtype=torch.float64)
+
+
+def test_an_external_force_enters_each_model_as_force_over_its_mass_and_added_mass():
+    """A surge force X (N) changes u_dot by X / (m + added mass) in SI, in each model's units: the
+    prime system's 1/2 rho L^3 M11 on mariner.m and container.m, tanker.m's per-unit-mass MASS m11;
+    a yaw moment N changes r_dot by N over the yaw inertia the same way."""
+    from vessel_env.ships import container, mariner, tanker
+
+    X, N = 2.0e5, 3.0e7
+    zero = _one(0.0)
+    half_rho_L3 = 0.5 * mariner.RHO_WATER * mariner.L_PP**3
+    calm = mariner.hydrodynamic_accelerations(_one(0.1), _one(0.2), _one(0.001), _one(0.05))
+    pushed = mariner.hydrodynamic_accelerations(
+        _one(0.1), _one(0.2), _one(0.001), _one(0.05), tau_ext=(_one(X), zero, zero)
+    )
+    assert (pushed[0] - calm[0]).item() * half_rho_L3 * mariner.M11 == pytest.approx(X, rel=1e-9)
+    assert torch.equal(pushed[2], calm[2])
+    turned = mariner.hydrodynamic_accelerations(
+        _one(0.1), _one(0.2), _one(0.001), _one(0.05), tau_ext=(zero, zero, _one(N))
+    )
+    # r_dot = (M22 N' - M32 Y') ... / det: the moment's share through the inverse mass matrix
+    expected = N / (half_rho_L3 * mariner.L_PP**2) * mariner.M22 / mariner.DET_M22
+    assert (turned[2] - calm[2]).item() == pytest.approx(expected, rel=1e-9)
+
+    args = (_one(8.0), _one(0.2), _one(0.001), _one(0.0), _one(0.0), _one(0.01), _one(0.05), _one(80.0))
+    inputs = (_one(0.05), _one(80.0))
+    c_calm = container.container_rates(*args, *inputs)
+    c_push = container.container_rates(*args, *inputs, tau_ext=(_one(X), zero, zero, zero))
+    half_rho_L3 = 0.5 * container._rho * container.L_PP**3
+    assert (c_push[0] - c_calm[0]).item() * half_rho_L3 * container.M11 == pytest.approx(X, rel=1e-9)
+
+    t_args = (_one(8.0), _one(0.2), _one(0.001), _one(0.0), _one(0.05), _one(80.0), _one(0.05), _one(80.0), 100.0)
+    t_calm = tanker.tanker_rates(*t_args)
+    t_push = tanker.tanker_rates(*t_args, tau_ext=(_one(X), zero, zero))
+    z, _ = tanker.depth_ratio(100.0)
+    assert (t_push[0] - t_calm[0]).item() * tanker.MASS * (tanker._m11 - tanker.Xudotz * z) == pytest.approx(
+        X, rel=1e-9
+    )
+
+
+def _ship(vessel: str, wind: WindConfig | None, **scenario):
+    from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, VesselConfig
+    from vessel_env.task.env import ShipPathEnv
+
+    path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [100_000.0, 0.0]])
+    env = ShipPathEnv(
+        EnvConfig(num_envs=1, path=path, corridor=1e6, dtype="float64", sub_step=0.5),
+        current=CurrentConfig(kind="none"),
+        vessel=VesselConfig(name=vessel),
+        wind=wind,
+        seed=0,
+    )
+    td = env.reset(env.scenario(x=0.0, y=0.0, psi=0.0, **scenario), set_state=True)
+    return env, td
+
+
+@pytest.mark.parametrize("vessel", ["mariner", "container", "tanker"])
+def test_a_beam_wind_pushes_the_ship_to_leeward_and_a_head_wind_slows_it(vessel):
+    """Heading North at its speed through the water, rudder amidships: a 20 m/s wind blowing towards the
+    West (from starboard) gives it a sway to port within the first seconds, one blowing towards the South
+    a lower surge than in calm air. (Over minutes the yaw moments of wind and hull turn the ship too.)"""
+    from conftest import constant_policy
+
+    runs = {}
+    for name, beta_w in (("calm", None), ("beam", -math.pi / 2), ("head", math.pi)):
+        wind = None if beta_w is None else WindConfig(kind="constant")
+        env, td = _ship(vessel, wind, **({} if beta_w is None else {"V_w": 20.0, "beta_w": beta_w}))
+        runs[name] = env.rollout(10, constant_policy(0.0), tensordict=td, auto_reset=False)["next"]
+    calm, beam, head = (runs[k]["ship"] for k in ("calm", "beam", "head"))
+    assert (beam["v"] < calm["v"]).all() and beam["y"][0, -1] < calm["y"][0, -1]
+    assert (head["u"] < calm["u"]).all() and head["x"][0, -1] < calm["x"][0, -1]
+    assert runs["beam"]["wind", "V_w"][0, -1].item() == 20.0  # a steady wind stays as it was drawn
+
+
+def test_the_wind_keys_exist_only_where_a_wind_blows_and_its_draws_span_the_config():
+    from torchrl.envs.utils import check_env_specs
+
+    from vessel_env.task.config import EnvConfig
+    from vessel_env.task.env import ShipPathEnv
+
+    assert "wind" not in ShipPathEnv(EnvConfig(num_envs=2)).state_spec
+    windy = WindConfig(kind="constant", speed_min=5.0, speed_max=15.0, direction_deg=90.0, direction_spread_deg=30.0)
+    env = ShipPathEnv(EnvConfig(num_envs=2048), wind=windy)
+    check_env_specs(ShipPathEnv(EnvConfig(num_envs=3), wind=windy))
+    td = env.reset()
+    V, beta = td["wind", "V_w"], td["wind", "beta_w"]
+    assert 5.0 <= V.min() < 5.2 and 14.8 < V.max() <= 15.0
+    assert math.radians(60) <= beta.min() < math.radians(61) and math.radians(119) < beta.max() <= math.radians(120)
+
+
+@pytest.mark.parametrize(
+    ("override", "match"),
+    [
+        ({"speed_min": -1.0}, "wind.speed_min must be >= 0 m/s, got -1.0"),
+        ({"speed_min": 10.0, "speed_max": 5.0}, "wind.speed_max must be >= wind.speed_min, got 5.0"),
+        ({"speed_max": float("inf")}, "wind.speed_max must be finite"),
+        ({"direction_spread_deg": 190.0}, r"wind.direction_spread_deg must be in \[0, 180\] deg, got 190.0"),
+        ({"kind": "hurricane"}, r"wind.kind must be one of \['none', 'constant'\], got 'hurricane'"),
+    ],
+)
+def test_bad_wind_settings_are_refused_naming_the_key(override, match):
+    with pytest.raises(ValueError, match=match):
+        WindConfig(**{"kind": "constant", **override})

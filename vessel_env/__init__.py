@@ -1,9 +1,17 @@
-"""Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current."""
+"""Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current and wind."""
 
 from vessel_env.ships.container import container
 from vessel_env.ships.mariner import mariner
 from vessel_env.ships.tanker import tanker
-from vessel_env.task.config import CurrentConfig, EnvConfig, PathConfig, RewardConfig, SSEConfig, VesselConfig
+from vessel_env.task.config import (
+    CurrentConfig,
+    EnvConfig,
+    PathConfig,
+    RewardConfig,
+    SSEConfig,
+    VesselConfig,
+    WindConfig,
+)
 from vessel_env.task.env import MarinerPathEnv, ShipPathEnv
 
 __all__ = [
@@ -15,6 +23,7 @@ __all__ = [
     "SSEConfig",
     "ShipPathEnv",
     "VesselConfig",
+    "WindConfig",
     "container",
     "mariner",
     "tanker",

@@ -118,11 +118,15 @@ def rudder_and_shaft_rates(delta: Tensor, n: Tensor, delta_c: Tensor, n_c: Tenso
 def container_rates(
     u: Tensor, v: Tensor, r: Tensor, psi: Tensor, p: Tensor, phi: Tensor, delta: Tensor, n: Tensor,
     delta_c: Tensor, n_c: Tensor, strict: bool = False,
+    tau_ext: tuple[Tensor, Tensor, Tensor, Tensor] | None = None,
 ) -> tuple[Tensor, ...]:  # fmt: skip
     """The ten state derivatives of `container.m` (MSS order, SI units) and U (m/s).
 
     Arguments are the state variables and inputs in MSS units (module docstring). With
-    `strict=False` U and n are floored at U_MIN and N_MIN (MSS would raise).
+    `strict=False` U and n are floored at U_MIN and N_MIN (MSS would raise). `tau_ext` = (X, Y, K, N),
+    external forces (N) and roll and yaw moments (N m) in BODY axes (wind, waves), enter the model in
+    its own units, container.m's 1/2 rho L^2 U^2 (forces) and 1/2 rho L^3 U^2 (moments), added to its
+    non-dimensional X, Y, K, N before the mass matrix.
     """
     U = torch.sqrt(u**2 + v**2)
     n_pos = n
@@ -162,6 +166,10 @@ def container_rates(
     Y = _lateral(Y_COEFFS, vn, rn, pn, phi) + (1 + _aH) * FN * cd - (_m + _mx) * un * rn
     K = _lateral(K_COEFFS, vn, rn, pn, phi) - (1 + _aH) * _zR * FN * cd + _mx * _lx * un * rn - W * _GM * phi
     N = _lateral(N_COEFFS, vn, rn, pn, phi) + (_xR + _aH * _xH) * FN * cd
+    if tau_ext is not None:
+        q = 0.5 * _rho * L**2 * U**2
+        X, Y = X + tau_ext[0] / q, Y + tau_ext[1] / q
+        K, N = K + tau_ext[2] / (q * L), N + tau_ext[3] / (q * L)
 
     U2_L = U**2 / L
     u_dot = X * U2_L / M11

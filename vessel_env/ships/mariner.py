@@ -28,6 +28,7 @@ from torch import Tensor
 # --- Main particulars (§1.1, §1.2) -----------------------------------------------------------
 U0_NOMINAL = 7.7175  # m/s, nominal service speed (15 kn)
 L_PP = 160.93  # m, length between perpendiculars, the prime-system length scale
+RHO_WATER = 1025.0  # kg/m^3, sea water: the prime system's 1/2 rho L^2 U^2 for external forces (SNAME 1950)
 DELTA_MAX = math.radians(40.0)  # rad, rudder command saturation
 DELTA_DOT_MAX = math.radians(5.0)  # rad/s, rudder rate limit
 # The servo delta_dot = delta_c - delta has an implicit 1 s time constant (§1.6).
@@ -90,7 +91,12 @@ def rudder_rate(delta: Tensor, ui: Tensor) -> Tensor:
 
 
 def hydrodynamic_accelerations(
-    u: Tensor, v: Tensor, r: Tensor, delta: Tensor, U0: float = U0_NOMINAL
+    u: Tensor,
+    v: Tensor,
+    r: Tensor,
+    delta: Tensor,
+    U0: float = U0_NOMINAL,
+    tau_ext: tuple[Tensor, Tensor, Tensor] | None = None,
 ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
     """Surge, sway and yaw accelerations of the Mariner (§1.5, §1.7), and the total speed U.
 
@@ -98,6 +104,9 @@ def hydrodynamic_accelerations(
     (tensors of any shape, or Python floats);
     delta is the actual rudder angle (rad, MSS sign). Returns (u_dot m/s^2, v_dot m/s^2,
     r_dot rad/s^2, U m/s). The instantaneous speed U, not U0, is the prime-system scale (§1.2).
+    `tau_ext` = (X, Y, N), external forces (N) and yaw moment (N m) in BODY axes (wind, waves), enter
+    the model in its own units: X' = X / (1/2 rho L^2 U^2), N' = N / (1/2 rho L^3 U^2), added to its
+    non-dimensional X, Y, N before the mass matrix.
     """
     U = ((U0 + u) ** 2 + v**2) ** 0.5  # plain arithmetic: also runs on Python floats (benchmarks)
     up = u / U
@@ -120,6 +129,9 @@ def hydrodynamic_accelerations(
     )
     Y = _lateral(Y_COEFFS, up, vp, rp, d, d2)
     N = _lateral(N_COEFFS, up, vp, rp, d, d2)
+    if tau_ext is not None:
+        q = 0.5 * RHO_WATER * L_PP**2 * U * U
+        X, Y, N = X + tau_ext[0] / q, Y + tau_ext[1] / q, N + tau_ext[2] / (q * L_PP)
     U2_L = U * U / L_PP
     u_dot = X * U2_L / M11
     v_dot = (M33 * Y - M23 * N) * U2_L / DET_M22

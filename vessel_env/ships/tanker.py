@@ -33,8 +33,12 @@ import torch
 from torch import Tensor
 
 L_PP = 304.8  # m
-BEAM = 47.17  # m (Esso Osaka), for drawing only
+# The model's forces are per unit mass (Van Berlekom & Goddard 1972); an external force enters as
+# force / MASS. MASS = rho C_B L B T of the Esso Osaka's hull (B 47.17 m, T 18.46 m, C_B 0.831; ours,
+# from the ship's published particulars: tanker.m carries none)
+BEAM = 47.17  # m (Esso Osaka), for drawing and the wind's areas
 DRAFT = 18.46  # m
+MASS = 1025.0 * 0.831 * L_PP * BEAM * DRAFT  # kg, ~2.26e8
 DEPTH_MIN = 18.5  # m, MSS's check on the water depth
 DELTA_MAX = math.radians(10.0)  # rad
 DELTA_DOT_MAX = math.radians(2.33)  # rad/s
@@ -67,10 +71,14 @@ def depth_ratio(h: float | Tensor) -> tuple[float | Tensor, float | Tensor]:
 def tanker_rates(
     u: Tensor, v: Tensor, r: Tensor, psi: Tensor, delta: Tensor, n: Tensor,
     delta_c: Tensor, n_c: Tensor, h: float | Tensor, strict: bool = False,
+    tau_ext: tuple[Tensor, Tensor, Tensor] | None = None,
 ) -> tuple[Tensor, ...]:  # fmt: skip
     """The eight state derivatives of `tanker.m` (MSS order, SI units; n_dot in rpm/s) and U (m/s).
 
-    With `strict=False` the hydrodynamics see u floored at U_MIN (MSS would raise).
+    With `strict=False` the hydrodynamics see u floored at U_MIN (MSS would raise). `tau_ext` =
+    (X, Y, N), external forces (N) and yaw moment (N m) in BODY axes (wind, waves), enter the model in
+    its own units: per unit mass, X / MASS added to its X force and N / MASS to its N before the mass
+    ratios m11, m22, m33.
     """
     L = L_PP
     U = torch.sqrt(u**2 + v**2)
@@ -124,6 +132,8 @@ def tanker_rates(
         + L * Nvrz * v.abs() * r * z
         + Nccbbdz * cc * bb * z
     )
+    if tau_ext is not None:
+        gX, gY, gLN = gX + tau_ext[0] / MASS, gY + tau_ext[1] / MASS, gLN + tau_ext[2] / MASS
     m11 = _m11 - Xudotz * z
     m22 = _m22 - Yvdotz * z
     m33 = _m33 - Nrdotz * z

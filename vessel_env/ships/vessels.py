@@ -34,6 +34,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vessel_env.ships import container, mariner, tanker
+from vessel_env.ships.wind import BLENDERMANN_1994, BlendermannCoefficients, WindArea
+
+
+def _wind_area(L_oa: float, beam: float, H_M: float, H_F: float, s_L: float) -> WindArea:
+    """Projected areas from stated heights: the lateral area's mean height H_M = A_L / L_oa, the frontal
+    area's H_F = A_F / beam, the lateral centroid 0.6 H_M above the waterline and s_L forward of midships."""
+    return WindArea(A_F=beam * H_F, A_L=L_oa * H_M, s_H=0.6 * H_M, s_L=s_L, L_oa=L_oa)
 
 
 @dataclass(frozen=True)
@@ -51,6 +58,10 @@ class VesselModel:
     shaft_rpm_max: float | None  # rpm
     nomoto_K: float  # 1/s
     nomoto_T: float  # s
+    # wind: Blendermann (1994)'s coefficients of the vessel's type and its area above the water
+    # (docs/conventions.md gives the heights chosen: MSS's models carry no areas)
+    wind_coefficients: BlendermannCoefficients
+    wind_area: WindArea
 
 
 MARINER = VesselModel(
@@ -67,6 +78,8 @@ MARINER = VesselModel(
     shaft_rpm_max=None,
     nomoto_K=0.185,  # MSS SIMmariner.m (MODEL.md §1.9)
     nomoto_T=107.3,
+    wind_coefficients=BLENDERMANN_1994["cargo_vessel_loaded"],
+    wind_area=_wind_area(L_oa=171.8, beam=23.17, H_M=10.0, H_F=16.0, s_L=0.0),
 )
 CONTAINER = VesselModel(
     name="container",
@@ -82,6 +95,8 @@ CONTAINER = VesselModel(
     shaft_rpm_max=container.N_MAX,
     nomoto_K=0.1206,  # vessel_env.task.nomoto.fit_nomoto (module docstring)
     nomoto_T=56.36,
+    wind_coefficients=BLENDERMANN_1994["container_ship_loaded"],
+    wind_area=_wind_area(L_oa=1.04 * container.L_PP, beam=container.BEAM, H_M=14.0, H_F=22.0, s_L=0.0),
 )
 TANKER = VesselModel(
     name="tanker",
@@ -97,6 +112,8 @@ TANKER = VesselModel(
     shaft_rpm_max=tanker.N_MAX,
     nomoto_K=0.1371,
     nomoto_T=247.5,
+    wind_coefficients=BLENDERMANN_1994["tanker_loaded"],
+    wind_area=_wind_area(L_oa=325.0, beam=tanker.BEAM, H_M=8.0, H_F=16.0, s_L=-0.15 * 325.0),
 )
 
 VESSELS: dict[str, VesselModel] = {v.name: v for v in (MARINER, CONTAINER, TANKER)}

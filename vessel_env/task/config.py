@@ -63,6 +63,11 @@ class CurrentKind(StrEnum):
     gauss_markov = "gauss_markov"  # random's mean, drifting about it (MSS oceanCurrents.m 'stochastic')
 
 
+class WindKind(StrEnum):
+    none = "none"
+    constant = "constant"  # a steady wind per ship, its speed and direction drawn at each reset
+
+
 class PathKind(StrEnum):
     random_line = "random_line"
     waypoints = "waypoints"
@@ -160,6 +165,33 @@ class CurrentConfig:
         if self.kind == CurrentKind.fixed:
             return self.speed
         return self.speed_max + (self.speed_deviation_max if self.drifts else 0.0)
+
+
+@dataclass
+class WindConfig:
+    """Wind over the ships: Blendermann (1994)'s loads on each vessel's projected areas
+    (`vessel_env.ships.wind`, the areas in docs/conventions.md) from the wind relative to the moving
+    ship, entering each MSS model in its own units. Each ship's wind is drawn at each reset: speed
+    V_w ~ U[speed_min, speed_max], direction (towards which it blows, as the current's) ~
+    U[direction - spread, direction + spread]; spread 180 is any direction."""
+
+    kind: WindKind = WindKind.none
+    speed_min: float = 10.0  # m/s
+    speed_max: float = 10.0  # m/s
+    direction_deg: float = 0.0  # deg, the direction it blows towards (0: towards North)
+    direction_spread_deg: float = 180.0  # deg, in [0, 180]
+
+    def __post_init__(self) -> None:
+        _require_finite(self, "wind")
+        self.kind = _enum("wind.kind", WindKind, self.kind)
+        _require(self.speed_min >= 0, "wind.speed_min", "must be >= 0 m/s", self.speed_min)
+        _require(self.speed_max >= self.speed_min, "wind.speed_max", "must be >= wind.speed_min", self.speed_max)
+        _require(
+            0 <= self.direction_spread_deg <= 180,
+            "wind.direction_spread_deg",
+            "must be in [0, 180] deg",
+            self.direction_spread_deg,
+        )
 
 
 @dataclass

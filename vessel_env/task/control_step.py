@@ -36,6 +36,7 @@ from vessel_env.task.dynamics import (
     current_ned,
     ship_derivatives,
     tanker_derivatives,
+    wind_loads_on,
 )
 from vessel_env.task.integrators import INTEGRATORS
 from vessel_env.task.path import (
@@ -133,6 +134,7 @@ class StepParams:
     # the drifting current (current=gauss_markov): its speed's and direction's Gauss-Markov constants
     # (vessel_env.task.currents), sampled every control interval; None: the current is stationary
     drift: DriftParams | None = None
+    wind: bool = False  # a wind blows (its speed and direction per ship are the step's `wind` argument)
 
     @property
     def carries_command(self) -> bool:
@@ -236,6 +238,7 @@ def integrate(
     current_north: Tensor,
     current_east: Tensor,
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None,
+    wind: tuple[Tensor, Tensor] | None = None,
 ) -> ShipState:
     """`p.substeps` integrator sub-steps of the ship in current, command ui held (rad, positive turns
     to starboard; the model gets `command_sign * ui`).
@@ -243,7 +246,9 @@ def integrate(
     A drifting current comes as `drift` = (V_c, beta_c, V_c_dot, beta_c_dot): its speed and direction
     at the step's start and their rates, constant over the step (MSS's linear interpolation between
     samples). They are integrated with the ship, so every integrator stage sees the current of its
-    own time; `current_north` and `current_east` are then unused.
+    own time; `current_north` and `current_east` are then unused. A wind comes as `wind` = (V_w,
+    beta_w), its speed (m/s) and the direction it blows towards (rad); its loads are those on the
+    ship's state at each stage (`dynamics.wind_loads_on`).
     """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
@@ -256,15 +261,18 @@ def integrate(
     n_ship = len(ship)
 
     def f(x: tuple) -> tuple:
+        ship_x = state_type(*x[:n_ship])
+        loads = {} if wind is None else {"tau_ext": wind_loads_on(p.vessel, ship_x, p.U0, *wind)}
         if drift is None:
-            return tuple(derivatives(state_type(*x), current_north=current_north, current_east=current_east))
+            return tuple(derivatives(ship_x, current_north=current_north, current_east=current_east, **loads))
         V_c_dot, beta_c_dot = drift[2], drift[3]
         now = ned_current(x[n_ship], x[n_ship + 1], V_c_dot, beta_c_dot)
         rates = derivatives(
-            state_type(*x[:n_ship]),
+            ship_x,
             current_north=now.north,
             current_east=now.east,
             current_rate=(now.north_dot, now.east_dot),
+            **loads,
         )
         return (*rates, V_c_dot, beta_c_dot)
 
@@ -296,6 +304,7 @@ def control_step(
     y_ss: Tensor,
     ui_prev: Tensor | None = None,
     drift: CurrentDrift | None = None,
+    wind: tuple[Tensor, Tensor] | None = None,
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
 
@@ -303,15 +312,16 @@ def control_step(
     (B, P, 5) on curved ones (`vessel_env.task.path`); `wp_index` is the active segment or piece.
     `ui_prev` is the previous command (rad), needed when `p.carries_command`. A drifting current
     (`p.drift`) needs `drift`: V_c, beta_c are its samples at the step's start, `drift` the next ones,
-    which the current reaches at the step's end (the sample time is the control interval).
+    which the current reaches at the step's end (the sample time is the control interval). A wind
+    (`p.wind`) needs `wind` = (V_w, beta_w) (`integrate`).
     """
     current = None
     if p.drift is None:
-        ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c))
+        ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c), wind=wind)
     else:
         h = p.control_interval
         rates = ((drift.V_c_next - V_c) / h, (drift.beta_c_next - beta_c) / h)
-        ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates))
+        ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates), wind)
         speed, direction = p.drift.components(drift.V_c_mean, drift.beta_c_mean)
         after = (
             gauss_markov_step(drift.V_c_next, speed, h, drift.noise[..., 0]),

@@ -12,7 +12,9 @@ nu_r = nu - nu_c, whose surge is U0 + u - u_c, so the relative perturbation is u
     d(nu)/dt = f_mariner(nu_r, delta) + d(nu_c)/dt
     d(eta)/dt = R(psi) nu = R(psi) nu_r + v_c^n
 
-With V_c = 0 this is exactly `mariner.m`. A drifting current (`vessel_env.task.currents`) adds its
+With V_c = 0 this is exactly `mariner.m`. External loads (wind: `wind_loads_on`) come as `tau_ext`,
+BODY forces and moments in N and N m, and enter each model in its own units (`vessel_env.ships`).
+A drifting current (`vessel_env.task.currents`) adds its
 own rate to d(nu_c)/dt: -S(r) nu_c + R(psi)^T d(v_c^n)/dt (Fossen 2027, §10.3; MSS `oceanCurrents.m`),
 given as `current_rate` = (north_dot, east_dot) in m/s^2; without it the current is stationary in NED.
 """
@@ -27,6 +29,8 @@ from torch import Tensor
 from vessel_env.ships.container import container_rates
 from vessel_env.ships.mariner import hydrodynamic_accelerations, rudder_rate
 from vessel_env.ships.tanker import tanker_rates
+from vessel_env.ships.vessels import VESSELS
+from vessel_env.ships.wind import relative_wind, wind_loads
 
 
 class ShipState(NamedTuple):
@@ -60,12 +64,13 @@ def ship_derivatives(
     current_east: Tensor,
     U0: float,
     current_rate: tuple[Tensor, Tensor] | None = None,
+    tau_ext: tuple[Tensor, ...] | None = None,
 ) -> ShipState:
     """Time derivative of the ship state under rudder command ui (rad) in a NED current (m/s)."""
     c, sn = torch.cos(s.psi), torch.sin(s.psi)
     u_c = c * current_north + sn * current_east
     v_c = -sn * current_north + c * current_east
-    u_dot_r, v_dot_r, r_dot, _ = hydrodynamic_accelerations(s.u - u_c, s.v - v_c, s.r, s.delta, U0)
+    u_dot_r, v_dot_r, r_dot, _ = hydrodynamic_accelerations(s.u - u_c, s.v - v_c, s.r, s.delta, U0, tau_ext)
     surge = U0 + s.u
     if current_rate is not None:
         drift_u, drift_v = _drift(s.psi, current_rate)
@@ -128,11 +133,12 @@ def container_derivatives(
     current_east: Tensor,
     shaft_rpm: float,
     current_rate: tuple[Tensor, Tensor] | None = None,
+    tau_ext: tuple[Tensor, ...] | None = None,
 ) -> ContainerState:
     """Time derivative of the container ship under rudder command delta_c (rad, MSS sign) in a NED current."""
     u_c, v_c = _body_current(s.psi, current_north, current_east)
     n_c = torch.full_like(s.n, shaft_rpm)
-    d = container_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.p, s.phi, s.delta, s.n, delta_c, n_c)
+    d = container_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.p, s.phi, s.delta, s.n, delta_c, n_c, tau_ext=tau_ext)
     psi_dot = d[5]
     u_dot, v_dot = d[0], d[1]
     if current_rate is not None:
@@ -151,16 +157,27 @@ def tanker_derivatives(
     shaft_rpm: float,
     depth: float,
     current_rate: tuple[Tensor, Tensor] | None = None,
+    tau_ext: tuple[Tensor, ...] | None = None,
 ) -> TankerState:
     """Time derivative of the tanker under rudder command delta_c (rad, MSS sign) in a NED current."""
     u_c, v_c = _body_current(s.psi, current_north, current_east)
     n_c = torch.full_like(s.n, shaft_rpm)
-    d = tanker_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.delta, s.n, delta_c, n_c, depth)
+    d = tanker_rates(s.u - u_c, s.v - v_c, s.r, s.psi, s.delta, s.n, delta_c, n_c, depth, tau_ext=tau_ext)
     u_dot, v_dot = d[0], d[1]
     if current_rate is not None:
         drift_u, drift_v = _drift(s.psi, current_rate)
         u_dot, v_dot = u_dot + drift_u, v_dot + drift_v
     return TankerState(u_dot + s.r * v_c, v_dot - s.r * u_c, d[2], d[3] + current_north, d[4] + current_east, *d[5:8])
+
+
+def wind_loads_on(vessel: str, s, U0: float, V_w: Tensor, beta_w: Tensor) -> tuple[Tensor, ...]:
+    """The wind's BODY loads on `vessel` in state `s` (its velocity over ground): (X, Y, N) in N and N m,
+    and for the container ship, which rolls, (X, Y, K, N). Blendermann (1994), `vessel_env.ships.wind`."""
+    model = VESSELS[vessel]
+    surge = U0 + s.u if vessel == "mariner" else s.u
+    V_rw, gamma_rw = relative_wind(surge, s.v, s.psi, V_w, beta_w)
+    X, Y, K, N = wind_loads(V_rw, gamma_rw, model.wind_coefficients, model.wind_area)
+    return (X, Y, K, N) if vessel == "container" else (X, Y, N)
 
 
 STATE_TYPES: dict[str, type] = {"mariner": ShipState, "container": ContainerState, "tanker": TankerState}

@@ -27,6 +27,8 @@ All episode state lives in the TensorDict (state keys below), never on `self`:
                                    drifting current (current=gauss_markov) its samples at this step, and
                                    ("current", V_c_next|beta_c_next|V_c_mean|beta_c_mean) the next
                                    samples and the ship's mean (`vessel_env.task.currents`)
+    ("wind", V_w|beta_w)           with a wind (wind=constant): its speed (m/s) and the direction it
+                                   blows towards (rad), drawn per ship at each reset
     waypoints (B, N, 2), wp_index  each ship's path and active segment (or piece)
     path_pieces (B, P, 5)          curved paths only: the lines and arcs (`vessel_env.task.path`)
     t                              simulation time (s) since reset
@@ -57,6 +59,8 @@ from vessel_env.task.config import (
     RewardConfig,
     SSEConfig,
     VesselConfig,
+    WindConfig,
+    WindKind,
     check_current_below_ship_speed,
 )
 from vessel_env.task.control_step import (
@@ -108,6 +112,7 @@ def observation_names(env) -> tuple[str, ...]:
 CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 # a drifting current's carried state after V_c, beta_c (`control_step.CurrentDrift` without its noise)
 DRIFT_KEYS = (("current", "V_c_next"), ("current", "beta_c_next"), ("current", "V_c_mean"), ("current", "beta_c_mean"))
+WIND_KEYS = (("wind", "V_w"), ("wind", "beta_w"))
 PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
@@ -128,7 +133,7 @@ class ShipPathEnv(EnvBase):
     """`num_envs` ships of one MSS vessel (the Mariner by default), each following its own path in its own current.
 
     Args:
-        env, reward, current, sse: the task's typed configuration (`vessel_env.task.config`).
+        env, reward, current, sse, wind: the task's typed configuration (`vessel_env.task.config`).
         vessel: which MSS ship (mariner | container | tanker) and its operating point. The ship's
             state keys are ("ship", name) for the model's MSS state names (`env.ship_keys`).
         device: where the ships are simulated.
@@ -149,6 +154,7 @@ class ShipPathEnv(EnvBase):
         sse: SSEConfig | None = None,
         *,
         vessel: VesselConfig | None = None,
+        wind: WindConfig | None = None,
         device: str | torch.device = "cpu",
         seed: int = 0,
     ) -> None:
@@ -157,12 +163,14 @@ class ShipPathEnv(EnvBase):
         self.current_cfg = current if current is not None else CurrentConfig()
         self.sse_cfg = sse if sse is not None else SSEConfig()
         self.vessel_cfg = vessel if vessel is not None else VesselConfig()
+        self.wind_cfg = wind if wind is not None else WindConfig()
         for name, cfg, cls in (
             ("env", self.env_cfg, EnvConfig),
             ("reward", self.reward_cfg, RewardConfig),
             ("current", self.current_cfg, CurrentConfig),
             ("sse", self.sse_cfg, SSEConfig),
             ("vessel", self.vessel_cfg, VesselConfig),
+            ("wind", self.wind_cfg, WindConfig),
         ):
             if not isinstance(cfg, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(cfg).__name__}")
@@ -185,7 +193,9 @@ class ShipPathEnv(EnvBase):
         else:
             self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
         self.n_pieces = 2 * self.n_waypoints - 3
-        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, "waypoints", "wp_index")
+        self.blows = self.wind_cfg.kind != WindKind.none
+        self.wind_keys = WIND_KEYS if self.blows else ()
+        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, *self.wind_keys, "waypoints", "wp_index")
         # the state a control step reads, in `control_step`'s argument order (the collector's too)
         geometry = PIECES_KEY if self.curved else "waypoints"
         self.step_state_keys = (*self.ship_keys, *CURRENT_KEYS, geometry, "wp_index", "t", "y_ss")
@@ -196,6 +206,7 @@ class ShipPathEnv(EnvBase):
         self.current_keys = CURRENT_KEYS + (DRIFT_KEYS if self.drifts else ())
         if self.drifts:
             self.step_state_keys += DRIFT_KEYS
+        self.step_state_keys += self.wind_keys
         self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
@@ -235,6 +246,7 @@ class ShipPathEnv(EnvBase):
             curved=self.curved,
             n_pieces=self.n_pieces if self.curved else 0,
             drift=self._drift_params(),
+            wind=self.wind_cfg.kind != WindKind.none,
         )
 
     def _drift_params(self) -> DriftParams | None:
@@ -269,6 +281,7 @@ class ShipPathEnv(EnvBase):
         state = Composite(
             ship=Composite({name: scalar() for name in self.state_type._fields}, shape=B),
             current=Composite({k[-1]: scalar() for k in self.current_keys}, shape=B),
+            **({"wind": Composite(V_w=scalar(), beta_w=scalar(), shape=B)} if self.blows else {}),
             waypoints=Unbounded(shape=(*B, N, 2), **real),
             wp_index=Bounded(low=0, high=last_index, shape=B, dtype=torch.int64, device=self.device),
             t=scalar(),
@@ -339,6 +352,11 @@ class ShipPathEnv(EnvBase):
             V_c, beta_c = zero.clone(), zero.clone()
         out = {("ship", name): value for name, value in ship.items()}
         out.update({("current", "V_c"): V_c, ("current", "beta_c"): beta_c, "waypoints": waypoints})
+        if self.blows:
+            wind = self.wind_cfg
+            spread = math.radians(wind.direction_spread_deg)
+            out["wind", "V_w"] = self._uniform(wind.speed_min, wind.speed_max)
+            out["wind", "beta_w"] = math.radians(wind.direction_deg) + self._uniform(-spread, spread)
         out["wp_index"] = torch.zeros(B, dtype=torch.int64, device=self.device)
         return out
 
@@ -459,6 +477,8 @@ class ShipPathEnv(EnvBase):
         _refuse_outside(key, value, ~torch.isfinite(value), "finite values")
         if key == ("current", "V_c"):
             _refuse_outside(key, value, value < 0, "[0, inf) m/s (beta_c gives the direction)")
+        if key == ("wind", "V_w"):
+            _refuse_outside(key, value, value < 0, "[0, inf) m/s (beta_w gives the direction)")
         if key == "waypoints":
             self._check_waypoints(value)
         return value
@@ -490,13 +510,15 @@ class ShipPathEnv(EnvBase):
         """Explicit initial conditions for `reset(td, set_state=True)`, broadcast to all ships.
 
         Keys: u, v, r, x, y, psi, delta (ship state, see `ShipState`; u and v are over ground),
-        V_c, beta_c (current), waypoints ((N, 2) or (B, N, 2), m) and wp_index. Omitted keys are
+        V_c, beta_c (current), V_w, beta_w (wind, where one blows), waypoints ((N, 2) or (B, N, 2), m)
+        and wp_index. Omitted keys are
         drawn at random, except u and v, which default to moving steadily through the water at U0.
         """
         td = TensorDict(batch_size=self.batch_size, device=self.device)
         names = {
             **{k[-1]: k for k in self.ship_keys},
             **{k[-1]: k for k in CURRENT_KEYS},
+            **{k[-1]: k for k in self.wind_keys},
             "waypoints": "waypoints",
             "wp_index": "wp_index",
         }
@@ -544,9 +566,10 @@ class ShipPathEnv(EnvBase):
             tensordict.get("y_ss"),
             previous,
             drift,
+            tuple(tensordict.get(k) for k in WIND_KEYS) if self.blows else None,
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
-        current = {k: tensordict.get(k) for k in self.current_keys}
+        current = {k: tensordict.get(k) for k in (*self.current_keys, *self.wind_keys)}
         if step.current is not None:
             current.update(zip((*CURRENT_KEYS, *DRIFT_KEYS[:2]), step.current, strict=True))
         return self._output(
@@ -606,6 +629,7 @@ class ShipPathEnv(EnvBase):
             {
                 "ship": ship._asdict(),
                 "current": {k[-1]: state[k] for k in self.current_keys},
+                **({"wind": {k[-1]: state[k] for k in WIND_KEYS}} if self.blows else {}),
                 "waypoints": waypoints,
                 "wp_index": wp_index,
                 "t": t,

@@ -36,7 +36,7 @@ from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
 from vessel_env.task.control_step import CurrentDrift
-from vessel_env.task.env import DRIFT_KEYS, ShipPathEnv
+from vessel_env.task.env import DRIFT_KEYS, WIND_KEYS, ShipPathEnv
 from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map, tanh_normal_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
@@ -66,15 +66,16 @@ class CarriedState(NamedTuple):
     ui_prev: Tensor | None = None  # the last rudder command, where the step reads it (`carries_command`)
     # a drifting current's next samples and mean (`env.DRIFT_KEYS`), where the current drifts
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
+    wind: tuple[Tensor, Tensor] | None = None  # (V_w, beta_w) where a wind blows (`env.WIND_KEYS`)
 
     def flat(self) -> tuple[Tensor, ...]:
         """Its tensors in the order of the env's `step_state_keys`."""
-        return (*self.ship, *(x for x in self[1:-1] if x is not None), *(self.drift or ()))
+        return (*self.ship, *(x for x in self[1:8] if x is not None), *(self.drift or ()), *(self.wind or ()))
 
     def step_args(self, noise: Tensor | None) -> tuple:
         """`control_step`'s arguments after the ship and the command, given the drift's draws."""
         drift = None if self.drift is None else CurrentDrift(*self.drift, noise)
-        return (*self[1:7], self.ui_prev, drift)
+        return (*self[1:7], self.ui_prev, drift, self.wind)
 
 
 def _explore(
@@ -161,9 +162,12 @@ class FusedCollector:
     def _carried(self, values) -> CarriedState:
         """A CarriedState from tensors in the order of `step_state_keys`."""
         n, values = self._n_ship_fields, list(values)
+        wind = tuple(values[-len(WIND_KEYS) :]) if self.env.blows else None
+        if self.env.blows:
+            values = values[: -len(WIND_KEYS)]
         drift = tuple(values[-len(DRIFT_KEYS) :]) if self.env.drifts else None
         rest = values[n : len(values) - (len(DRIFT_KEYS) if self.env.drifts else 0)]
-        return CarriedState(self._state_type(*values[:n]), *rest, drift=drift)
+        return CarriedState(self._state_type(*values[:n]), *rest, drift=drift, wind=wind)
 
     @property
     def frames_per_batch(self) -> int:

@@ -35,6 +35,8 @@ from vessel_env.task.config import (
     SSEConfig,
     VesselConfig,
     VesselName,
+    WindConfig,
+    WindKind,
     _enum,
     _require,
     _require_finite,
@@ -427,6 +429,7 @@ class Config:
     reward: RewardConfig = field(default_factory=RewardConfig)
     current: CurrentConfig = field(default_factory=CurrentConfig)
     sse: SSEConfig = field(default_factory=SSEConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
     vessel: VesselConfig = field(default_factory=VesselConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)  # the LOS bar of the run
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -477,6 +480,8 @@ def register_configs() -> None:
     cs.store(group="guidance", name="tuned", node=GuidanceConfig(kind=GuidanceKind.tuned))
     cs.store(group="guidance", name="paper", node=GuidanceConfig(kind=GuidanceKind.paper))
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
+    cs.store(group="wind", name="none", node=WindConfig(kind=WindKind.none))
+    cs.store(group="wind", name="constant", node=WindConfig(kind=WindKind.constant))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     # agent=ddpg writes two packages: its agent node and its OU sigma (after `exploration` in the defaults
     # lists, so an exploration option does not reset it; an exploration.sigma override still wins)
