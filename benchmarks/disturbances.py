@@ -1,12 +1,13 @@
 """Env throughput with the disturbances on and off: compiled env steps per second at a batch size.
 
-For each vessel and current kind (the stationary `random`, the drifting `gauss_markov`), the TorchRL
+For each vessel, current kind (the stationary `random`, the drifting `gauss_markov`) and wind (`none`,
+`constant` at 15 m/s), the TorchRL
 env's `step` compiled (`env.compile`), RK4 at 0.1 s inside a 1 s control interval, after a warm-up;
 the median over --repeats timings of --steps steps. Run it from another checkout (PYTHONPATH) to
 compare versions: kinds that checkout lacks are skipped.
 
     python benchmarks/disturbances.py [--ships 16384] [--steps 20] [--repeats 5] [--vessels mariner]
-        [--currents random gauss_markov]
+        [--currents random gauss_markov] [--winds none constant]
 """
 
 from __future__ import annotations
@@ -19,12 +20,18 @@ import time
 import torch
 
 from vessel_env import CurrentConfig, EnvConfig, PathConfig, ShipPathEnv, VesselConfig
+
+try:
+    from vessel_env import WindConfig
+except ImportError:  # a checkout without wind
+    WindConfig = None
 from vessel_env.task.config import CurrentKind
 
 
-def steps_per_s(vessel: str, current: str, ships: int, steps: int, repeats: int) -> float:
+def steps_per_s(vessel: str, current: str, wind: str, ships: int, steps: int, repeats: int) -> float:
     cfg = EnvConfig(num_envs=ships, compile=True, corridor=1e9, episode_length=1e6, path=PathConfig(length=1e7))
-    env = ShipPathEnv(cfg, current=CurrentConfig(kind=current), vessel=VesselConfig(name=vessel), seed=0)
+    extra = {} if wind == "none" else {"wind": WindConfig(kind=wind, speed_min=15.0, speed_max=15.0)}
+    env = ShipPathEnv(cfg, current=CurrentConfig(kind=current), vessel=VesselConfig(name=vessel), seed=0, **extra)
     action = torch.full((ships, 1), 0.05, dtype=env.dtype)
     td = env.reset()
     for _ in range(3):  # compile and warm up
@@ -46,20 +53,28 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     parser.add_argument("--currents", nargs="+", default=["random", "gauss_markov"])
+    parser.add_argument("--winds", nargs="+", default=["none", "constant"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     known = {k.value for k in CurrentKind}
+    try:
+        from vessel_env.task.config import WindKind
+
+        winds_known = {k.value for k in WindKind}
+    except ImportError:  # a checkout without wind
+        winds_known = {"none"}
     print(f"# {platform.processor() or platform.machine()}, torch {torch.__version__}, {args.threads} thread(s)")
     print(f"# {args.ships} ships, median of {args.repeats} x {args.steps} compiled steps")
-    print("| vessel | current | env steps/s | ship-steps/s |")
-    print("|---|---|---:|---:|")
+    print("| vessel | current | wind | env steps/s | ship-steps/s |")
+    print("|---|---|---|---:|---:|")
     for vessel in args.vessels:
         for current in args.currents:
-            if current not in known:
-                print(f"| {vessel} | {current} | (not in this checkout) | |")
-                continue
-            rate = steps_per_s(vessel, current, args.ships, args.steps, args.repeats)
-            print(f"| {vessel} | {current} | {rate:.1f} | {rate * args.ships:,.0f} |", flush=True)
+            for wind in args.winds:
+                if current not in known or wind not in winds_known:
+                    print(f"| {vessel} | {current} | {wind} | (not in this checkout) | |")
+                    continue
+                rate = steps_per_s(vessel, current, wind, args.ships, args.steps, args.repeats)
+                print(f"| {vessel} | {current} | {wind} | {rate:.1f} | {rate * args.ships:,.0f} |", flush=True)
 
 
 if __name__ == "__main__":

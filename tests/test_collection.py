@@ -67,7 +67,7 @@ def _fused_and_torchrl(compile_fused: bool, extra: tuple[str, ...] = ()):
 COMMAND = ("env.observe_previous_action=true", "reward.rudder_rate_on=command", "reward.c_delta_dot=0.01")
 # the drifting current: its samples carried from step to step, its draws from the env's generator
 DRIFT = ("current=gauss_markov", "current.speed_diffusion=0.05", "current.direction_diffusion_deg=3")
-WIND = ("wind=constant", "wind.speed_min=5", "wind.speed_max=20")  # carried with the current
+WIND = ("wind=gusty", "wind.speed_min=5", "wind.speed_max=20")  # carried with the current, its draws after
 
 
 @pytest.mark.parametrize(
@@ -260,7 +260,7 @@ def test_warm_up_changes_no_random_stream():
 @pytest.mark.parametrize("vessel", ["container", "tanker"])
 def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vessel):
     """The compiled control step of the container / tanker through arcs, piece switches and resets,
-    observing the path ahead (as path=curved does); the tanker in wind."""
+    observing the path ahead (as path=curved does); the tanker in a gusty wind."""
     from vessel_env.task.config import VesselConfig, WindConfig
 
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [800.0, 0.0], [800.0, 1500.0]], turn_radius=300.0)
@@ -277,7 +277,7 @@ def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vess
             ),
             current=CurrentConfig(kind="random"),
             vessel=VesselConfig(name=vessel),
-            wind=WindConfig(kind="constant", speed_max=20.0) if vessel == "tanker" else None,
+            wind=WindConfig(kind="gusty", speed_max=20.0) if vessel == "tanker" else None,
             seed=5,
         )
         action = torch.tensor([0.17, -0.17, 0.05, 0.0]).unsqueeze(-1)

@@ -63,7 +63,7 @@ GROUPS = {
     "reward": ["boundary", "gaussian"],
     "current": ["none", "fixed", "random", "gauss_markov"],
     "sse": ["off", "integral"],
-    "wind": ["none", "constant"],
+    "wind": ["none", "constant", "gusty"],
     "agent": ["ddpg", "paper", "paper_nstep"],  # the paper's networks; td3, sac and crossq have their own presets
     "exploration": ["auto", "ou"],
     "train": ["default"],
@@ -228,10 +228,10 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward(agent_name):
     assert not torch.allclose(grads[0.5][0], grads[0.0][0])  # and the penalty reaches the actor
 
 
-# every stationary current with every reward and SSE in calm air; the drifting current in wind once
+# every stationary current with every reward and SSE in calm air; the drifting current in gusts once
 COMBOS = [
     *((*combo, "none") for combo in itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"])),
-    ("gaussian", "gauss_markov", "integral", "constant"),
+    ("gaussian", "gauss_markov", "integral", "gusty"),
 ]
 
 

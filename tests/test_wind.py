@@ -186,9 +186,32 @@ def test_the_wind_keys_exist_only_where_a_wind_blows_and_its_draws_span_the_conf
         ({"speed_min": 10.0, "speed_max": 5.0}, "wind.speed_max must be >= wind.speed_min, got 5.0"),
         ({"speed_max": float("inf")}, "wind.speed_max must be finite"),
         ({"direction_spread_deg": 190.0}, r"wind.direction_spread_deg must be in \[0, 180\] deg, got 190.0"),
-        ({"kind": "hurricane"}, r"wind.kind must be one of \['none', 'constant'\], got 'hurricane'"),
+        ({"kind": "hurricane"}, r"wind.kind must be one of \['none', 'constant', 'gusty'\], got 'hurricane'"),
     ],
 )
 def test_bad_wind_settings_are_refused_naming_the_key(override, match):
     with pytest.raises(ValueError, match=match):
         WindConfig(**{"kind": "constant", **override})
+
+
+def test_gusts_move_on_by_the_envs_draws_within_their_limits_and_without_diffusion_are_the_steady_wind():
+    from conftest import constant_policy
+
+    from vessel_env.task.config import EnvConfig
+    from vessel_env.task.env import ShipPathEnv
+
+    gusty = WindConfig(kind="gusty", speed_min=5.0, speed_max=15.0, gust_speed_deviation_max=3.0)
+    env = ShipPathEnv(EnvConfig(num_envs=128, dtype="float64", sub_step=1.0, integrator="euler"), wind=gusty)
+    ro = env.rollout(120, constant_policy(0.0))
+    V, mean = ro["wind", "V_w"], ro["wind", "V_w_mean"]
+    assert torch.equal(ro["next", "wind", "V_w"], ro["wind", "V_w_next"])  # a step ends at the next sample
+    assert torch.equal(mean, mean[:, :1].expand_as(mean)) and mean.min() >= 5.0 and mean.max() <= 15.0
+    assert ((V - mean).abs() <= 3.0 + 1e-12).all() and (V - mean).abs().max() > 2.0
+    assert (ro["wind", "beta_w"] - ro["wind", "beta_w_mean"]).std() > math.radians(3)  # the direction gusts too
+    steady = {}
+    for kind in ("constant", "gusty"):
+        wind = WindConfig(kind=kind, gust_speed_diffusion=0.0, gust_direction_diffusion_deg=0.0)
+        env, td = _ship("mariner", wind, V_w=15.0, beta_w=-1.0)
+        steady[kind] = env.rollout(60, constant_policy(0.1), tensordict=td, auto_reset=False)["next", "ship"]
+    for name in ("u", "v", "r", "x", "y", "psi"):
+        torch.testing.assert_close(steady["gusty"][name], steady["constant"][name], rtol=0, atol=1e-9)

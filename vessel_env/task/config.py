@@ -66,6 +66,7 @@ class CurrentKind(StrEnum):
 class WindKind(StrEnum):
     none = "none"
     constant = "constant"  # a steady wind per ship, its speed and direction drawn at each reset
+    gusty = "gusty"  # constant's mean wind with Gauss-Markov gusts of its speed and direction
 
 
 class PathKind(StrEnum):
@@ -173,13 +174,22 @@ class WindConfig:
     (`vessel_env.ships.wind`, the areas in docs/conventions.md) from the wind relative to the moving
     ship, entering each MSS model in its own units. Each ship's wind is drawn at each reset: speed
     V_w ~ U[speed_min, speed_max], direction (towards which it blows, as the current's) ~
-    U[direction - spread, direction + spread]; spread 180 is any direction."""
+    U[direction - spread, direction + spread]; spread 180 is any direction. Gusts (wind=gusty): the
+    speed and direction about that mean follow the bounded Gauss-Markov process of the drifting
+    current (`vessel_env.task.currents`), sampled every env.control_interval and linear in between."""
 
     kind: WindKind = WindKind.none
     speed_min: float = 10.0  # m/s
     speed_max: float = 10.0  # m/s
     direction_deg: float = 0.0  # deg, the direction it blows towards (0: towards North)
     direction_spread_deg: float = 180.0  # deg, in [0, 180]
+    # gusty: the stationary spread sigma sqrt(T / 2) of an unsaturated component is 2 m/s and 10 deg
+    # with these values, bounded at the mean +- the deviations (the speed at >= 0)
+    gust_time_constant: float = 30.0  # s, of the speed and the direction
+    gust_speed_diffusion: float = 0.516  # (m/s)/sqrt(s)
+    gust_direction_diffusion_deg: float = 2.58  # deg/sqrt(s)
+    gust_speed_deviation_max: float = 6.0  # m/s
+    gust_direction_deviation_max_deg: float = 30.0  # deg, at most 180
 
     def __post_init__(self) -> None:
         _require_finite(self, "wind")
@@ -191,6 +201,15 @@ class WindConfig:
             "wind.direction_spread_deg",
             "must be in [0, 180] deg",
             self.direction_spread_deg,
+        )
+        _require(self.gust_time_constant > 0, "wind.gust_time_constant", "must be > 0 s", self.gust_time_constant)
+        for key in ("gust_speed_diffusion", "gust_direction_diffusion_deg", "gust_speed_deviation_max"):
+            _require(getattr(self, key) >= 0, f"wind.{key}", "must be >= 0", getattr(self, key))
+        _require(
+            0 <= self.gust_direction_deviation_max_deg <= 180,
+            "wind.gust_direction_deviation_max_deg",
+            "must be in [0, 180] deg",
+            self.gust_direction_deviation_max_deg,
         )
 
 

@@ -96,6 +96,19 @@ class CurrentDrift(NamedTuple):
     noise: Tensor
 
 
+class WindGust(NamedTuple):
+    """A gusty wind's carried state, each (B,): its samples at the step's start (V_w m/s, beta_w rad), the
+    next ones, each ship's mean, and the next step's draws (B, 2)."""
+
+    V_w: Tensor
+    beta_w: Tensor
+    V_w_next: Tensor
+    beta_w_next: Tensor
+    V_w_mean: Tensor
+    beta_w_mean: Tensor
+    noise: Tensor
+
+
 @dataclass(frozen=True)
 class StepParams:
     """The constants of a control step, from the env's config (baked into a compiled graph)."""
@@ -135,6 +148,7 @@ class StepParams:
     # (vessel_env.task.currents), sampled every control interval; None: the current is stationary
     drift: DriftParams | None = None
     wind: bool = False  # a wind blows (its speed and direction per ship are the step's `wind` argument)
+    gust: DriftParams | None = None  # a gusty wind's Gauss-Markov constants (sampled every control interval)
 
     @property
     def carries_command(self) -> bool:
@@ -159,6 +173,8 @@ class StepResult(NamedTuple):
     non_finite: Tensor  # a state variable or observation entry was NaN or inf (then terminated)
     # a drifting current's samples after the step: (V_c, beta_c, V_c_next, beta_c_next); None if stationary
     current: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
+    # a gusty wind's samples after the step: (V_w, beta_w, V_w_next, beta_w_next); None if steady or calm
+    wind: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
 
 
 def surge_over_ground(ship, U0: float, vessel: str = "mariner") -> Tensor:
@@ -238,7 +254,7 @@ def integrate(
     current_north: Tensor,
     current_east: Tensor,
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None,
-    wind: tuple[Tensor, Tensor] | None = None,
+    wind: tuple[Tensor, ...] | None = None,
 ) -> ShipState:
     """`p.substeps` integrator sub-steps of the ship in current, command ui held (rad, positive turns
     to starboard; the model gets `command_sign * ui`).
@@ -247,8 +263,9 @@ def integrate(
     at the step's start and their rates, constant over the step (MSS's linear interpolation between
     samples). They are integrated with the ship, so every integrator stage sees the current of its
     own time; `current_north` and `current_east` are then unused. A wind comes as `wind` = (V_w,
-    beta_w), its speed (m/s) and the direction it blows towards (rad); its loads are those on the
-    ship's state at each stage (`dynamics.wind_loads_on`).
+    beta_w), its speed (m/s) and the direction it blows towards (rad), and a gusty one as (V_w, beta_w,
+    V_w_dot, beta_w_dot), integrated with the ship as the drifting current is; its loads are those on
+    the ship's state at each stage (`dynamics.wind_loads_on`).
     """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
@@ -259,12 +276,19 @@ def integrate(
     else:
         derivatives = partial(tanker_derivatives, delta_c=-ui, shaft_rpm=p.shaft_rpm, depth=p.depth)
     n_ship = len(ship)
+    gusty = wind is not None and len(wind) == 4
+    n_wind = n_ship + (2 if drift is not None else 0)  # where a gusty wind's speed and direction ride
 
     def f(x: tuple) -> tuple:
         ship_x = state_type(*x[:n_ship])
-        loads = {} if wind is None else {"tau_ext": wind_loads_on(p.vessel, ship_x, p.U0, *wind)}
+        loads, extra = {}, ()
+        if wind is not None:
+            V_w, beta_w = (x[n_wind], x[n_wind + 1]) if gusty else wind
+            loads = {"tau_ext": wind_loads_on(p.vessel, ship_x, p.U0, V_w, beta_w)}
+            extra = wind[2:]
         if drift is None:
-            return tuple(derivatives(ship_x, current_north=current_north, current_east=current_east, **loads))
+            rates = derivatives(ship_x, current_north=current_north, current_east=current_east, **loads)
+            return (*rates, *extra)
         V_c_dot, beta_c_dot = drift[2], drift[3]
         now = ned_current(x[n_ship], x[n_ship + 1], V_c_dot, beta_c_dot)
         rates = derivatives(
@@ -274,12 +298,12 @@ def integrate(
             current_rate=(now.north_dot, now.east_dot),
             **loads,
         )
-        return (*rates, V_c_dot, beta_c_dot)
+        return (*rates, V_c_dot, beta_c_dot, *extra)
 
     def substep(s: tuple) -> tuple:
         return tuple(step(f, s, p.sub_step))
 
-    start = (*ship, *drift[:2]) if drift is not None else tuple(ship)
+    start = (*ship, *(drift[:2] if drift is not None else ()), *(wind[:2] if gusty else ()))
     if not torch.compiler.is_compiling():
         state = start
         for _ in range(p.substeps):
@@ -304,7 +328,7 @@ def control_step(
     y_ss: Tensor,
     ui_prev: Tensor | None = None,
     drift: CurrentDrift | None = None,
-    wind: tuple[Tensor, Tensor] | None = None,
+    wind: tuple[Tensor, Tensor] | WindGust | None = None,
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
 
@@ -313,9 +337,21 @@ def control_step(
     `ui_prev` is the previous command (rad), needed when `p.carries_command`. A drifting current
     (`p.drift`) needs `drift`: V_c, beta_c are its samples at the step's start, `drift` the next ones,
     which the current reaches at the step's end (the sample time is the control interval). A wind
-    (`p.wind`) needs `wind` = (V_w, beta_w) (`integrate`).
+    (`p.wind`) needs `wind` = (V_w, beta_w), a gusty one (`p.gust`) a `WindGust`, moved on as the
+    drifting current is.
     """
-    current = None
+    current = wind_after = None
+    if p.gust is not None:
+        h = p.control_interval
+        speed, direction = p.gust.components(wind.V_w_mean, wind.beta_w_mean)
+        wind_after = (
+            wind.V_w_next,
+            wind.beta_w_next,
+            gauss_markov_step(wind.V_w_next, speed, h, wind.noise[..., 0]),
+            gauss_markov_step(wind.beta_w_next, direction, h, wind.noise[..., 1]),
+        )
+        rates = ((wind.V_w_next - wind.V_w) / h, (wind.beta_w_next - wind.beta_w) / h)
+        wind = (wind.V_w, wind.beta_w, *rates)
     if p.drift is None:
         ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c), wind=wind)
     else:
@@ -379,4 +415,5 @@ def control_step(
         truncated.to(dtype),
         (~finite).to(dtype),
         current,
+        wind_after,
     )

@@ -27,8 +27,10 @@ All episode state lives in the TensorDict (state keys below), never on `self`:
                                    drifting current (current=gauss_markov) its samples at this step, and
                                    ("current", V_c_next|beta_c_next|V_c_mean|beta_c_mean) the next
                                    samples and the ship's mean (`vessel_env.task.currents`)
-    ("wind", V_w|beta_w)           with a wind (wind=constant): its speed (m/s) and the direction it
-                                   blows towards (rad), drawn per ship at each reset
+    ("wind", V_w|beta_w)           with a wind (wind=constant|gusty): its speed (m/s) and the direction
+                                   it blows towards (rad), drawn per ship at each reset; with gusts its
+                                   samples at this step, and ("wind", V_w_next|beta_w_next|V_w_mean|
+                                   beta_w_mean) the next samples and the ship's mean
     waypoints (B, N, 2), wp_index  each ship's path and active segment (or piece)
     path_pieces (B, P, 5)          curved paths only: the lines and arcs (`vessel_env.task.path`)
     t                              simulation time (s) since reset
@@ -68,6 +70,7 @@ from vessel_env.task.control_step import (
     CurrentDrift,
     DriftParams,
     StepParams,
+    WindGust,
     control_step,
     observe,
     path_preview,
@@ -113,6 +116,7 @@ CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 # a drifting current's carried state after V_c, beta_c (`control_step.CurrentDrift` without its noise)
 DRIFT_KEYS = (("current", "V_c_next"), ("current", "beta_c_next"), ("current", "V_c_mean"), ("current", "beta_c_mean"))
 WIND_KEYS = (("wind", "V_w"), ("wind", "beta_w"))
+GUST_KEYS = (("wind", "V_w_next"), ("wind", "beta_w_next"), ("wind", "V_w_mean"), ("wind", "beta_w_mean"))
 PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
@@ -194,8 +198,10 @@ class ShipPathEnv(EnvBase):
             self.n_waypoints = 2 if self._fixed_waypoints is None else self._fixed_waypoints.shape[0]
         self.n_pieces = 2 * self.n_waypoints - 3
         self.blows = self.wind_cfg.kind != WindKind.none
-        self.wind_keys = WIND_KEYS if self.blows else ()
-        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, *self.wind_keys, "waypoints", "wp_index")
+        self.gusts = self.wind_cfg.kind == WindKind.gusty
+        self.wind_keys = (*WIND_KEYS, *(GUST_KEYS if self.gusts else ())) if self.blows else ()
+        scenario_wind = WIND_KEYS if self.blows else ()  # a gusty wind's V_w, beta_w set its mean
+        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, *scenario_wind, "waypoints", "wp_index")
         # the state a control step reads, in `control_step`'s argument order (the collector's too)
         geometry = PIECES_KEY if self.curved else "waypoints"
         self.step_state_keys = (*self.ship_keys, *CURRENT_KEYS, geometry, "wp_index", "t", "y_ss")
@@ -247,6 +253,20 @@ class ShipPathEnv(EnvBase):
             n_pieces=self.n_pieces if self.curved else 0,
             drift=self._drift_params(),
             wind=self.wind_cfg.kind != WindKind.none,
+            gust=self._gust_params(),
+        )
+
+    def _gust_params(self) -> DriftParams | None:
+        wind = self.wind_cfg
+        if wind.kind != WindKind.gusty:
+            return None
+        return DriftParams(
+            speed_time_constant=wind.gust_time_constant,
+            direction_time_constant=wind.gust_time_constant,
+            speed_diffusion=wind.gust_speed_diffusion,
+            direction_diffusion=math.radians(wind.gust_direction_diffusion_deg),
+            speed_deviation_max=wind.gust_speed_deviation_max,
+            direction_deviation_max=math.radians(wind.gust_direction_deviation_max_deg),
         )
 
     def _drift_params(self) -> DriftParams | None:
@@ -269,6 +289,13 @@ class ShipPathEnv(EnvBase):
             return None
         return torch.randn((*self.batch_size, 2), generator=self.rng, device=self.device, dtype=self.dtype)
 
+    def gust_noise(self) -> torch.Tensor | None:
+        """The standard normal draws (B, 2) of a gusty wind's next samples (speed, direction), from the
+        env's generator after the current's; None without gusts. One call per step, in order."""
+        if not self.gusts:
+            return None
+        return torch.randn((*self.batch_size, 2), generator=self.rng, device=self.device, dtype=self.dtype)
+
     # --- specs -------------------------------------------------------------------------------
     def _make_spec(self) -> None:
         B, N = self.batch_size, self.n_waypoints
@@ -281,7 +308,7 @@ class ShipPathEnv(EnvBase):
         state = Composite(
             ship=Composite({name: scalar() for name in self.state_type._fields}, shape=B),
             current=Composite({k[-1]: scalar() for k in self.current_keys}, shape=B),
-            **({"wind": Composite(V_w=scalar(), beta_w=scalar(), shape=B)} if self.blows else {}),
+            **({"wind": Composite({k[-1]: scalar() for k in self.wind_keys}, shape=B)} if self.blows else {}),
             waypoints=Unbounded(shape=(*B, N, 2), **real),
             wp_index=Bounded(low=0, high=last_index, shape=B, dtype=torch.int64, device=self.device),
             t=scalar(),
@@ -384,6 +411,8 @@ class ShipPathEnv(EnvBase):
                 state[key] = self._checked_scenario_value(key, tensordict.get(key))
         if self.drifts:  # the drift starts at the mean: V_c, beta_c drawn or given
             self._start_drift(state)
+        if self.gusts:  # and the gusts at the wind's mean
+            self._start_gusts(state)
         # a start not given explicitly moves steadily through the water at U0 (nu_r = 0), so over
         # ground it carries the current's velocity in BODY axes
         current_north, current_east = current_ned(*(state[k] for k in CURRENT_KEYS))
@@ -463,6 +492,17 @@ class ShipPathEnv(EnvBase):
         state["current", "V_c_next"] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
         state["current", "beta_c_next"] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
 
+    def _start_gusts(self, state: dict) -> None:
+        """A gusty wind's first samples: its mean (V_w, beta_w as drawn or given) and the next."""
+        V_mean, beta_mean = state["wind", "V_w"], state["wind", "beta_w"]
+        speed, direction = self._control_step_params.gust.components(V_mean, beta_mean)
+        noise = self.gust_noise()
+        h = self.env_cfg.control_interval
+        state["wind", "V_w_mean"], state["wind", "beta_w_mean"] = V_mean, beta_mean.clone()
+        state["wind", "V_w"], state["wind", "beta_w"] = V_mean.clone(), beta_mean.clone()
+        state["wind", "V_w_next"] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
+        state["wind", "beta_w_next"] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
+
     def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
         """`value` for scenario `key` on the env's device and dtype, or a ValueError naming the key,
         the offending value and what is allowed (for `reset(td, set_state=True)` and `scenario`)."""
@@ -518,7 +558,7 @@ class ShipPathEnv(EnvBase):
         names = {
             **{k[-1]: k for k in self.ship_keys},
             **{k[-1]: k for k in CURRENT_KEYS},
-            **{k[-1]: k for k in self.wind_keys},
+            **{k[-1]: k for k in (WIND_KEYS if self.blows else ())},
             "waypoints": "waypoints",
             "wp_index": "wp_index",
         }
@@ -566,12 +606,14 @@ class ShipPathEnv(EnvBase):
             tensordict.get("y_ss"),
             previous,
             drift,
-            tuple(tensordict.get(k) for k in WIND_KEYS) if self.blows else None,
+            self._wind_argument(tensordict),
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
         current = {k: tensordict.get(k) for k in (*self.current_keys, *self.wind_keys)}
         if step.current is not None:
             current.update(zip((*CURRENT_KEYS, *DRIFT_KEYS[:2]), step.current, strict=True))
+        if step.wind is not None:
+            current.update(zip((*WIND_KEYS, *GUST_KEYS[:2]), step.wind, strict=True))
         return self._output(
             step.ship,
             current,
@@ -591,6 +633,14 @@ class ShipPathEnv(EnvBase):
             truncated=truncated,
             done=terminated | truncated,
         )
+
+    def _wind_argument(self, tensordict: TensorDictBase) -> tuple | WindGust | None:
+        """The control step's `wind`: None in calm air, (V_w, beta_w), or a gusty wind's WindGust."""
+        if not self.blows:
+            return None
+        if not self.gusts:
+            return tuple(tensordict.get(k) for k in WIND_KEYS)
+        return WindGust(*(tensordict.get(k) for k in (*WIND_KEYS, *GUST_KEYS)), self.gust_noise())
 
     def _checked_action(self, action: torch.Tensor | None) -> torch.Tensor:
         expected = (*self.batch_size, 1)
@@ -629,7 +679,7 @@ class ShipPathEnv(EnvBase):
             {
                 "ship": ship._asdict(),
                 "current": {k[-1]: state[k] for k in self.current_keys},
-                **({"wind": {k[-1]: state[k] for k in WIND_KEYS}} if self.blows else {}),
+                **({"wind": {k[-1]: state[k] for k in self.wind_keys}} if self.blows else {}),
                 "waypoints": waypoints,
                 "wp_index": wp_index,
                 "t": t,

@@ -35,8 +35,8 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.task.control_step import CurrentDrift
-from vessel_env.task.env import DRIFT_KEYS, WIND_KEYS, ShipPathEnv
+from vessel_env.task.control_step import CurrentDrift, WindGust
+from vessel_env.task.env import DRIFT_KEYS, ShipPathEnv
 from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map, tanh_normal_map
 
 # the env state a control step reads, in `_explore_and_step`'s argument order
@@ -66,16 +66,18 @@ class CarriedState(NamedTuple):
     ui_prev: Tensor | None = None  # the last rudder command, where the step reads it (`carries_command`)
     # a drifting current's next samples and mean (`env.DRIFT_KEYS`), where the current drifts
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
-    wind: tuple[Tensor, Tensor] | None = None  # (V_w, beta_w) where a wind blows (`env.WIND_KEYS`)
+    # (V_w, beta_w) where a wind blows (`env.WIND_KEYS`), then a gusty one's `env.GUST_KEYS`
+    wind: tuple[Tensor, ...] | None = None
 
     def flat(self) -> tuple[Tensor, ...]:
         """Its tensors in the order of the env's `step_state_keys`."""
         return (*self.ship, *(x for x in self[1:8] if x is not None), *(self.drift or ()), *(self.wind or ()))
 
-    def step_args(self, noise: Tensor | None) -> tuple:
-        """`control_step`'s arguments after the ship and the command, given the drift's draws."""
+    def step_args(self, noise: Tensor | None, gust_noise: Tensor | None = None) -> tuple:
+        """`control_step`'s arguments after the ship and the command, given the drift's and gusts' draws."""
         drift = None if self.drift is None else CurrentDrift(*self.drift, noise)
-        return (*self[1:7], self.ui_prev, drift, self.wind)
+        wind = WindGust(*self.wind, gust_noise) if gust_noise is not None else self.wind
+        return (*self[1:7], self.ui_prev, drift, wind)
 
 
 def _explore(
@@ -162,9 +164,10 @@ class FusedCollector:
     def _carried(self, values) -> CarriedState:
         """A CarriedState from tensors in the order of `step_state_keys`."""
         n, values = self._n_ship_fields, list(values)
-        wind = tuple(values[-len(WIND_KEYS) :]) if self.env.blows else None
-        if self.env.blows:
-            values = values[: -len(WIND_KEYS)]
+        n_wind = len(self.env.wind_keys)
+        wind = tuple(values[-n_wind:]) if n_wind else None
+        if n_wind:
+            values = values[:-n_wind]
         drift = tuple(values[-len(DRIFT_KEYS) :]) if self.env.drifts else None
         rest = values[n : len(values) - (len(DRIFT_KEYS) if self.env.drifts else 0)]
         return CarriedState(self._state_type(*values[:n]), *rest, drift=drift, wind=wind)
@@ -224,6 +227,8 @@ class FusedCollector:
             if step.current is not None:  # the drifting current's samples move on (its mean stays)
                 V_c, beta_c, V_c_next, beta_c_next = step.current
                 state = state._replace(V_c=V_c, beta_c=beta_c, drift=(V_c_next, beta_c_next, *state.drift[2:]))
+            if step.wind is not None:  # and so do the gusts'
+                state = state._replace(wind=(*step.wind, *state.wind[4:]))
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
@@ -234,7 +239,8 @@ class FusedCollector:
         eps = self._eps if self.ou is None else self.ou.eps
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, eps, gaussian)
         # the env's own draw for the drifting current, after the exploration's (the order of env.step)
-        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args(self.env.current_noise()))
+        draws = self.env.current_noise(), self.env.gust_noise()
+        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args(*draws))
         return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: CarriedState, done: Tensor):

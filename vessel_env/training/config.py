@@ -482,6 +482,7 @@ def register_configs() -> None:
     cs.store(group="sse", name="off", node=SSEConfig(enabled=False))
     cs.store(group="wind", name="none", node=WindConfig(kind=WindKind.none))
     cs.store(group="wind", name="constant", node=WindConfig(kind=WindKind.constant))
+    cs.store(group="wind", name="gusty", node=WindConfig(kind=WindKind.gusty))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     # agent=ddpg writes two packages: its agent node and its OU sigma (after `exploration` in the defaults
     # lists, so an exploration option does not reset it; an exploration.sigma override still wins)
