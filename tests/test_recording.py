@@ -116,3 +116,21 @@ def test_animation_has_a_frame_per_interval(tmp_path):
         assert image.n_frames == 20 // 5 + 1
     with pytest.raises(ValueError, match=r"a\.avi: an animation is a \.gif or an \.mp4 file"):
         animate_rollouts({"LOS": roll}, tmp_path / "a.avi", title="a")
+
+
+def test_a_drifting_current_and_the_wind_are_drawn_at_each_ship_as_it_sails(tmp_path):
+    """Arrows at the hull, changing with time, labelled with speed (m/s) and direction; the scenery's
+    one static arrow is for a steady current."""
+    from vessel_env import WindConfig
+
+    env = MarinerPathEnv(
+        EnvConfig(num_envs=2, episode_length=20, sub_step=0.5),
+        current=CurrentConfig(kind="gauss_markov"),
+        wind=WindConfig(kind="gusty"),
+    )
+    roll = run_episode(TransformedEnv(env, InitTracker()), los_policy(), seed=1)
+    cols = _columns(record_rollouts({"LOS": roll}, tmp_path / "x.rrd", title="x", ships=2, hull_every=5))
+    for what in ("current", "wind"):
+        for i in (0, 1):
+            arrow = cols[f"/map/{what}/LOS/ship_{i}"]
+            assert not arrow["Arrows2D:vectors"] and not arrow["Arrows2D:labels"]  # over time, not static

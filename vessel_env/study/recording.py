@@ -272,6 +272,13 @@ def _log_rollout(
     drawn = min(ships, data.shape[0])
     # a ship's steps after its first `done` (left the corridor, non-finite) are void: not drawn
     alive_steps = alive_mask(data).sum(-1).tolist()
+    # the disturbances each ship meets, drawn at its hull as it sails: a drifting current (a steady one
+    # is the scenery's arrow) and the wind, 200 m per m/s and 20 m per m/s
+    felt = []
+    if "V_c_next" in nxt["current"].keys():  # noqa: SIM118 (a TensorDict has no __contains__)
+        felt.append(("current", nxt["current", "V_c"], nxt["current", "beta_c"], 200.0, [0, 120, 200]))
+    if "wind" in nxt.keys():  # noqa: SIM118
+        felt.append(("wind", nxt["wind", "V_w"], nxt["wind", "beta_w"], 20.0, [120, 120, 120]))
     for i in range(drawn):
         steps = alive_steps[i]
         ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
@@ -284,6 +291,17 @@ def _log_rollout(
             hull = hull_outline(north[k + 1], east[k + 1], psi[k + 1], vessel)
             rec.log(f"map/hull/{ship}", rr.LineStrips2D([hull], colors=[color], labels=[name] if labelled else None))
             rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color]))
+            for what, speed, towards, metres_per_mps, arrow_color in felt:
+                V, beta = float(speed[i, k]), float(towards[i, k])
+                rec.log(
+                    f"map/{what}/{ship}",
+                    rr.Arrows2D(
+                        origins=to_view(north[k + 1 : k + 2], east[k + 1 : k + 2]),
+                        vectors=[metres_per_mps * V * np.array([math.sin(beta), -math.cos(beta)])],
+                        labels=[f"{what} {V:.2f} m/s towards {math.degrees(beta) % 360:.0f} deg"],
+                        colors=[arrow_color],
+                    ),
+                )
         times = rr.TimeColumn("sim_time", duration=t[i, :steps])
         for key, values in series.items():
             rec.log(f"plots/{key}/{ship}", rr.SeriesLines(colors=[color], names=[name]), static=True)

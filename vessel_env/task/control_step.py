@@ -264,8 +264,11 @@ def integrate(
     samples). They are integrated with the ship, so every integrator stage sees the current of its
     own time; `current_north` and `current_east` are then unused. A wind comes as `wind` = (V_w,
     beta_w), its speed (m/s) and the direction it blows towards (rad), and a gusty one as (V_w, beta_w,
-    V_w_dot, beta_w_dot), integrated with the ship as the drifting current is; its loads are those on
-    the ship's state at each stage (`dynamics.wind_loads_on`).
+    V_w_dot, beta_w_dot), integrated with the ship as the drifting current is. Its loads
+    (`dynamics.wind_loads_on`) are those on the ship at each sub-step's start, held over the sub-step
+    as the command is (MSS's simulations compute tau_wind once per sample time): evaluated at every
+    RK4 stage they cost 2.5x the steps/s at 16k ships, for a change of heading within 0.1 s of
+    hundredths of a degree.
     """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
@@ -279,13 +282,10 @@ def integrate(
     gusty = wind is not None and len(wind) == 4
     n_wind = n_ship + (2 if drift is not None else 0)  # where a gusty wind's speed and direction ride
 
-    def f(x: tuple) -> tuple:
+    extra = () if wind is None else tuple(wind[2:])  # a gusty wind's rates
+
+    def f(x: tuple, loads: dict) -> tuple:
         ship_x = state_type(*x[:n_ship])
-        loads, extra = {}, ()
-        if wind is not None:
-            V_w, beta_w = (x[n_wind], x[n_wind + 1]) if gusty else wind
-            loads = {"tau_ext": wind_loads_on(p.vessel, ship_x, p.U0, V_w, beta_w)}
-            extra = wind[2:]
         if drift is None:
             rates = derivatives(ship_x, current_north=current_north, current_east=current_east, **loads)
             return (*rates, *extra)
@@ -301,7 +301,11 @@ def integrate(
         return (*rates, V_c_dot, beta_c_dot, *extra)
 
     def substep(s: tuple) -> tuple:
-        return tuple(step(f, s, p.sub_step))
+        loads = {}
+        if wind is not None:
+            V_w, beta_w = (s[n_wind], s[n_wind + 1]) if gusty else wind
+            loads = {"tau_ext": wind_loads_on(p.vessel, state_type(*s[:n_ship]), p.U0, V_w, beta_w)}
+        return tuple(step(partial(f, loads=loads), s, p.sub_step))
 
     start = (*ship, *(drift[:2] if drift is not None else ()), *(wind[:2] if gusty else ()))
     if not torch.compiler.is_compiling():
