@@ -266,9 +266,10 @@ def integrate(
     beta_w), its speed (m/s) and the direction it blows towards (rad), and a gusty one as (V_w, beta_w,
     V_w_dot, beta_w_dot), integrated with the ship as the drifting current is. Its loads
     (`dynamics.wind_loads_on`) are those on the ship at each sub-step's start, held over the sub-step
-    as the command is (MSS's simulations compute tau_wind once per sample time): evaluated at every
-    RK4 stage they cost 2.5x the steps/s at 16k ships, for a change of heading within 0.1 s of
-    hundredths of a degree.
+    as the command is (MSS's simulations compute tau_wind once per sample time). Evaluated at every
+    RK4 stage they left the compiled Mariner at ~0.4 of its calm-air steps/s at 16k ships, held per
+    sub-step at ~0.8 (benchmarks/disturbances.py), for a heading that changes by hundredths of a
+    degree within a 0.1 s sub-step.
     """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
