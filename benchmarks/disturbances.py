@@ -1,13 +1,13 @@
 """Env throughput with the disturbances on and off: compiled env steps per second at a batch size.
 
 For each vessel, current kind (the stationary `random`, the drifting `gauss_markov`) and wind (`none`,
-`constant` at 15 m/s), the TorchRL
+`constant` at 15 m/s, `gusty` about 15 m/s), the TorchRL
 env's `step` compiled (`env.compile`), RK4 at 0.1 s inside a 1 s control interval, after a warm-up;
 the median over --repeats timings of --steps steps. Run it from another checkout (PYTHONPATH) to
 compare versions: kinds that checkout lacks are skipped.
 
     python benchmarks/disturbances.py [--ships 16384] [--steps 20] [--repeats 5] [--vessels mariner]
-        [--currents random gauss_markov] [--winds none constant]
+        [--currents random gauss_markov] [--winds none constant gusty]
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--vessels", nargs="+", default=["mariner", "container", "tanker"])
     parser.add_argument("--currents", nargs="+", default=["random", "gauss_markov"])
-    parser.add_argument("--winds", nargs="+", default=["none", "constant"])
+    parser.add_argument("--winds", nargs="+", default=["none", "constant", "gusty"])
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     known = {k.value for k in CurrentKind}
