@@ -13,6 +13,7 @@ defaults:
   - reward: boundary
   - current: none
   - sse: "off"
+  - wind: none
   - path: line
   - guidance: tuned
   - exploration: auto  # before agent: an agent's preset may set its exploration noise (agent=td3)

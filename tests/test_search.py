@@ -19,7 +19,7 @@ from hydra.errors import ConfigCompositionException
 from optuna.trial import TrialState
 from test_training import CONF, compose_cfg
 
-from hydra_plugins.vessel_env_sweeper._study_loop import _tell, make_pruner, study_settings
+from hydra_plugins.vessel_env_sweeper._study_loop import _tell, default_settings, make_pruner, study_settings
 from vessel_env.study.search import (
     CENSORED_FACTOR,
     Pruned,
@@ -300,6 +300,13 @@ def test_bad_pruners_storages_and_study_settings_are_refused_before_any_trial(tm
     with pytest.raises(ValueError, match=r"hydra.sweeper.pruner: null there"):
         check_study_settings(study, settings("prune=median"))
     assert study.user_attrs["settings"]["agent.gamma"] == 0.99
+    # a study recorded before an option existed ran that option's default: accepted at it, not at another
+    older = optuna.create_study(study_name="older", direction="maximize")
+    recorded = json.loads(json.dumps(settings(), default=str))  # as check_study_settings records them
+    older.set_user_attr("settings", {k: v for k, v in recorded.items() if not k.startswith("wind.")})
+    check_study_settings(older, settings(), defaults=default_settings())
+    with pytest.raises(ValueError, match=r"wind.kind: \"none\" there, \"constant\" here"):
+        check_study_settings(older, settings("wind=constant"), defaults=default_settings())
 
 
 def test_the_sweep_refuses_a_bad_pruner_before_any_trial(tmp_path):

@@ -93,7 +93,7 @@ def run_study(sweeper, arguments: list[str]) -> None:
                 f"hydra.sweeper.study_name={study.study_name} is a {study.direction.name.lower()} study, "
                 f"got hydra.sweeper.direction={direction}"
             )
-        check_study_settings(study, settings)
+        check_study_settings(study, settings, defaults=default_settings())
         stale = fail_stale_trials(study, sweeper.grace_period)
         held = counted_trials(study)
     worker = worker_label()
@@ -250,6 +250,14 @@ def _instantiate(key: str, conf, kind: type, **kwargs):
     if not isinstance(made, kind):
         raise ValueError(f"{key}: {conf.get('_target_')} is not an Optuna {kind.__name__}")
     return made
+
+
+def default_settings() -> dict:
+    """The training config's defaults, flat by key: what a study started before an option existed ran."""
+    from vessel_env.study.studies import flat_settings
+    from vessel_env.training.config import Config
+
+    return flat_settings(OmegaConf.to_container(OmegaConf.structured(Config()), enum_to_str=True))
 
 
 def study_settings(config: DictConfig, distributions: dict, fixed: dict, direction: str, pruner_conf) -> dict:

@@ -79,14 +79,20 @@ def ask_lock(storage: str, sweep_dir: str | Path, timeout: float = 600.0):
     return FileLock(str(path), timeout=timeout)
 
 
-def check_study_settings(study, settings: dict[str, Any], key: str = "hydra.sweeper.study_name") -> None:
+def check_study_settings(
+    study, settings: dict[str, Any], key: str = "hydra.sweeper.study_name", defaults: dict[str, Any] | None = None
+) -> None:
     """Record `settings` with a study that has none; refuse one started with other settings, naming the
-    keys that differ (a worker must run the trials its study's other trials ran)."""
+    keys that differ (a worker must run the trials its study's other trials ran). A key the stored
+    settings lack (an option of a later version) counts as having had its value in `defaults`."""
     wanted = json.loads(json.dumps(settings, default=str))
     stored = study.user_attrs.get("settings")
     if stored is None:
         study.set_user_attr("settings", wanted)
         return
+    defaults = defaults or {}
+    older = json.loads(json.dumps({k: defaults[k] for k in wanted if k not in stored and k in defaults}, default=str))
+    stored = {**older, **stored}
     differ = [k for k in sorted(set(stored) | set(wanted)) if stored.get(k) != wanted.get(k)]
     if differ:
         shown = "; ".join(f"{k}: {_short(stored.get(k))} there, {_short(wanted.get(k))} here" for k in differ[:6])
