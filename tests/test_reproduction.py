@@ -448,3 +448,22 @@ def test_damaged_run_files_are_named(tiny_runs, tmp_path):
     actor.write_bytes(actor.read_bytes()[:300])
     with pytest.raises(ValueError, match=r"actor\.pt2 is not a loadable exported actor"):
         load_policy(run)
+
+
+def test_a_scenario_in_wind_puts_every_ship_in_the_same_steady_wind():
+    """scenario.wind_speed: a steady wind towards wind_direction_deg for every ship, which a
+    controller meets as a push it must steer against (LOS's settled cross-track error grows)."""
+    calm = ScenarioConfig(waypoints=[[0.0, 0.0], [8000.0, 0.0]], start=[0.0, 0.0, 0.0], duration=300.0)
+    windy = ScenarioConfig(**{**vars(calm), "wind_speed": 25.0, "wind_direction_deg": 270.0})
+    rolls = {}
+    for name, scenario in (("calm", calm), ("windy", windy)):
+        env = scenario_env(scenario, reward_config(0.0), num_envs=2, sub_step=0.5)
+        rolls[name] = run_scenario(env, scenario, los_policy())
+    wind = rolls["windy"]["wind"]
+    assert torch.equal(wind["V_w"], torch.full_like(wind["V_w"], 25.0))
+    torch.testing.assert_close(wind["beta_w"], torch.full_like(wind["beta_w"], math.radians(270.0)))
+    assert "wind" not in rolls["calm"].keys()  # noqa: SIM118 (a TensorDict has no __contains__)
+    late = slice(200, None)
+    assert rolls["windy"]["next", "y_e"][:, late].mean() < rolls["calm"]["next", "y_e"][:, late].mean() - 0.5
+    with pytest.raises(ValueError, match=r"scenario.wind_speed must be finite and >= 0 m/s, got -3.0"):
+        ScenarioConfig(waypoints=[[0.0, 0.0], [1.0, 0.0]], wind_speed=-3.0)

@@ -31,6 +31,8 @@ from vessel_env.task.config import (
     RewardConfig,
     RewardKind,
     SSEConfig,
+    WindConfig,
+    WindKind,
     _require,
 )
 from vessel_env.task.env import OPTIONAL_OBSERVATIONS, ShipPathEnv, observation_names
@@ -54,12 +56,20 @@ class ScenarioConfig:
     start: list[float] = field(default_factory=lambda: [0.0, 100.0, 0.0])  # north m, east m, heading deg
     current_speed: float = 0.0  # m/s
     current_direction_deg: float = 0.0  # direction the current flows towards, deg from North
+    wind_speed: float = 0.0  # m/s, a steady wind (Blendermann's loads, `vessel_env.ships.wind`)
+    wind_direction_deg: float = 0.0  # direction the wind blows towards, deg from North
     duration: float = 1000.0  # s
 
     def __post_init__(self) -> None:
         _require(len(self.waypoints) >= 2, "scenario.waypoints", "needs 2 waypoints or more", self.waypoints)
         _require(len(self.start) == 3, "scenario.start", "must be [north m, east m, heading deg]", self.start)
         _require(self.current_speed >= 0, "scenario.current_speed", "must be >= 0 m/s", self.current_speed)
+        _require(
+            math.isfinite(self.wind_speed) and self.wind_speed >= 0,
+            "scenario.wind_speed",
+            "must be finite and >= 0 m/s",
+            self.wind_speed,
+        )
         _require(self.duration > 0, "scenario.duration", "must be > 0 s", self.duration)
 
 
@@ -220,7 +230,16 @@ def scenario_env(
         speed=scenario.current_speed,
         direction_deg=scenario.current_direction_deg,
     )
-    base = ShipPathEnv(env_cfg, reward, current, SSEConfig(), device=device, seed=0)
+    wind = None
+    if scenario.wind_speed > 0:  # every ship in the same steady wind
+        wind = WindConfig(
+            kind=WindKind.constant,
+            speed_min=scenario.wind_speed,
+            speed_max=scenario.wind_speed,
+            direction_deg=scenario.wind_direction_deg,
+            direction_spread_deg=0.0,
+        )
+    base = ShipPathEnv(env_cfg, reward, current, SSEConfig(), wind=wind, device=device, seed=0)
     return TransformedEnv(base, InitTracker())
 
 
