@@ -91,3 +91,20 @@ def test_the_gymnasium_adapter_completes_a_dict_from_the_vessels_task():
     assert env.corridor == 1200.0 and env.episode_length == VESSEL_TASKS["tanker"].episode_length
     given = MarinerGymEnv(env=EnvConfig(), vessel={"name": "tanker"}).task.env_cfg  # an EnvConfig is as given
     assert _task(given) == (100.0, 45.0, 500.0, 1000.0)
+
+
+def test_the_tankers_curved_task_anneals_its_exploration_over_the_first_half_of_its_budget():
+    """The noise falls to its end over half of the 24 iterations on the tanker's curved paths, over the
+    whole run elsewhere; exploration.annealing_frames, where given, wins."""
+    from vessel_env.training.config import annealing_frames, frames_per_iteration
+
+    for overrides, share in (
+        (["vessel=tanker", "path=curved"], 0.5),
+        (["vessel=tanker"], 1.0),
+        (["vessel=container", "path=curved"], 1.0),
+        ([], 1.0),
+    ):
+        cfg = to_config(compose_cfg(overrides))
+        assert annealing_frames(cfg) == round(share * cfg.train.iterations * frames_per_iteration(cfg)), overrides
+    given = to_config(compose_cfg(["vessel=tanker", "path=curved", "exploration.annealing_frames=1000"]))
+    assert annealing_frames(given) == 1000

@@ -476,6 +476,11 @@ class VesselTask:
     tanker's curved paths it was still far below the previewing LOS and rising after 12, and passed it
     after 17-24 of 24 on 7 of 10 seeds (docs/learners/benchmark.md).
 
+    `annealing_curved` is the share of that budget over which the OU exploration noise falls to its end
+    on curved paths (where exploration.annealing_frames is unset). Every tanker curve rose mostly in
+    its last third, as the noise got small; annealed over the first 12 of its 24 iterations its
+    seeds ended higher (docs/learners/task_settings.md).
+
     `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
     for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
     Mariner's T. A vessel with a longer T gets the same horizon in its own T (the tanker's 0.9957, about
@@ -490,14 +495,22 @@ class VesselTask:
     gamma: float = 0.99  # discount per control step: agent.gamma
     iterations: int = 12  # the training budget on straight-line paths: train.iterations
     iterations_curved: int = 12  # and on curved paths
+    # the share of the budget over which the OU noise anneals to its end (where
+    # exploration.annealing_frames is unset) on curved paths; 1: the whole run
+    annealing_curved: float = 1.0
 
     def env_values(self) -> dict[str, float]:
         """The `env.*` keys of the task."""
-        return {k: v for k, v in asdict(self).items() if k not in ("gamma", "iterations", "iterations_curved")}
+        learner = ("gamma", "iterations", "iterations_curved", "annealing_curved")
+        return {k: v for k, v in asdict(self).items() if k not in learner}
 
     def budget(self, path: PathConfig) -> int:
         """The training budget on `path`'s kind, in iterations of one episode per ship."""
         return self.iterations_curved if path.turn_radius > 0 else self.iterations
+
+    def annealing_share(self, path: PathConfig) -> float:
+        """The share of the run's frames over which the exploration noise anneals on `path`'s kind."""
+        return self.annealing_curved if path.turn_radius > 0 else 1.0
 
 
 MARINER_GAMMA = 0.99  # the paper's discount (Martinsen & Lekkas 2018), agent.gamma's default
@@ -527,7 +540,7 @@ VESSEL_TASKS: dict[str, VesselTask] = {
     "mariner": _mariners(),
     "container": _mariners(),
     # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
-    "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=24),
+    "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=24, annealing_curved=0.5),
 }
 
 

@@ -581,9 +581,14 @@ def updates_per_iteration(cfg: Config) -> int:
 
 
 def annealing_frames(cfg: Config) -> int:
-    """Frames over which the exploration noise anneals (by default the run's own frames)."""
+    """Frames over which the exploration noise anneals: exploration.annealing_frames, or by default the
+    task's share of the run's frames (VesselTask.annealing_share: the whole run but on the tanker's
+    curved paths, where the first half)."""
     given = cfg.exploration.annealing_frames
-    return given if given is not None else cfg.train.iterations * frames_per_iteration(cfg)
+    if given is not None:
+        return given
+    share = VESSEL_TASKS[cfg.vessel.name.value].annealing_share(cfg.env.path)
+    return round(share * cfg.train.iterations * frames_per_iteration(cfg))
 
 
 def _is_device(name: str) -> bool:
