@@ -321,6 +321,15 @@ def integrate(
     return state_type(*out[1 : 1 + n_ship])
 
 
+def _move_on(
+    params: DriftParams, h: float, V_next: Tensor, beta_next: Tensor, V_mean: Tensor, beta_mean: Tensor, noise: Tensor
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """A drifting speed and direction one sample on: the samples that were next, and the new next ones."""
+    speed, direction = params.components(V_mean, beta_mean)
+    after_V = gauss_markov_step(V_next, speed, h, noise[..., 0])
+    return V_next, beta_next, after_V, gauss_markov_step(beta_next, direction, h, noise[..., 1])
+
+
 def control_step(
     p: StepParams,
     ship0: ShipState,
@@ -346,29 +355,16 @@ def control_step(
     drifting current is.
     """
     current = wind_after = None
+    h = p.control_interval
     if p.gust is not None:
-        h = p.control_interval
-        speed, direction = p.gust.components(wind.V_w_mean, wind.beta_w_mean)
-        wind_after = (
-            wind.V_w_next,
-            wind.beta_w_next,
-            gauss_markov_step(wind.V_w_next, speed, h, wind.noise[..., 0]),
-            gauss_markov_step(wind.beta_w_next, direction, h, wind.noise[..., 1]),
-        )
-        rates = ((wind.V_w_next - wind.V_w) / h, (wind.beta_w_next - wind.beta_w) / h)
-        wind = (wind.V_w, wind.beta_w, *rates)
+        wind_after = _move_on(p.gust, h, wind.V_w_next, wind.beta_w_next, wind.V_w_mean, wind.beta_w_mean, wind.noise)
+        wind = (wind.V_w, wind.beta_w, (wind.V_w_next - wind.V_w) / h, (wind.beta_w_next - wind.beta_w) / h)
     if p.drift is None:
         ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c), wind=wind)
     else:
-        h = p.control_interval
         rates = ((drift.V_c_next - V_c) / h, (drift.beta_c_next - beta_c) / h)
         ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates), wind)
-        speed, direction = p.drift.components(drift.V_c_mean, drift.beta_c_mean)
-        after = (
-            gauss_markov_step(drift.V_c_next, speed, h, drift.noise[..., 0]),
-            gauss_markov_step(drift.beta_c_next, direction, h, drift.noise[..., 1]),
-        )
-        current = (drift.V_c_next, drift.beta_c_next, *after)
+        current = _move_on(p.drift, h, *drift)
     wp_prev = wp_index
     if p.curved:
         wp_index = next_piece_index(piece_errors(ship.x, ship.y, path, wp_index), wp_index, p.n_pieces)

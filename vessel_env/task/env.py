@@ -483,25 +483,22 @@ class ShipPathEnv(EnvBase):
 
     def _start_drift(self, state: dict) -> None:
         """A drifting current's first samples: its mean (V_c, beta_c as drawn or given) and the next."""
-        V_mean, beta_mean = state["current", "V_c"], state["current", "beta_c"]
-        speed, direction = self._control_step_params.drift.components(V_mean, beta_mean)
-        noise = self.current_noise()
-        h = self.env_cfg.control_interval
-        state["current", "V_c_mean"], state["current", "beta_c_mean"] = V_mean, beta_mean.clone()
-        state["current", "V_c"], state["current", "beta_c"] = V_mean.clone(), beta_mean.clone()
-        state["current", "V_c_next"] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
-        state["current", "beta_c_next"] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
+        self._start_samples(state, CURRENT_KEYS, DRIFT_KEYS, self._control_step_params.drift, self.current_noise())
 
     def _start_gusts(self, state: dict) -> None:
         """A gusty wind's first samples: its mean (V_w, beta_w as drawn or given) and the next."""
-        V_mean, beta_mean = state["wind", "V_w"], state["wind", "beta_w"]
-        speed, direction = self._control_step_params.gust.components(V_mean, beta_mean)
-        noise = self.gust_noise()
+        self._start_samples(state, WIND_KEYS, GUST_KEYS, self._control_step_params.gust, self.gust_noise())
+
+    def _start_samples(self, state: dict, keys: tuple, drift_keys: tuple, params: DriftParams, noise) -> None:
+        """The first samples of a speed and direction pair that drifts (a current, a wind): the keys'
+        values are its mean and first samples, and `drift_keys` (next, next, mean, mean) get the rest."""
+        V_mean, beta_mean = (state[k] for k in keys)
+        speed, direction = params.components(V_mean, beta_mean)
         h = self.env_cfg.control_interval
-        state["wind", "V_w_mean"], state["wind", "beta_w_mean"] = V_mean, beta_mean.clone()
-        state["wind", "V_w"], state["wind", "beta_w"] = V_mean.clone(), beta_mean.clone()
-        state["wind", "V_w_next"] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
-        state["wind", "beta_w_next"] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
+        state[drift_keys[2]], state[drift_keys[3]] = V_mean, beta_mean.clone()
+        state[keys[0]], state[keys[1]] = V_mean.clone(), beta_mean.clone()
+        state[drift_keys[0]] = gauss_markov_step(V_mean, speed, h, noise[..., 0])
+        state[drift_keys[1]] = gauss_markov_step(beta_mean, direction, h, noise[..., 1])
 
     def _checked_scenario_value(self, key, value: torch.Tensor) -> torch.Tensor:
         """`value` for scenario `key` on the env's device and dtype, or a ValueError naming the key,
