@@ -57,7 +57,8 @@ REWARD_TERMS = ("boundary", "gaussian", "rudder_rate")
 
 @dataclass(frozen=True)
 class DriftParams:
-    """A drifting current's constants (`vessel_env.task.config.CurrentConfig`, SI and radians)."""
+    """The Gauss-Markov constants of a drifting speed and direction pair, a current's or a gusty wind's
+    (`CurrentConfig`, `WindConfig.gust_*`), in SI and radians."""
 
     speed_time_constant: float  # s
     direction_time_constant: float  # s
@@ -147,7 +148,6 @@ class StepParams:
     # the drifting current (current=gauss_markov): its speed's and direction's Gauss-Markov constants
     # (vessel_env.task.currents), sampled every control interval; None: the current is stationary
     drift: DriftParams | None = None
-    wind: bool = False  # a wind blows (its speed and direction per ship are the step's `wind` argument)
     gust: DriftParams | None = None  # a gusty wind's Gauss-Markov constants (sampled every control interval)
 
     @property
@@ -350,8 +350,8 @@ def control_step(
     (B, P, 5) on curved ones (`vessel_env.task.path`); `wp_index` is the active segment or piece.
     `ui_prev` is the previous command (rad), needed when `p.carries_command`. A drifting current
     (`p.drift`) needs `drift`: V_c, beta_c are its samples at the step's start, `drift` the next ones,
-    which the current reaches at the step's end (the sample time is the control interval). A wind
-    (`p.wind`) needs `wind` = (V_w, beta_w), a gusty one (`p.gust`) a `WindGust`, moved on as the
+    which the current reaches at the step's end (the sample time is the control interval). Where a
+    wind blows, `wind` = (V_w, beta_w), or for a gusty one (`p.gust`) a `WindGust`, moved on as the
     drifting current is.
     """
     current = wind_after = None

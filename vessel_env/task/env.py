@@ -252,34 +252,27 @@ class ShipPathEnv(EnvBase):
             curved=self.curved,
             n_pieces=self.n_pieces if self.curved else 0,
             drift=self._drift_params(),
-            wind=self.wind_cfg.kind != WindKind.none,
             gust=self._gust_params(),
         )
 
     def _gust_params(self) -> DriftParams | None:
-        wind = self.wind_cfg
-        if wind.kind != WindKind.gusty:
+        w = self.wind_cfg
+        if w.kind != WindKind.gusty:
             return None
-        return DriftParams(
-            speed_time_constant=wind.gust_time_constant,
-            direction_time_constant=wind.gust_time_constant,
-            speed_diffusion=wind.gust_speed_diffusion,
-            direction_diffusion=math.radians(wind.gust_direction_diffusion_deg),
-            speed_deviation_max=wind.gust_speed_deviation_max,
-            direction_deviation_max=math.radians(wind.gust_direction_deviation_max_deg),
-        )
+        T, sigma, sigma_deg = w.gust_time_constant, w.gust_speed_diffusion, w.gust_direction_diffusion_deg
+        return _drift_params(T, T, sigma, sigma_deg, w.gust_speed_deviation_max, w.gust_direction_deviation_max_deg)
 
     def _drift_params(self) -> DriftParams | None:
-        cur = self.current_cfg
-        if not cur.drifts:
+        c = self.current_cfg
+        if not c.drifts:
             return None
-        return DriftParams(
-            speed_time_constant=cur.speed_time_constant,
-            direction_time_constant=cur.direction_time_constant,
-            speed_diffusion=cur.speed_diffusion,
-            direction_diffusion=math.radians(cur.direction_diffusion_deg),
-            speed_deviation_max=cur.speed_deviation_max,
-            direction_deviation_max=math.radians(cur.direction_deviation_max_deg),
+        return _drift_params(
+            c.speed_time_constant,
+            c.direction_time_constant,
+            c.speed_diffusion,
+            c.direction_diffusion_deg,
+            c.speed_deviation_max,
+            c.direction_deviation_max_deg,
         )
 
     def current_noise(self) -> torch.Tensor | None:
@@ -691,6 +684,25 @@ class ShipPathEnv(EnvBase):
             batch_size=self.batch_size,
             device=self.device,
         )
+
+
+def _drift_params(
+    T_speed: float,
+    T_direction: float,
+    sigma_speed: float,
+    sigma_direction_deg: float,
+    dV_max: float,
+    dbeta_max_deg: float,
+) -> DriftParams:
+    """DriftParams from a config's values (the direction's in degrees)."""
+    return DriftParams(
+        speed_time_constant=T_speed,
+        direction_time_constant=T_direction,
+        speed_diffusion=sigma_speed,
+        direction_diffusion=math.radians(sigma_direction_deg),
+        speed_deviation_max=dV_max,
+        direction_deviation_max=math.radians(dbeta_max_deg),
+    )
 
 
 def _refuse_outside(key, value: torch.Tensor, bad: torch.Tensor, allowed: str) -> None:
