@@ -1,0 +1,175 @@
+"""The clairvoyant optimum of a scenario: the best rudder sequence for a start, path and current known
+in advance, found by gradient ascent through the simulator (`vessel_env.task.planning`).
+
+For each start controller (the tuned LOS, and the tuned ILOS where a current flows) the commands are
+the controller's own plus a correction per control step, optimised over the whole episode in closed
+loop (`planning.rollout`), on a smooth surrogate of the reward. The best sequence found is then
+replayed open loop through the scenario's own env and scored with the true reward; that replay is
+the optimum reported. It is a lower bound on the true maximum and an upper bound on what the
+controllers it is compared with reach only up to local optima: the starts' results are kept
+side by side (their spread is the check), and the optimum is never below a start's own return,
+which is its first iterate.
+
+Each (scenario, reward variant) is cached as one JSON file under the cache directory, keyed by a
+hash of everything that determines it, so a study that stops resumes with what is missing.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from vessel_env.ships.vessels import VESSELS
+from vessel_env.study.scenarios import VARIANTS, ScenarioConfig, reward_config, run_scenario, scenario_env
+from vessel_env.task.control_step import REWARD_TERMS
+from vessel_env.task.guidance import GuidanceConfig
+from vessel_env.task.planning import Surrogate, optimise_commands, plan_start
+
+
+@dataclass
+class OptimumConfig:
+    """How the clairvoyant optimum is searched (the scenario and reward come from the caller)."""
+
+    iterations: int = 40  # Adam steps over the whole episode, per start controller
+    lr: float = 0.01  # Adam's step on the correction, in units of the rudder limit
+    # the feedback controllers whose commands the corrections start from ("los", "ilos": tuned, the
+    # vessel's line task); ILOS only where a current flows (in calm water it is LOS)
+    starts: list[str] = field(default_factory=lambda: ["los", "ilos"])
+    surrogate: Surrogate = field(default_factory=Surrogate)
+    compile: bool = True  # the compiled control step, forward and backward (~1 min to compile per batch)
+
+    def __post_init__(self) -> None:
+        if isinstance(self.surrogate, dict):
+            self.surrogate = Surrogate(**self.surrogate)
+        if not (isinstance(self.iterations, int) and self.iterations >= 0):
+            raise ValueError(f"optimum.iterations must be an integer >= 0, got {self.iterations!r}")
+        if not (math.isfinite(self.lr) and self.lr > 0):
+            raise ValueError(f"optimum.lr must be finite and > 0, got {self.lr!r}")
+        unknown = [s for s in self.starts if s not in ("los", "ilos")]
+        if unknown or not self.starts:
+            raise ValueError(f"optimum.starts must name los and/or ilos, got {self.starts!r}")
+
+
+def variant_weights(variants: list[str]) -> torch.Tensor:
+    """(V, 3) weights over REWARD_TERMS of Table 1's reward variants, in the given order."""
+    rows = []
+    for name in variants:
+        if name not in VARIANTS:
+            raise ValueError(f"unknown reward variant {name!r}; one of {list(VARIANTS)}")
+        term, penalised = VARIANTS[name]
+        rows.append([float(term == t) if t != "rudder_rate" else float(penalised) for t in REWARD_TERMS])
+    return torch.tensor(rows)
+
+
+class CommandReplay(TensorDictModuleBase):
+    """An open-loop policy: ship i's command at step k is `commands[i, k]` (rad), read by the time t."""
+
+    def __init__(self, commands: torch.Tensor, control_interval: float) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys = ["t"], ["action"]
+        self.commands, self.h = commands, control_interval
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        k = torch.round(td.get("t") / self.h).long().clamp(0, self.commands.shape[-1] - 1)
+        td.set("action", self.commands.gather(-1, k.unsqueeze(-1)).to(td.get("t").dtype))
+        return td
+
+
+def cache_key(scenario: ScenarioConfig, variant: str, rudder_penalty: float, vessel: str, cfg: OptimumConfig) -> str:
+    spec = {"scenario": asdict(scenario), "variant": variant, "c": rudder_penalty, "vessel": vessel}
+    spec["optimum"] = {**asdict(cfg), "compile": None}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def scenario_optimum(
+    scenario: ScenarioConfig,
+    variants: list[str],
+    rudder_penalty: float,
+    cfg: OptimumConfig,
+    *,
+    name: str = "scenario",
+    vessel: str = "mariner",
+    cache_dir: str | Path | None = None,
+) -> dict[str, dict]:
+    """The clairvoyant optimum of `scenario` under each of Table 1's reward `variants` (every term scored
+    with the penalty's c = `rudder_penalty`): {variant: {"optimum", "starts", "start_returns",
+    "history", "commands"}}. Cached variants are read back, the missing ones computed in one batch.
+    """
+    if vessel != "mariner":
+        raise ValueError(f"the paper's scenarios are the Mariner's; vessel={vessel!r} has no scenario env here")
+    cache = Path(cache_dir) if cache_dir is not None else None
+    out, missing = {}, []
+    for variant in variants:
+        path = cache / f"{name}_{cache_key(scenario, variant, rudder_penalty, vessel, cfg)}.json" if cache else None
+        if path is not None and path.is_file():
+            out[variant] = json.loads(path.read_text())
+        else:
+            missing.append((variant, path))
+    if not missing:
+        return out
+    starts = [s for s in cfg.starts if s == "los" or scenario.current_speed > 0]
+    todo = [v for v, _ in missing]
+    ships = len(todo)
+    env = scenario_env(scenario, reward_config(rudder_penalty), num_envs=ships, compile=cfg.compile)
+    base = env.base_env
+    p = base._control_step_params
+    h, steps = p.control_interval, base.env_cfg.steps_per_episode
+    delta_max = VESSELS[vessel].delta_max
+    weights = variant_weights(todo).to(base.dtype)
+    found = {v: {"starts": {}, "start_returns": {}, "history": {}} for v in todo}
+    best = torch.full((ships,), -math.inf, dtype=torch.float64)
+    best_commands = None
+    for start_name in starts:
+        feedback = GuidanceConfig().policy(vessel, "line", h, start_name)
+        first = env.reset(_start(base, scenario), set_state=True)
+        result = optimise_commands(
+            p,
+            plan_start(base, first),
+            torch.zeros(ships, steps, dtype=base.dtype),
+            delta_max,
+            steps=steps,
+            iterations=cfg.iterations,
+            lr=cfg.lr,
+            surrogate=cfg.surrogate,
+            compiled=cfg.compile,
+            feedback=feedback,
+            first=first,
+            weights=weights,
+            label=f"{name}: the optimum from {start_name.upper()}",
+        )
+        for i, v in enumerate(todo):
+            found[v]["starts"][start_name] = float(result.value[i])
+            found[v]["start_returns"][start_name] = float(result.start_value[i])
+            found[v]["history"][start_name] = [round(x, 3) for x in result.history]
+        value = result.value.double()
+        better = value > best
+        if best_commands is None:
+            best_commands = result.commands
+        best_commands = torch.where(better[:, None], result.commands, best_commands)
+        best = torch.where(better, value, best)
+    # the optimum is what the scenario's own env gives the best sequence, replayed open loop
+    replay = run_scenario(env, scenario, CommandReplay(best_commands, h))
+    terms = torch.stack([replay["next", "reward_terms", t] for t in REWARD_TERMS], -1)  # (B, T, 3)
+    replayed = (terms.double() * weights.double()[:, None]).sum((-1, -2))
+    for i, (variant, path) in enumerate(missing):
+        entry = found[variant] | {
+            "optimum": float(replayed[i]),
+            "commands": [round(float(c), 7) for c in best_commands[i]],
+        }
+        out[variant] = entry
+        if path is not None:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(json.dumps(entry))
+    return out
+
+
+def _start(base, scenario: ScenarioConfig):
+    north, east, heading_deg = scenario.start
+    return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
