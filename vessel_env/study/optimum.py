@@ -82,8 +82,10 @@ class CommandReplay(TensorDictModuleBase):
         return td
 
 
-def cache_key(scenario: ScenarioConfig, variant: str, rudder_penalty: float, vessel: str, cfg: OptimumConfig) -> str:
-    spec = {"scenario": asdict(scenario), "variant": variant, "c": rudder_penalty, "vessel": vessel}
+def cache_key(
+    scenario: ScenarioConfig, variant: str, rudder_penalty: float, vessel: str, cfg: OptimumConfig, sub_step: float
+) -> str:
+    spec = {"scenario": asdict(scenario), "variant": variant, "c": rudder_penalty, "vessel": vessel, "h": sub_step}
     spec["optimum"] = {**asdict(cfg), "compile": None}
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
@@ -97,17 +99,23 @@ def scenario_optimum(
     name: str = "scenario",
     vessel: str = "mariner",
     cache_dir: str | Path | None = None,
+    sub_step: float = 0.1,
 ) -> dict[str, dict]:
     """The clairvoyant optimum of `scenario` under each of Table 1's reward `variants` (every term scored
     with the penalty's c = `rudder_penalty`): {variant: {"optimum", "starts", "start_returns",
     "history", "commands"}}. Cached variants are read back, the missing ones computed in one batch.
+    `sub_step` is the env's integrator step (the evaluation's 0.1 s).
     """
     if vessel != "mariner":
         raise ValueError(f"the paper's scenarios are the Mariner's; vessel={vessel!r} has no scenario env here")
     cache = Path(cache_dir) if cache_dir is not None else None
     out, missing = {}, []
     for variant in variants:
-        path = cache / f"{name}_{cache_key(scenario, variant, rudder_penalty, vessel, cfg)}.json" if cache else None
+        path = (
+            cache / f"{name}_{cache_key(scenario, variant, rudder_penalty, vessel, cfg, sub_step)}.json"
+            if cache
+            else None
+        )
         if path is not None and path.is_file():
             out[variant] = json.loads(path.read_text())
         else:
@@ -117,7 +125,7 @@ def scenario_optimum(
     starts = [s for s in cfg.starts if s == "los" or scenario.current_speed > 0]
     todo = [v for v, _ in missing]
     ships = len(todo)
-    env = scenario_env(scenario, reward_config(rudder_penalty), num_envs=ships, compile=cfg.compile)
+    env = scenario_env(scenario, reward_config(rudder_penalty), num_envs=ships, sub_step=sub_step, compile=cfg.compile)
     base = env.base_env
     p = base._control_step_params
     h, steps = p.control_interval, base.env_cfg.steps_per_episode

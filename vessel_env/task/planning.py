@@ -150,6 +150,7 @@ def rollout(
     feedback: Feedback | None = None,
     first: TensorDictBase | None = None,
     weights: Tensor | None = None,
+    raw: bool = False,
 ) -> Trajectory:
     """H control steps of every ship under the parameters `z` (B, H), differentiable in `z`.
 
@@ -160,7 +161,8 @@ def rollout(
     (what makes a whole episode's gradient usable). `feedback` is a TensorDict policy such as
     `LOSAutopilot`, called on the env's keys; `first` is the env's TensorDict at the start (its
     observation), with `is_init` set. `weights` (B, 3) scores each ship on its own mix of the reward
-    terms (REWARD_TERMS: boundary, Gaussian, rudder-rate penalty) instead of the env's reward.
+    terms (REWARD_TERMS: boundary, Gaussian, rudder-rate penalty) instead of the env's reward. With `raw`
+    `z` are the commands themselves (rad), open loop.
 
     Steps past the episode's end (t beyond `p.episode_length`) and after a ship leaves the corridor
     or turns non-finite earn nothing, as in the env. `compiled` runs the env's compiled control step
@@ -179,11 +181,13 @@ def rollout(
         td = first.select(*FEEDBACK_KEYS, strict=False).copy()
         td.set("is_init", torch.ones_like(start.t, dtype=torch.bool).unsqueeze(-1))
     for k in range(z.shape[-1]):
-        if td is None:
+        if raw:
+            ui = z[..., k]
+        elif td is None:
             ui = delta_max * torch.tanh(z[..., k])
         else:
-            raw = feedback(td).get("action").squeeze(-1) + delta_max * z[..., k]
-            ui = raw + (raw.clamp(-delta_max, delta_max) - raw).detach()
+            wanted = feedback(td).get("action").squeeze(-1) + delta_max * z[..., k]
+            ui = wanted + (wanted.clamp(-delta_max, delta_max) - wanted).detach()
         out = step(ship, ui, start.V_c, start.beta_c, start.geometry, wp_index, t, y_ss, ui_prev, None, start.wind)
         live = alive * (t < p.episode_length - 1e-6 * p.control_interval).to(alive.dtype)
         commands.append(ui)
@@ -269,8 +273,8 @@ def optimise_commands(
 ) -> Optimised:
     """Gradient ascent on the surrogate return over `steps` control steps from the parameters `z0`
     (B, n_blocks), each held over `block` steps (`rollout`: open loop, or corrections to `feedback`).
-    Each iterate is scored by its true return and the best command sequence per ship kept, the start's
-    included; Adam moves z.
+    Each iterate is scored by its true return (ties broken by the surrogate's) and the best command
+    sequence per ship kept, the start's included; Adam moves z.
 
     A non-finite surrogate return stops with an error naming `label` and the iteration.
     """
@@ -285,6 +289,7 @@ def optimise_commands(
             z_steps = blocks_to_steps(z, block, steps)
             traj = rollout(p, start, z_steps, delta_max, surrogate, compiled, feedback, first, weights)
             objective = traj.surrogate.sum(-1)
+            loss = -objective.sum()
             if not bool(torch.isfinite(objective).all()):
                 bad = (~torch.isfinite(objective)).nonzero().flatten().tolist()
                 raise FloatingPointError(
@@ -292,17 +297,18 @@ def optimise_commands(
                     "lower the learning rate (lr)"
                 )
         value = torch.where(traj.non_finite, -math.inf, traj.reward.sum(-1).detach())
-        commands = traj.commands.detach()
+        commands, smooth = traj.commands.detach(), objective.detach()
         if best is None:
-            best, best_value, start_value = commands.clone(), value, value
-        else:
-            better = value > best_value
+            best, best_value, best_smooth, start_value = commands.clone(), value, smooth, value
+        else:  # the true return decides, the surrogate's breaks a tie (far from the band both are 0)
+            better = (value > best_value) | ((value == best_value) & (smooth > best_smooth))
             best = torch.where(better.unsqueeze(-1), commands, best)
             best_value = torch.where(better, value, best_value)
+            best_smooth = torch.where(better, smooth, best_smooth)
         history.append(float(value.mean()))
         if i == iterations:
             break
         optimiser.zero_grad()
-        (-objective.sum()).backward()
+        loss.backward()
         optimiser.step()
     return Optimised(best, best_value, z.detach(), start_value, history)

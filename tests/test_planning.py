@@ -1,0 +1,203 @@
+"""Planning through the simulator: the differentiable rollout, the optimiser, MPC and the clairvoyant optimum."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from vessel_env.study.optimum import CommandReplay, OptimumConfig, scenario_optimum, variant_weights
+from vessel_env.study.scenarios import (
+    ScenarioConfig,
+    paper_scenario_a,
+    paper_scenario_b,
+    reward_config,
+    run_scenario,
+    scenario_env,
+)
+from vessel_env.task.config import CurrentConfig, CurrentKind, EnvConfig
+from vessel_env.task.env import ShipPathEnv
+from vessel_env.task.guidance import GuidanceConfig
+from vessel_env.task.mpc import MPCConfig, MPCController
+from vessel_env.task.planning import Surrogate, optimise_commands, plan_start, rollout
+
+H = 1.0  # s, the control interval
+SUB_STEP = 0.5  # s: a coarser integrator than the evaluation's keeps the eager steps cheap
+
+
+def short(scenario: ScenarioConfig, duration: float) -> ScenarioConfig:
+    scenario.duration = duration
+    return scenario
+
+
+def start_of(env, scenario: ScenarioConfig):
+    north, east, heading_deg = scenario.start
+    return env.reset(
+        env.base_env.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0), set_state=True
+    )
+
+
+def test_closed_loop_rollout_at_zero_correction_is_the_feedback_controllers_episode():
+    scenario = short(paper_scenario_b(), 30.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
+    ilos = GuidanceConfig().policy("mariner", "line", H, "ilos")
+    episode = run_scenario(env, scenario, ilos)
+    first = start_of(env, scenario)
+    p = env.base_env._control_step_params
+    traj = rollout(
+        p, plan_start(env.base_env, first), torch.zeros(1, 30), 0.7, compiled=False, feedback=ilos, first=first
+    )
+    torch.testing.assert_close(traj.commands, episode["action"][..., 0], rtol=0, atol=1e-6)
+    torch.testing.assert_close(traj.reward, episode["next", "reward"][..., 0], rtol=0, atol=1e-6)
+    torch.testing.assert_close(traj.y_e, episode["next", "y_e"], rtol=0, atol=1e-4)
+
+
+def test_rollout_gradient_matches_finite_differences():
+    cfg = EnvConfig(num_envs=2, sub_step=SUB_STEP, dtype="float64", episode_length=12.0)
+    env = ShipPathEnv(cfg, current=CurrentConfig(kind=CurrentKind.fixed, speed=0.5, direction_deg=60.0), seed=3)
+    start = plan_start(env, env.reset())
+    p = env._control_step_params
+    smooth = Surrogate(temperature=0.5)
+    z = torch.linspace(-0.5, 0.5, 24, dtype=torch.float64).reshape(2, 12).requires_grad_(True)
+    value = rollout(p, start, z, 0.7, smooth, compiled=False).surrogate.sum()
+    (grad,) = torch.autograd.grad(value, z)
+    eps = 1e-6
+    for i, k in ((0, 0), (1, 5), (0, 9)):
+        dz = torch.zeros_like(z)
+        dz[i, k] = eps
+        with torch.no_grad():
+            up = rollout(p, start, z + dz, 0.7, smooth, compiled=False).surrogate.sum()
+            down = rollout(p, start, z - dz, 0.7, smooth, compiled=False).surrogate.sum()
+        assert float(grad[i, k]) == pytest.approx(float((up - down) / (2 * eps)), rel=1e-4, abs=1e-9)
+    assert float(grad.abs().sum()) > 0
+
+
+def test_the_optimiser_improves_on_its_start_and_its_commands_replay_to_its_value():
+    scenario = short(paper_scenario_a(), 40.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=2, sub_step=SUB_STEP)
+    los = GuidanceConfig().policy("mariner", "line", H, "los")
+    first = start_of(env, scenario)
+    weights = variant_weights(["gaussian", "boundary + rudder penalty"])
+    p = env.base_env._control_step_params
+    found = optimise_commands(
+        p,
+        plan_start(env.base_env, first),
+        torch.zeros(2, 40),
+        0.7,
+        steps=40,
+        iterations=6,
+        lr=0.02,
+        compiled=False,
+        feedback=los,
+        first=first,
+        weights=weights,
+    )
+    assert (found.value >= found.start_value).all()
+    assert float(found.value[0]) > float(found.start_value[0])  # the Gaussian term has a gradient everywhere
+    replay = run_scenario(env, scenario, CommandReplay(found.commands, H))
+    terms = torch.stack([replay["next", "reward_terms", t] for t in ("boundary", "gaussian", "rudder_rate")], -1)
+    torch.testing.assert_close((terms * weights[:, None]).sum((-1, -2)), found.value, rtol=0, atol=1e-3)
+
+
+def test_a_non_finite_objective_stops_naming_the_plan():
+    scenario = short(paper_scenario_a(), 5.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
+    first = start_of(env, scenario)
+    with pytest.raises(FloatingPointError, match=r"scenario X.*iteration 0"):
+        optimise_commands(
+            env.base_env._control_step_params,
+            plan_start(env.base_env, first),
+            torch.zeros(1, 5),
+            0.7,
+            steps=5,
+            iterations=2,
+            lr=0.01,
+            compiled=False,
+            weights=torch.full((1, 3), math.nan),
+            label="scenario X",
+        )
+    with pytest.raises(ValueError, match=r"at least one control step"):
+        optimise_commands(
+            env.base_env._control_step_params,
+            plan_start(env.base_env, first),
+            torch.zeros(1, 5),
+            0.7,
+            steps=0,
+            iterations=2,
+            lr=0.01,
+            compiled=False,
+        )
+
+
+def test_mpc_estimates_the_current_and_steers_back_to_the_path():
+    scenario = short(paper_scenario_b(), 40.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
+    cfg = MPCConfig(horizon=30.0, block=5.0, iterations=2, first_iterations=8, sub_step=SUB_STEP, compile=False)
+    episode = run_scenario(env, scenario, MPCController(env.base_env, cfg, variant_weights(["boundary"])))
+    true_north = true_east = 0.9 * math.cos(math.radians(45.0))
+    assert float(episode["mpc", "current_north"][0, -1]) == pytest.approx(true_north, abs=0.02)
+    assert float(episode["mpc", "current_east"][0, -1]) == pytest.approx(true_east, abs=0.02)
+    assert float(episode["mpc", "current_north"][0, 0]) == 0.0  # nothing is known at the start
+    # 100 m to starboard, set further off by the current: within 40 s the plan has turned the ship to
+    # port and the cross-track error is falling again
+    y_e = episode["next", "y_e"][0]
+    assert float(y_e[-1]) < float(y_e.max()) - 1.0
+    assert float(episode["next", "ship", "psi"][0, -1]) < -0.1
+
+
+@pytest.mark.parametrize(
+    ("change", "match"),
+    [
+        ({"horizon": 0.0}, "mpc.horizon must be finite and > 0"),
+        ({"lr": math.inf}, "mpc.lr must be finite"),
+        ({"block": 200.0}, "mpc.block"),
+        ({"current": "psychic"}, "mpc.current must be one of"),
+        ({"iterations": -1}, "mpc.iterations"),
+        ({"observer_gain": 2.0}, "mpc.observer_gain"),
+    ],
+)
+def test_bad_mpc_settings_are_refused_naming_the_key(change, match):
+    with pytest.raises(ValueError, match=match):
+        MPCConfig(**change)
+
+
+def test_mpc_refuses_a_horizon_longer_than_the_episode_and_a_drifting_current():
+    env = ShipPathEnv(EnvConfig(num_envs=1, episode_length=60.0))
+    with pytest.raises(ValueError, match=r"mpc.horizon must not exceed the episode"):
+        MPCController(env, MPCConfig(horizon=120.0))
+    drifting = ShipPathEnv(EnvConfig(num_envs=1), current=CurrentConfig(kind=CurrentKind.gauss_markov))
+    with pytest.raises(ValueError, match=r"stationary over the plan"):
+        plan_start(drifting, drifting.reset())
+
+
+def test_bad_optimum_and_surrogate_settings_are_refused_naming_the_key():
+    with pytest.raises(ValueError, match=r"surrogate.temperature"):
+        Surrogate(temperature=math.nan)
+    with pytest.raises(ValueError, match=r"optimum.lr"):
+        OptimumConfig(lr=-1.0)
+    with pytest.raises(ValueError, match=r"optimum.starts"):
+        OptimumConfig(starts=["mpc"])
+    with pytest.raises(ValueError, match=r"unknown reward variant"):
+        variant_weights(["gaussian squared"])
+
+
+def test_the_optimum_beats_its_start_and_is_cached(tmp_path, monkeypatch):
+    scenario = short(paper_scenario_b(), 30.0)
+    cfg = OptimumConfig(iterations=3, lr=0.02, compile=False)
+    variants = ["gaussian", "boundary"]
+    found = scenario_optimum(scenario, variants, 0.01, cfg, name="B", cache_dir=tmp_path, sub_step=SUB_STEP)
+    for variant in variants:
+        entry = found[variant]
+        assert set(entry["starts"]) == {"los", "ilos"}  # a current flows: ILOS is a start too
+        assert entry["optimum"] >= max(entry["start_returns"].values()) - 1e-3
+        assert len(entry["commands"]) == 30
+    assert found["gaussian"]["optimum"] > max(found["gaussian"]["start_returns"].values())
+    assert len(list(tmp_path.glob("B_*.json"))) == 2
+
+    def recompute(*args, **kwargs):
+        raise AssertionError("a cached optimum was computed again")
+
+    monkeypatch.setattr("vessel_env.study.optimum.optimise_commands", recompute)
+    again = scenario_optimum(scenario, variants, 0.01, cfg, name="B", cache_dir=tmp_path, sub_step=SUB_STEP)
+    assert again == found
