@@ -201,3 +201,41 @@ def test_the_optimum_beats_its_start_and_is_cached(tmp_path, monkeypatch):
     monkeypatch.setattr("vessel_env.study.optimum.optimise_commands", recompute)
     again = scenario_optimum(scenario, variants, 0.01, cfg, name="B", cache_dir=tmp_path, sub_step=SUB_STEP)
     assert again == found
+
+
+def test_the_ceiling_study_reports_every_controller_against_the_optimum(tmp_path, monkeypatch):
+    from vessel_env.study import ceiling
+
+    monkeypatch.setitem(ceiling.SCENARIOS, "A", lambda: short(paper_scenario_a(), 20.0))
+    cfg = ceiling.CeilingConfig(
+        scenarios=["A"],
+        variants=["boundary", "gaussian"],
+        optimum=OptimumConfig(iterations=2, lr=0.02, compile=False),
+        mpc=MPCConfig(horizon=10.0, iterations=1, first_iterations=2, sub_step=SUB_STEP, compile=False),
+        mpc_current=["known"],
+        reproduction="",
+        cache_dir=str(tmp_path / "cache"),
+    )
+    result = ceiling.ceiling_study(cfg, tmp_path / "out")
+    rows = result["A"]["rows"]
+    assert [r["variant"] for r in rows] == ["boundary", "gaussian"]
+    for row in rows:
+        assert set(row["controllers"]) == {"LOS, tuned", "ILOS, tuned", "MPC, current known"}
+        assert row["optimum"] >= row["controllers"]["LOS, tuned"] - 1e-3  # LOS is the optimum's start
+        if row["optimum"] > 0:  # 100 m off, no controller reaches the 10 m band in 20 s: 0 for all
+            assert row["fraction"]["LOS, tuned"] == pytest.approx(row["controllers"]["LOS, tuned"] / row["optimum"])
+    assert rows[1]["optimum"] > 0
+    text = (tmp_path / "out" / "ceiling.md").read_text()
+    assert "| boundary |" in text and "MPC, current known" in text
+    assert len(list((tmp_path / "cache").glob("mpc_A_known_*.json"))) == 1
+
+
+def test_a_bad_ceiling_setting_is_refused_naming_the_key():
+    from vessel_env.study.ceiling import CeilingConfig
+
+    with pytest.raises(ValueError, match=r"scenarios"):
+        CeilingConfig(scenarios=["C"])
+    with pytest.raises(ValueError, match=r"mpc_current"):
+        CeilingConfig(mpc_current=["guessed"])
+    with pytest.raises(ValueError, match=r"reproduction"):
+        CeilingConfig(reproduction="no/such/metrics.json")

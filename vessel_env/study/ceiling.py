@@ -1,0 +1,193 @@
+"""The ceiling of the paper's scenarios: every controller beside the clairvoyant optimum.
+
+On scenarios A and B (Martinsen & Lekkas 2018; `vessel_env.study.scenarios`) and each of Table 1's
+four reward variants: the clairvoyant optimum (`vessel_env.study.optimum`), MPC on the true model
+with the current known and estimated (`vessel_env.task.mpc`), the tuned LOS and ILOS, and the
+trained DRL of a committed reproduction (its metrics.json, mean and interval over its seeds), each as
+its return and as a fraction of the optimum.
+
+MPC runs one ship per reward variant, each planning on its own variant's reward; its results are
+cached per (scenario, settings) as the optimum's are, so a stopped study resumes.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from vessel_env.study.metrics import ship_metrics, write_json
+from vessel_env.study.optimum import OptimumConfig, scenario_optimum, variant_weights
+from vessel_env.study.scenarios import (
+    VARIANTS,
+    ScenarioConfig,
+    paper_scenario_a,
+    paper_scenario_b,
+    reward_config,
+    run_scenario,
+    scenario_env,
+)
+from vessel_env.task.config import _require
+from vessel_env.task.guidance import GuidanceConfig
+from vessel_env.task.mpc import CurrentKnowledge, MPCConfig, MPCController
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@dataclass
+class CeilingConfig:
+    """pipelines/ceiling.py: the optimum, MPC and the baselines on the paper's scenarios."""
+
+    scenarios: list[str] = field(default_factory=lambda: ["A", "B"])
+    variants: list[str] = field(default_factory=lambda: list(VARIANTS))
+    rudder_penalty: float = 0.01  # c of the penalised variants, as Table 1 scores them
+    optimum: OptimumConfig = field(default_factory=OptimumConfig)
+    mpc: MPCConfig = field(default_factory=MPCConfig)
+    # which MPCs run: the current known (clairvoyant about the current only) and estimated online
+    mpc_current: list[str] = field(default_factory=lambda: ["known", "estimated"])
+    # the committed reproduction whose DRL rows are compared ("" for none)
+    reproduction: str = "docs/reproduction/metrics.json"
+    cache_dir: str = "outputs/ceiling/cache"  # the optimum's and MPC's results, one file each
+
+    def __post_init__(self) -> None:
+        for s in self.scenarios:
+            _require(s in SCENARIOS, "scenarios", f"must name scenarios of {sorted(SCENARIOS)}", self.scenarios)
+        for v in self.variants:
+            _require(v in VARIANTS, "variants", f"must name Table 1's variants {list(VARIANTS)}", self.variants)
+        for c in self.mpc_current:
+            _require(c in list(CurrentKnowledge), "mpc_current", "must name known and/or estimated", self.mpc_current)
+        _require(self.rudder_penalty >= 0, "rudder_penalty", "must be >= 0", self.rudder_penalty)
+        if self.reproduction:
+            path = _resolve(self.reproduction)
+            _require(path.is_file(), "reproduction", "must be a reproduction's metrics.json", self.reproduction)
+
+
+SCENARIOS = {"A": paper_scenario_a, "B": paper_scenario_b}
+BASELINES = {"LOS, tuned": "los", "ILOS, tuned": "ilos"}
+
+
+def _resolve(path: str) -> Path:
+    p = Path(path)
+    return p if p.is_absolute() or p.exists() else ROOT / p
+
+
+def _drl(metrics: dict, key: str, variant: str) -> dict | None:
+    """The reproduction's DRL trained on `variant`, scored on it: mean, lo, hi, n over its seeds."""
+    entry = metrics.get(f"scenario_{key}", {}).get(f"DRL ({variant})")
+    return None if entry is None else entry[f"reward[{variant}]"]
+
+
+def mpc_returns(scenario: ScenarioConfig, key: str, variants: list[str], c: float, cfg: MPCConfig, cache: Path) -> dict:
+    """MPC's return per variant on one scenario (one ship each), cached by everything that sets it."""
+    spec = {"scenario": asdict(scenario), "variants": variants, "c": c, "mpc": asdict(cfg) | {"compile": None}}
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    path = cache / f"mpc_{key}_{cfg.current}_{digest}.json"
+    if path.is_file():
+        return json.loads(path.read_text())
+    env = scenario_env(scenario, reward_config(c), num_envs=len(variants), compile=cfg.compile)
+    t0 = time.perf_counter()
+    episode = run_scenario(env, scenario, MPCController(env.base_env, cfg, variant_weights(variants)))
+    per_ship = ship_metrics(episode)
+    out = {
+        v: {"return": per_ship[f"reward[{v}]"][i], "steady_abs_y_e": per_ship["steady_abs_y_e"][i]}
+        for i, v in enumerate(variants)
+    }
+    out["wall_s"] = time.perf_counter() - t0
+    write_json(path, out)
+    return out
+
+
+def baseline_returns(scenario: ScenarioConfig, c: float, compile: bool = True) -> dict[str, dict]:
+    env = scenario_env(scenario, reward_config(c), num_envs=1, compile=compile)
+    h = env.base_env.env_cfg.control_interval
+    out = {}
+    for name, controller in BASELINES.items():
+        per_ship = ship_metrics(run_scenario(env, scenario, GuidanceConfig().policy("mariner", "line", h, controller)))
+        out[name] = {v: per_ship[f"reward[{v}]"][0] for v in VARIANTS}
+    return out
+
+
+def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
+    """Every scenario and variant: the optimum, MPC, LOS / ILOS and DRL; ceiling.json and ceiling.md."""
+    out = Path(out_dir)
+    cache = Path(cfg.cache_dir)
+    metrics = json.loads(_resolve(cfg.reproduction).read_text()) if cfg.reproduction else {}
+    result = {}
+    for key in cfg.scenarios:
+        scenario = SCENARIOS[key]()
+        t0 = time.perf_counter()
+        optimum = scenario_optimum(scenario, cfg.variants, cfg.rudder_penalty, cfg.optimum, name=key, cache_dir=cache)
+        optimum_s = time.perf_counter() - t0
+        mpcs = {}
+        for knowledge in cfg.mpc_current:
+            mpc_cfg = MPCConfig(**{**asdict(cfg.mpc), "current": knowledge, "surrogate": cfg.mpc.surrogate})
+            mpcs[f"MPC, current {knowledge}"] = mpc_returns(
+                scenario, key, cfg.variants, cfg.rudder_penalty, mpc_cfg, cache
+            )
+        baselines = baseline_returns(scenario, cfg.rudder_penalty, cfg.optimum.compile)
+        rows = []
+        for v in cfg.variants:
+            best = optimum[v]["optimum"]
+            row = {"variant": v, "optimum": best, "optimum_starts": optimum[v]["starts"]}
+            row["controllers"] = {name: b[v] for name, b in baselines.items()}
+            row["controllers"] |= {name: m[v]["return"] for name, m in mpcs.items()}
+            drl = _drl(metrics, key, v)
+            if drl is not None:
+                row["DRL"] = drl
+                row["controllers"]["DRL"] = drl["mean"]
+            row["fraction"] = {name: value / best for name, value in row["controllers"].items() if best > 0}
+            row["best_controller"] = max(row["controllers"].values())
+            rows.append(row)
+        result[key] = {
+            "rows": rows,
+            "optimum_wall_s": optimum_s,
+            "mpc_wall_s": {n: m["wall_s"] for n, m in mpcs.items()},
+        }
+    write_json(out / "ceiling.json", {"settings": _settings(cfg), "scenarios": result})
+    (out / "ceiling.md").write_text(report(cfg, result))
+    return result
+
+
+def _settings(cfg: CeilingConfig) -> dict:
+    return json.loads(json.dumps(asdict(cfg), default=str))
+
+
+def report(cfg: CeilingConfig, result: dict) -> str:
+    lines = [
+        "# The ceiling of the paper's scenarios",
+        "",
+        "Cumulative reward over 1000 s; in brackets the fraction of the clairvoyant optimum. The optimum is the",
+        "best rudder sequence found by gradient ascent through the simulator with start, path and current known",
+        f"({cfg.optimum.iterations} Adam steps from each start controller, replayed open loop through the env);",
+        "it is a lower bound of the true maximum. DRL: the committed reproduction's mean [95 % CI] over its seeds.",
+        "",
+    ]
+    for key, entry in result.items():
+        rows = entry["rows"]
+        names = list(rows[0]["controllers"])
+        lines += [f"## Scenario {key}", "", "| reward | optimum | " + " | ".join(names) + " |"]
+        lines.append("|---|---:|" + "---:|" * len(names))
+        for row in rows:
+            cells = []
+            for name in names:
+                value, fraction = row["controllers"][name], row["fraction"].get(name)
+                text = f"{value:.1f}"
+                if name == "DRL":
+                    d = row["DRL"]
+                    text = f"{d['mean']:.1f} [{d['lo']:.1f}, {d['hi']:.1f}]"
+                cells.append(text + (f" ({fraction:.2f})" if fraction is not None else ""))
+            lines.append(f"| {row['variant']} | {row['optimum']:.1f} | " + " | ".join(cells) + " |")
+        starts = ", ".join(
+            f"{row['variant']}: " + ", ".join(f"{s.upper()} {v:.1f}" for s, v in row["optimum_starts"].items())
+            for row in rows
+        )
+        lines += ["", f"The optimum from each start: {starts}.", ""]
+        lines.append(
+            f"Wall time: the optimum {entry['optimum_wall_s']:.0f} s (0 when cached); MPC "
+            + ", ".join(f"{n} {s:.0f} s" for n, s in entry["mpc_wall_s"].items())
+            + " (when first computed)."
+        )
+        lines.append("")
+    return "\n".join(lines)
