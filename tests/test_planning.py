@@ -214,10 +214,12 @@ def test_the_ceiling_study_reports_every_controller_against_the_optimum(tmp_path
         mpc=MPCConfig(horizon=10.0, iterations=1, first_iterations=2, sub_step=SUB_STEP, compile=False),
         mpc_current=["known"],
         reproduction="",
+        tasks=[],
+        learners="",
         cache_dir=str(tmp_path / "cache"),
     )
     result = ceiling.ceiling_study(cfg, tmp_path / "out")
-    rows = result["A"]["rows"]
+    rows = result["scenarios"]["A"]["rows"]
     assert [r["variant"] for r in rows] == ["boundary", "gaussian"]
     for row in rows:
         assert set(row["controllers"]) == {"LOS, tuned", "ILOS, tuned", "MPC, current known"}
@@ -239,3 +241,17 @@ def test_a_bad_ceiling_setting_is_refused_naming_the_key():
         CeilingConfig(mpc_current=["guessed"])
     with pytest.raises(ValueError, match=r"reproduction"):
         CeilingConfig(reproduction="no/such/metrics.json")
+    with pytest.raises(ValueError, match=r"tasks"):
+        CeilingConfig(tasks=["mariner:spiral"])
+
+
+def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tmp_path):
+    from vessel_env.study.optimum import task_optimum
+
+    cfg = OptimumConfig(iterations=2, lr=0.02, compile=False)
+    shrink = ("env.episode_length=15", "eval.num_envs=2", "env.sub_step=0.5", "env.compile=false")
+    found = task_optimum("mariner", "curved", cfg, tmp_path, overrides=shrink)
+    assert set(found["bars"]) == {"los", "los_paper", "los_preview"}  # the curved task observes its preview
+    assert found["optimum"] >= max(found["bars"].values()) - 1e-3
+    assert len(found["per_ship"]) == 2 and len(found["commands"][0]) == 15
+    assert found["optimum"] == pytest.approx(sum(found["per_ship"]) / 2)

@@ -19,7 +19,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from vessel_env.study.metrics import ship_metrics, write_json
-from vessel_env.study.optimum import OptimumConfig, scenario_optimum, variant_weights
+from vessel_env.study.optimum import OptimumConfig, scenario_optimum, task_optimum, variant_weights
 from vessel_env.study.scenarios import (
     VARIANTS,
     ScenarioConfig,
@@ -29,6 +29,7 @@ from vessel_env.study.scenarios import (
     run_scenario,
     scenario_env,
 )
+from vessel_env.study.stats import fmt_ci
 from vessel_env.task.config import _require
 from vessel_env.task.guidance import GuidanceConfig
 from vessel_env.task.mpc import CurrentKnowledge, MPCConfig, MPCController
@@ -49,6 +50,13 @@ class CeilingConfig:
     mpc_current: list[str] = field(default_factory=lambda: ["known", "estimated"])
     # the committed reproduction whose DRL rows are compared ("" for none)
     reproduction: str = "docs/reproduction/metrics.json"
+    # the learner benchmark's tasks ("<vessel>:<path>"): the optimum on each task's 16 evaluation starts
+    # beside its bar controllers and the benchmark's default DDPG (`learners`)
+    tasks: list[str] = field(
+        default_factory=lambda: [f"{v}:{p}" for v in ("mariner", "container", "tanker") for p in ("line", "curved")]
+    )
+    learners: str = "docs/learners/benchmark.json"  # the benchmark whose final returns are compared ("" for none)
+    learner_agent: str = "ddpg"  # which of its agents
     cache_dir: str = "outputs/ceiling/cache"  # the optimum's and MPC's results, one file each
 
     def __post_init__(self) -> None:
@@ -62,6 +70,13 @@ class CeilingConfig:
         if self.reproduction:
             path = _resolve(self.reproduction)
             _require(path.is_file(), "reproduction", "must be a reproduction's metrics.json", self.reproduction)
+        if self.learners:
+            path = _resolve(self.learners)
+            _require(path.is_file(), "learners", "must be a learner benchmark's benchmark.json", self.learners)
+        for task in self.tasks:
+            vessel, _, path_kind = task.partition(":")
+            ok = vessel in ("mariner", "container", "tanker") and path_kind in ("line", "curved")
+            _require(ok, "tasks", "must be <mariner|container|tanker>:<line|curved>", task)
 
 
 SCENARIOS = {"A": paper_scenario_a, "B": paper_scenario_b}
@@ -145,9 +160,59 @@ def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
             "optimum_wall_s": optimum_s,
             "mpc_wall_s": {n: m["wall_s"] for n, m in mpcs.items()},
         }
-    write_json(out / "ceiling.json", {"settings": _settings(cfg), "scenarios": result})
-    (out / "ceiling.md").write_text(report(cfg, result))
-    return result
+    tasks = task_rows(cfg, cache)
+    write_json(out / "ceiling.json", {"settings": _settings(cfg), "scenarios": result, "tasks": tasks})
+    (out / "ceiling.md").write_text(report(cfg, result) + task_report(cfg, tasks))
+    return {"scenarios": result, "tasks": tasks}
+
+
+def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
+    """Each task: the optimum on its evaluation starts, its bar controllers and the benchmark's learner."""
+    summary = json.loads(_resolve(cfg.learners).read_text())["summary"] if cfg.learners else {}
+    learner = summary.get(cfg.learner_agent, {})
+    rows = []
+    for task in cfg.tasks:
+        vessel, _, path = task.partition(":")
+        t0 = time.perf_counter()
+        found = task_optimum(vessel, path, cfg.optimum, cache)
+        row = {"task": task, "optimum": found["optimum"], "optimum_starts": found["starts"]}
+        row["controllers"] = {BAR_NAMES[name]: value for name, value in found["bars"].items()}
+        if task in learner:
+            row["DRL"] = learner[task]["final"]
+            row["controllers"][f"DRL ({cfg.learner_agent})"] = learner[task]["final"]["mean"]
+        best = row["optimum"]
+        row["fraction"] = {name: value / best for name, value in row["controllers"].items() if best > 0}
+        row["wall_s"] = time.perf_counter() - t0
+        rows.append(row)
+    return rows
+
+
+BAR_NAMES = {"los": "LOS, tuned", "los_paper": "LOS, paper", "los_preview": "PLOS, tuned"}
+
+
+def task_report(cfg: CeilingConfig, rows: list[dict]) -> str:
+    if not rows:
+        return ""
+    lines = [
+        "## The learner benchmark's tasks",
+        "",
+        "Mean return per ship over each task's 16 evaluation starts (the training's evaluation env and seed), in the",
+        f"task's reward; DRL is the benchmark's `{cfg.learner_agent}`, final return, mean [95 % CI] over its seeds. In",
+        "brackets the fraction of the optimum.",
+        "",
+        "| vessel:path | optimum | LOS, tuned | LOS, paper | PLOS, tuned | DRL |",
+        "|---|---:|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        cells = []
+        for name in ("LOS, tuned", "LOS, paper", "PLOS, tuned"):
+            value = row["controllers"].get(name)
+            cells.append("" if value is None else f"{value:.1f} ({row['fraction'].get(name, 0):.2f})")
+        drl = row.get("DRL")
+        key = f"DRL ({cfg.learner_agent})"
+        cells.append("" if drl is None else f"{fmt_ci(drl, 1)} ({row['fraction'][key]:.2f})")
+        lines.append(f"| {row['task']} | {row['optimum']:.1f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 def _settings(cfg: CeilingConfig) -> dict:

@@ -181,3 +181,87 @@ def scenario_optimum(
 def _start(base, scenario: ScenarioConfig):
     north, east, heading_deg = scenario.start
     return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
+
+
+def task_bars(conf) -> dict[str, tuple]:
+    """The controllers a task's bar is made of, as the training logs them (`trainer._los_bar`): the
+    configured LOS, the paper's LOS where that is tuned, and the previewing LOS on curved paths whose
+    preview the learner observes."""
+    from vessel_env.task.guidance import GuidanceKind, path_key
+
+    path = path_key(conf.env.path)
+    bars = {"los": (conf.guidance, "los")}
+    if conf.guidance.kind != GuidanceKind.paper:
+        bars["los_paper"] = (GuidanceConfig(kind=GuidanceKind.paper), "los")
+    if conf.env.observe_path_preview and path == "curved":
+        bars["los_preview"] = (conf.guidance, "plos")
+    return bars
+
+
+def task_optimum(
+    vessel: str, path: str, cfg: OptimumConfig, cache_dir: str | Path | None = None, overrides: tuple[str, ...] = ()
+) -> dict:
+    """The clairvoyant optimum on a task's evaluation starts: the training config of `vessel=<vessel>
+    path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
+    benchmark's final return is scored on, in the task's reward). The corrections start from each
+    controller of the task's bar (`task_bars`); per ship the best is kept, then the sequences are
+    replayed through the evaluation env. Returns {"optimum": the mean return over the starts,
+    "per_ship", "bars": each bar controller's own mean, "starts": the optimum's mean from each}.
+    """
+    from vessel_env.study.seeds import _setting_config
+    from vessel_env.task.guidance import path_key
+    from vessel_env.task.rollout import alive_mask, episode_metrics, run_episode
+    from vessel_env.training.builders import make_env
+
+    conf = _setting_config(f"vessel={vessel} path={path}", overrides)
+    cache = Path(cache_dir) if cache_dir is not None else None
+    spec = {"task": f"{vessel}:{path}", "overrides": list(overrides), "optimum": {**asdict(cfg), "compile": None}}
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    file = cache / f"task_{vessel}_{path}_{digest}.json" if cache is not None else None
+    if file is not None and file.is_file():
+        return json.loads(file.read_text())
+    env = make_env(conf, num_envs=conf.eval.num_envs, seed=conf.eval.seed)
+    base = env.base_env
+    p, h = base._control_step_params, conf.env.control_interval
+    steps = base.env_cfg.steps_per_episode
+    base.set_seed(conf.eval.seed)
+    first = env.reset()
+    ships = first.batch_size[0]
+    best = torch.full((ships,), -math.inf, dtype=torch.float64)
+    best_commands, found = None, {"bars": {}, "starts": {}, "history": {}}
+    for name, (guidance, controller) in task_bars(conf).items():
+        feedback = guidance.policy(vessel, path_key(conf.env.path), h, controller)
+        result = optimise_commands(
+            p,
+            plan_start(base, first),
+            torch.zeros(ships, steps, dtype=base.dtype),
+            base.vessel.delta_max,
+            steps=steps,
+            iterations=cfg.iterations,
+            lr=cfg.lr,
+            surrogate=cfg.surrogate,
+            compiled=cfg.compile,
+            feedback=feedback,
+            first=first,
+            label=f"{vessel}:{path}: the optimum from {name}",
+        )
+        found["bars"][name] = float(result.start_value.double().mean())
+        found["starts"][name] = float(result.value.double().mean())
+        found["history"][name] = [round(x, 3) for x in result.history]
+        value = result.value.double()
+        better = value > best
+        best_commands = result.commands if best_commands is None else best_commands
+        best_commands = torch.where(better[:, None], result.commands, best_commands)
+        best = torch.where(better, value, best)
+    replay = run_episode(env, CommandReplay(best_commands, h), seed=conf.eval.seed)
+    per_ship = (replay["next", "reward"][..., 0].double() * alive_mask(replay)).sum(-1)
+    entry = found | {
+        "task": f"{vessel}:{path}",
+        "optimum": episode_metrics(replay)["return"],
+        "per_ship": per_ship.tolist(),
+        "commands": [[round(float(c), 6) for c in row] for row in best_commands],
+    }
+    if file is not None:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        file.write_text(json.dumps(entry))
+    return entry

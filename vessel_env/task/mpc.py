@@ -1,11 +1,16 @@
 """Model predictive control on the true ship model, as a TensorDict policy beside LOS / ILOS / PLOS.
 
-Every `block` seconds each ship re-plans its rudder over the next `horizon` seconds: commands held
-over blocks, delta_max * tanh(z) per block, ascended with Adam on the smooth surrogate of the
-reward through the vessel's own model (`vessel_env.task.planning`), warm started from the previous
-plan shifted by one block (cold, with `first_iterations`, at an episode's start). The model is the
-env's, integrated at `sub_step` (coarser than the env's 0.1 s makes each plan cheaper; the plant
-stays the env).
+Every `block` seconds each ship re-plans its rudder over the next `horizon` seconds, ascending the
+smooth surrogate of the reward with Adam through the vessel's own model (`vessel_env.task.planning`),
+warm started from the previous plan shifted by one block (cold, with `first_iterations`, at an
+episode's start). The predictions are pre-stabilised (Rossiter's closed-loop paradigm): the plan is a
+correction per block added to the commands of a feedback controller, the vessel's tuned LOS
+(`feedback`), which acts inside the prediction as it would on the ship, so a plan that changes an
+early command is not carried open loop to the horizon, and the zero plan is the LOS's own. The
+command applied is the feedback's on the measured state plus the plan's correction for the block.
+With `feedback=none` the plan is open loop: delta_max * tanh(z) per block. The model is the env's,
+integrated at `sub_step` (coarser than the env's 0.1 s makes each plan cheaper; the plant stays the
+env).
 
 The current the plan assumes is either the true one (`current=known`, read from the env's state:
 clairvoyant about the current, not about anything else) or an online estimate (`current=estimated`,
@@ -16,7 +21,7 @@ Gauss-Newton step on the prediction error of (u, v, r), its Jacobian by central 
 
 The controller state lives in the TensorDict under ("mpc", ...): the plan z (B, n_blocks), the
 steps since it was made, the current estimate and the previous state and command, cleared where
-`is_init` is set.
+`is_init` is set; the feedback's own state under ("los", ...), as when it steers alone.
 """
 
 from __future__ import annotations
@@ -29,14 +34,8 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from vessel_env.task.planning import (
-    Surrogate,
-    model_params,
-    optimise_commands,
-    plan_start,
-    rollout,
-    to_parameter,
-)
+from vessel_env.task.guidance import GuidanceConfig
+from vessel_env.task.planning import Surrogate, model_params, optimise_commands, plan_start, rollout
 
 
 class CurrentKnowledge(StrEnum):
@@ -55,6 +54,9 @@ class MPCConfig:
     lr: float = 0.05  # Adam's step on z (commands delta_max * tanh(z))
     sub_step: float = 0.5  # s, the model's RK4 step inside the plan
     current: CurrentKnowledge = CurrentKnowledge.estimated
+    # the feedback the predictions are pre-stabilised with: the vessel's tuned "los", "ilos" or "plos"
+    # (curved paths) for its path kind, or "none" (open loop)
+    feedback: str = "los"
     observer_gain: float = 0.5  # the share of a Gauss-Newton step the current estimate takes per step
     surrogate: Surrogate = field(default_factory=Surrogate)  # the cost's weights
     compile: bool = True  # the compiled control step, forward and backward
@@ -72,6 +74,8 @@ class MPCConfig:
             value = getattr(self, key)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
                 raise ValueError(f"mpc.{key} must be finite and > 0, got {value!r}")
+        if self.feedback not in ("los", "ilos", "plos", "none"):
+            raise ValueError(f"mpc.feedback must be one of los, ilos, plos, none, got {self.feedback!r}")
         if self.observer_gain > 1:
             raise ValueError(f"mpc.observer_gain must be in (0, 1], got {self.observer_gain!r}")
         if self.block > self.horizon:
@@ -102,6 +106,14 @@ class MPCController(TensorDictModuleBase):
         self.n_blocks = math.ceil(cfg.horizon / cfg.block)
         self.steps = round(cfg.horizon / h)
         self.delta_max = env.vessel.delta_max
+        self.feedback = None
+        if cfg.feedback != "none":
+            if cfg.feedback == "plos" and not env.curved:
+                raise ValueError(
+                    "mpc.feedback=plos needs a curved path (a straight-line path has no pieces to preview)"
+                )
+            path = "curved" if env.curved else "line"
+            self.feedback = GuidanceConfig().policy(env.vessel.name, path, h, cfg.feedback)
         self.in_keys = ["observation", "is_init"]
         self.out_keys = ["action", ("mpc", "z"), ("mpc", "age"), ("mpc", "current_north"), ("mpc", "current_east")]
 
@@ -124,7 +136,7 @@ class MPCController(TensorDictModuleBase):
             V_c, beta_c = torch.hypot(north, east), torch.atan2(east, north)
             start = start._replace(V_c=V_c, beta_c=beta_c)
         if bool(fresh.any()) or bool((age >= self.block_steps).any()):
-            cold = fresh.any()
+            cold = bool(fresh.any())
             shifted = torch.cat([z[:, 1:], z[:, -1:]], -1)
             z0 = torch.where(fresh.unsqueeze(-1), torch.zeros_like(z), shifted)
             plan = optimise_commands(
@@ -139,11 +151,16 @@ class MPCController(TensorDictModuleBase):
                 block=self.block_steps,
                 compiled=cfg.compile,
                 weights=self.weights,
+                feedback=self.feedback,
+                first=td,
                 label=f"mpc at t = {float(td.get('t').max()):.0f} s",
             )
-            z = to_parameter(plan.commands[:, :: self.block_steps], self.delta_max)
-            age = torch.zeros_like(age)
-        ui = self.delta_max * torch.tanh(z[:, 0])
+            z, age = plan.z, torch.zeros_like(age)
+        if self.feedback is None:
+            ui = self.delta_max * torch.tanh(z[:, 0])
+        else:  # the feedback on the measured state (its own state moves on as it would steering alone)
+            wanted = self.feedback(td).get("action").squeeze(-1) + self.delta_max * z[:, 0]
+            ui = wanted.clamp(-self.delta_max, self.delta_max)
         td.set("action", ui.unsqueeze(-1))
         td.set(("mpc", "z"), z)
         td.set(("mpc", "age"), age + 1)

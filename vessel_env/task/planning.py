@@ -160,7 +160,8 @@ def rollout(
     correction of the commands early on is followed by the feedback, not carried open-loop to the end
     (what makes a whole episode's gradient usable). `feedback` is a TensorDict policy such as
     `LOSAutopilot`, called on the env's keys; `first` is the env's TensorDict at the start (its
-    observation), with `is_init` set. `weights` (B, 3) scores each ship on its own mix of the reward
+    observation, and the feedback's own state unless `is_init` is set there; without `is_init` the
+    feedback starts afresh). `weights` (B, 3) scores each ship on its own mix of the reward
     terms (REWARD_TERMS: boundary, Gaussian, rudder-rate penalty) instead of the env's reward. With `raw`
     `z` are the commands themselves (rad), open loop.
 
@@ -179,7 +180,7 @@ def rollout(
         if first is None:
             raise ValueError("a closed-loop rollout needs `first`, the env's TensorDict at the plan's start")
         td = first.select(*FEEDBACK_KEYS, strict=False).copy()
-        td.set("is_init", torch.ones_like(start.t, dtype=torch.bool).unsqueeze(-1))
+        td.set("is_init", first.get("is_init", torch.ones_like(start.t, dtype=torch.bool).unsqueeze(-1)))
     for k in range(z.shape[-1]):
         if raw:
             ui = z[..., k]
@@ -249,7 +250,7 @@ def blocks_to_steps(z: Tensor, block: int, steps: int) -> Tensor:
 class Optimised(NamedTuple):
     commands: Tensor  # (B, H) rad, the best sequence found per ship (open loop: replayed, it sails the same)
     value: Tensor  # (B,), its true return over the plan
-    z: Tensor  # (B, n_blocks), the parameters of the last iterate (a warm start)
+    z: Tensor  # (B, n_blocks), the parameters of the best sequence (a warm start)
     start_value: Tensor  # (B,), the true return of the start (z0)
     history: list[float]  # the mean true return at each iteration (the start's first)
 
@@ -297,12 +298,13 @@ def optimise_commands(
                     "lower the learning rate (lr)"
                 )
         value = torch.where(traj.non_finite, -math.inf, traj.reward.sum(-1).detach())
-        commands, smooth = traj.commands.detach(), objective.detach()
+        commands, smooth, now = traj.commands.detach(), objective.detach(), z.detach().clone()
         if best is None:
-            best, best_value, best_smooth, start_value = commands.clone(), value, smooth, value
+            best, best_z, best_value, best_smooth, start_value = commands.clone(), now, value, smooth, value
         else:  # the true return decides, the surrogate's breaks a tie (far from the band both are 0)
             better = (value > best_value) | ((value == best_value) & (smooth > best_smooth))
             best = torch.where(better.unsqueeze(-1), commands, best)
+            best_z = torch.where(better.unsqueeze(-1), now, best_z)
             best_value = torch.where(better, value, best_value)
             best_smooth = torch.where(better, smooth, best_smooth)
         history.append(float(value.mean()))
@@ -311,4 +313,4 @@ def optimise_commands(
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
-    return Optimised(best, best_value, z.detach(), start_value, history)
+    return Optimised(best, best_value, best_z, start_value, history)
