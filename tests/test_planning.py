@@ -130,20 +130,34 @@ def test_a_non_finite_objective_stops_naming_the_plan():
         )
 
 
-def test_mpc_estimates_the_current_and_steers_back_to_the_path():
-    scenario = short(paper_scenario_b(), 40.0)
+def test_mpc_estimates_the_current_online():
+    scenario = short(paper_scenario_b(), 30.0)
     env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
-    cfg = MPCConfig(horizon=30.0, block=5.0, iterations=2, first_iterations=8, sub_step=SUB_STEP, compile=False)
+    # no optimisation: the zero plan (the LOS's own commands) while the observer runs
+    cfg = MPCConfig(horizon=10.0, iterations=0, first_iterations=0, sub_step=SUB_STEP, compile=False)
     episode = run_scenario(env, scenario, MPCController(env.base_env, cfg, variant_weights(["boundary"])))
     true_north = true_east = 0.9 * math.cos(math.radians(45.0))
+    assert float(episode["mpc", "current_north"][0, 0]) == 0.0  # nothing is known at the start
     assert float(episode["mpc", "current_north"][0, -1]) == pytest.approx(true_north, abs=0.02)
     assert float(episode["mpc", "current_east"][0, -1]) == pytest.approx(true_east, abs=0.02)
-    assert float(episode["mpc", "current_north"][0, 0]) == 0.0  # nothing is known at the start
-    # 100 m to starboard, set further off by the current: within 40 s the plan has turned the ship to
-    # port and the cross-track error is falling again
-    y_e = episode["next", "y_e"][0]
-    assert float(y_e[-1]) < float(y_e.max()) - 1.0
-    assert float(episode["next", "ship", "psi"][0, -1]) < -0.1
+    los = run_scenario(env, scenario, GuidanceConfig().policy("mariner", "line", H, "los"))
+    torch.testing.assert_close(episode["action"], los["action"])
+
+
+def test_mpc_on_the_exact_model_ends_at_least_where_its_feedback_does():
+    # the model is the plant (its sub-step, the current known) and the horizon covers the episode: the
+    # first plan starts from the LOS's commands and every later one from the previous plan's remainder,
+    # and each keeps the best, so the episode's return cannot fall below the LOS's
+    scenario = short(paper_scenario_b(), 30.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
+    cfg = MPCConfig(
+        horizon=30.0, block=5.0, iterations=1, first_iterations=3, sub_step=SUB_STEP, current="known", compile=False
+    )
+    episode = run_scenario(env, scenario, MPCController(env.base_env, cfg, variant_weights(["gaussian"])))
+    los = run_scenario(env, scenario, GuidanceConfig().policy("mariner", "line", H, "los"))
+    mpc_return = float(episode["next", "reward_terms", "gaussian"].sum())
+    los_return = float(los["next", "reward_terms", "gaussian"].sum())
+    assert mpc_return > los_return
 
 
 @pytest.mark.parametrize(
