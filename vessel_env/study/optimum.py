@@ -37,7 +37,7 @@ from vessel_env.task.planning import Surrogate, optimise_commands, plan_start
 class OptimumConfig:
     """How the clairvoyant optimum is searched (the scenario and reward come from the caller)."""
 
-    iterations: int = 40  # Adam steps over the whole episode, per start controller
+    iterations: int = 150  # Adam steps over the whole episode, per start controller
     lr: float = 0.01  # Adam's step on the correction, in units of the rudder limit
     # the feedback controllers whose commands the corrections start from ("los", "ilos": tuned, the
     # vessel's line task); ILOS only where a current flows (in calm water it is LOS)

@@ -4,7 +4,7 @@ Every `block` seconds each ship re-plans its rudder over the next `horizon` seco
 smooth surrogate of the reward with Adam through the vessel's own model (`vessel_env.task.planning`),
 warm started from the previous plan shifted by one block (cold, with `first_iterations`, at an
 episode's start). The predictions are pre-stabilised (Rossiter's closed-loop paradigm): the plan is a
-correction per block added to the commands of a feedback controller, the vessel's tuned LOS
+correction per block, delta_max * tanh(z), added to the commands of a feedback controller, the vessel's tuned LOS
 (`feedback`), which acts inside the prediction as it would on the ship, so a plan that changes an
 early command is not carried open loop to the horizon, and the zero plan is the LOS's own. The
 command applied is the feedback's on the measured state plus the plan's correction for the block.
@@ -51,7 +51,10 @@ class MPCConfig:
     block: float = 5.0  # s, a command is held over a block; the plan is re-made every block
     iterations: int = 5  # Adam steps per re-plan (warm started)
     first_iterations: int = 30  # Adam steps of the first plan of an episode (cold)
-    lr: float = 0.05  # Adam's step on z (commands delta_max * tanh(z))
+    lr: float = 0.05  # Adam's step on z (the correction delta_max * tanh(z), or open loop the command)
+    # what a plan pays per control step for a correction of the full rudder range (effort * tanh(z)^2),
+    # against a reward of at most 1: corrections where they pay, the feedback's commands elsewhere
+    effort: float = 0.1
     sub_step: float = 0.5  # s, the model's RK4 step inside the plan
     current: CurrentKnowledge = CurrentKnowledge.estimated
     # the feedback the predictions are pre-stabilised with: the vessel's tuned "los", "ilos" or "plos"
@@ -80,6 +83,8 @@ class MPCConfig:
             raise ValueError(f"mpc.observer_gain must be in (0, 1], got {self.observer_gain!r}")
         if self.block > self.horizon:
             raise ValueError(f"mpc.block ({self.block} s) must not exceed mpc.horizon ({self.horizon} s)")
+        if not (math.isfinite(self.effort) and self.effort >= 0):
+            raise ValueError(f"mpc.effort must be finite and >= 0, got {self.effort!r}")
         for key in ("iterations", "first_iterations"):
             value = getattr(self, key)
             if not (isinstance(value, int) and value >= 0):
@@ -153,13 +158,14 @@ class MPCController(TensorDictModuleBase):
                 weights=self.weights,
                 feedback=self.feedback,
                 first=td,
+                effort=cfg.effort,
                 label=f"mpc at t = {float(td.get('t').max()):.0f} s",
             )
             z, age = plan.z, torch.zeros_like(age)
         if self.feedback is None:
             ui = self.delta_max * torch.tanh(z[:, 0])
         else:  # the feedback on the measured state (its own state moves on as it would steering alone)
-            wanted = self.feedback(td).get("action").squeeze(-1) + self.delta_max * z[:, 0]
+            wanted = self.feedback(td).get("action").squeeze(-1) + self.delta_max * torch.tanh(z[:, 0])
             ui = wanted.clamp(-self.delta_max, self.delta_max)
         td.set("action", ui.unsqueeze(-1))
         td.set(("mpc", "z"), z)

@@ -155,7 +155,7 @@ def rollout(
     """H control steps of every ship under the parameters `z` (B, H), differentiable in `z`.
 
     Open loop (`feedback` None) the commands are delta_max * tanh(z). In closed loop they are the
-    feedback's command plus delta_max * z, saturated at +-delta_max with the saturation's gradient
+    feedback's command plus delta_max * tanh(z), saturated at +-delta_max with the saturation's gradient
     passed straight through: at z = 0 the rollout is the feedback controller's own episode, and a
     correction of the commands early on is followed by the feedback, not carried open-loop to the end
     (what makes a whole episode's gradient usable). `feedback` is a TensorDict policy such as
@@ -187,7 +187,7 @@ def rollout(
         elif td is None:
             ui = delta_max * torch.tanh(z[..., k])
         else:
-            wanted = feedback(td).get("action").squeeze(-1) + delta_max * z[..., k]
+            wanted = feedback(td).get("action").squeeze(-1) + delta_max * torch.tanh(z[..., k])
             ui = wanted + (wanted.clamp(-delta_max, delta_max) - wanted).detach()
         out = step(ship, ui, start.V_c, start.beta_c, start.geometry, wp_index, t, y_ss, ui_prev, None, start.wind)
         live = alive * (t < p.episode_length - 1e-6 * p.control_interval).to(alive.dtype)
@@ -270,12 +270,15 @@ def optimise_commands(
     feedback: Feedback | None = None,
     first: TensorDictBase | None = None,
     weights: Tensor | None = None,
+    effort: float = 0.0,
     label: str = "the plan",
 ) -> Optimised:
     """Gradient ascent on the surrogate return over `steps` control steps from the parameters `z0`
     (B, n_blocks), each held over `block` steps (`rollout`: open loop, or corrections to `feedback`).
     Each iterate is scored by its true return (ties broken by the surrogate's) and the best command
-    sequence per ship kept, the start's included; Adam moves z.
+    sequence per ship kept, the start's included; Adam moves z. `effort` > 0 charges the ascent
+    effort * tanh(z)^2 per control step (a correction of the full rudder range held costs `effort` per
+    step, against a reward of at most 1): a plan departs from its start only where that pays.
 
     A non-finite surrogate return stops with an error naming `label` and the iteration.
     """
@@ -290,6 +293,8 @@ def optimise_commands(
             z_steps = blocks_to_steps(z, block, steps)
             traj = rollout(p, start, z_steps, delta_max, surrogate, compiled, feedback, first, weights)
             objective = traj.surrogate.sum(-1)
+            if effort > 0:
+                objective = objective - effort * (torch.tanh(z_steps) ** 2).sum(-1)
             loss = -objective.sum()
             if not bool(torch.isfinite(objective).all()):
                 bad = (~torch.isfinite(objective)).nonzero().flatten().tolist()
