@@ -98,13 +98,17 @@ def seed_table(sweep_dir: Path, out_dir: Path | None = None) -> list[dict]:
 def _setting_config(setting: str, overrides: tuple[str, ...] = ()):
     """The training config of a seeds row's setting: conf/config.yaml with the row's overrides."""
     from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
 
     from vessel_env.training.config import register_configs, to_config
 
     register_configs()
     conf = Path(__file__).resolve().parents[2] / "conf"
+    overrides = [*setting.split(), *overrides]
+    if GlobalHydra.instance().is_initialized():  # inside a pipeline's @hydra.main, whose search path is conf/
+        return to_config(compose(config_name="config", overrides=overrides))
     with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        return to_config(compose(config_name="config", overrides=[*setting.split(), *overrides]))
+        return to_config(compose(config_name="config", overrides=overrides))
 
 
 def against_guidance(seeds_json: Path, out_dir: Path, overrides: tuple[str, ...] = ()) -> list[dict]:
