@@ -44,6 +44,9 @@ class OptimumConfig:
     starts: list[str] = field(default_factory=lambda: ["los", "ilos"])
     surrogate: Surrogate = field(default_factory=Surrogate)
     compile: bool = True  # the compiled control step, forward and backward (~1 min to compile per batch)
+    # on a task's evaluation starts, which of its bar controllers the corrections start from: "all", or
+    # the "strongest" on those starts alone (the optimum is then above every bar's mean, at a third the cost)
+    task_starts: str = "strongest"
 
     def __post_init__(self) -> None:
         if isinstance(self.surrogate, dict):
@@ -52,6 +55,8 @@ class OptimumConfig:
             raise ValueError(f"optimum.iterations must be an integer >= 0, got {self.iterations!r}")
         if not (math.isfinite(self.lr) and self.lr > 0):
             raise ValueError(f"optimum.lr must be finite and > 0, got {self.lr!r}")
+        if self.task_starts not in ("all", "strongest"):
+            raise ValueError(f"optimum.task_starts must be all or strongest, got {self.task_starts!r}")
         unknown = [s for s in self.starts if s not in ("los", "ilos")]
         if unknown or not self.starts:
             raise ValueError(f"optimum.starts must name los and/or ilos, got {self.starts!r}")
@@ -203,9 +208,9 @@ def task_optimum(
 ) -> dict:
     """The clairvoyant optimum on a task's evaluation starts: the training config of `vessel=<vessel>
     path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
-    benchmark's final return is scored on, in the task's reward). The corrections start from each
-    controller of the task's bar (`task_bars`); per ship the best is kept, then the sequences are
-    replayed through the evaluation env. Returns {"optimum": the mean return over the starts,
+    benchmark's final return is scored on, in the task's reward). The corrections start from the
+    controllers of the task's bar (`task_bars`; `cfg.task_starts`); per ship the best is kept, then the
+    sequences are replayed through the evaluation env. Returns {"optimum": the mean return over the starts,
     "per_ship", "bars": each bar controller's own mean, "starts": the optimum's mean from each}.
     """
     from vessel_env.study.seeds import _setting_config
@@ -224,13 +229,21 @@ def task_optimum(
     base = env.base_env
     p, h = base._control_step_params, conf.env.control_interval
     steps = base.env_cfg.steps_per_episode
-    base.set_seed(conf.eval.seed)
-    first = env.reset()
-    ships = first.batch_size[0]
+    ships = base.batch_size[0]
     best = torch.full((ships,), -math.inf, dtype=torch.float64)
     best_commands, found = None, {"bars": {}, "starts": {}, "history": {}}
-    for name, (guidance, controller) in task_bars(conf).items():
-        feedback = guidance.policy(vessel, path_key(conf.env.path), h, controller)
+    feedbacks = {
+        name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
+        for name, (guidance, controller) in task_bars(conf).items()
+    }
+    for name, feedback in feedbacks.items():
+        found["bars"][name] = episode_metrics(run_episode(env, feedback, seed=conf.eval.seed))["return"]
+    if cfg.task_starts == "strongest":
+        strongest = max(found["bars"], key=found["bars"].get)
+        feedbacks = {strongest: feedbacks[strongest]}
+    base.set_seed(conf.eval.seed)
+    first = env.reset()
+    for name, feedback in feedbacks.items():
         result = optimise_commands(
             p,
             plan_start(base, first),
@@ -245,7 +258,6 @@ def task_optimum(
             first=first,
             label=f"{vessel}:{path}: the optimum from {name}",
         )
-        found["bars"][name] = float(result.start_value.double().mean())
         found["starts"][name] = float(result.value.double().mean())
         found["history"][name] = [round(x, 3) for x in result.history]
         value = result.value.double()
