@@ -269,3 +269,21 @@ def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tm
     assert found["optimum"] >= max(found["bars"].values()) - 1e-3
     assert len(found["per_ship"]) == 2 and len(found["commands"][0]) == 15
     assert found["optimum"] == pytest.approx(sum(found["per_ship"]) / 2)
+
+
+def test_the_ceiling_cli_refuses_a_bad_value_before_running(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    cmd = [
+        sys.executable,
+        str(root / "pipelines" / "ceiling.py"),
+        "mpc.horizon=-1",
+        f"cache_dir={tmp_path / 'cache'}",
+        f"hydra.run.dir={tmp_path}",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, check=False)
+    assert done.returncode != 0 and "mpc.horizon" in done.stderr
+    assert not (tmp_path / "cache").exists() and not (tmp_path / "ceiling.md").exists()
