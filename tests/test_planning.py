@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
@@ -244,6 +245,11 @@ def test_the_ceiling_study_reports_every_controller_against_the_optimum(tmp_path
     text = (tmp_path / "out" / "ceiling.md").read_text()
     assert "| boundary |" in text and "MPC, current known" in text
     assert len(list((tmp_path / "cache").glob("mpc_A_known_*.json"))) == 1
+    # cached_only computes nothing: the cache's results again, and nothing where the cache is empty
+    again = ceiling.ceiling_study(dataclasses.replace(cfg, cached_only=True), tmp_path / "again")
+    assert again["scenarios"]["A"]["rows"] == rows
+    empty = dataclasses.replace(cfg, cached_only=True, cache_dir=str(tmp_path / "empty"))
+    assert ceiling.ceiling_study(empty, tmp_path / "none")["scenarios"] == {}
 
 
 def test_a_bad_ceiling_setting_is_refused_naming_the_key():

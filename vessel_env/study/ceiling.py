@@ -58,6 +58,7 @@ class CeilingConfig:
     learners: str = "docs/learners/benchmark.json"  # the benchmark whose final returns are compared ("" for none)
     learner_agent: str = "ddpg"  # which of its agents
     cache_dir: str = "outputs/ceiling/cache"  # the optimum's and MPC's results, one file each
+    cached_only: bool = False  # compute nothing: report what the cache holds (a stopped study's results so far)
 
     def __post_init__(self) -> None:
         for s in self.scenarios:
@@ -94,13 +95,23 @@ def _drl(metrics: dict, key: str, variant: str) -> dict | None:
     return None if entry is None else entry[f"reward[{variant}]"]
 
 
-def mpc_returns(scenario: ScenarioConfig, key: str, variants: list[str], c: float, cfg: MPCConfig, cache: Path) -> dict:
+def mpc_returns(
+    scenario: ScenarioConfig,
+    key: str,
+    variants: list[str],
+    c: float,
+    cfg: MPCConfig,
+    cache: Path,
+    cached_only: bool = False,
+) -> dict | None:
     """MPC's return per variant on one scenario (one ship each), cached by everything that sets it."""
     spec = {"scenario": asdict(scenario), "variants": variants, "c": c, "mpc": asdict(cfg) | {"compile": None}}
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
     path = cache / f"mpc_{key}_{cfg.current}_{digest}.json"
     if path.is_file():
         return json.loads(path.read_text())
+    if cached_only:
+        return None
     env = scenario_env(scenario, reward_config(c), num_envs=len(variants), compile=cfg.compile)
     t0 = time.perf_counter()
     episode = run_scenario(env, scenario, MPCController(env.base_env, cfg, variant_weights(variants)))
@@ -133,14 +144,24 @@ def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
     for key in cfg.scenarios:
         scenario = SCENARIOS[key]()
         t0 = time.perf_counter()
-        optimum = scenario_optimum(scenario, cfg.variants, cfg.rudder_penalty, cfg.optimum, name=key, cache_dir=cache)
+        optimum = scenario_optimum(
+            scenario,
+            cfg.variants,
+            cfg.rudder_penalty,
+            cfg.optimum,
+            name=key,
+            cache_dir=cache,
+            cached_only=cfg.cached_only,
+        )
+        if set(optimum) != set(cfg.variants):  # cached_only, and not all cached
+            continue
         optimum_s = time.perf_counter() - t0
         mpcs = {}
         for knowledge in cfg.mpc_current:
             mpc_cfg = MPCConfig(**{**asdict(cfg.mpc), "current": knowledge, "surrogate": cfg.mpc.surrogate})
-            mpcs[f"MPC, current {knowledge}"] = mpc_returns(
-                scenario, key, cfg.variants, cfg.rudder_penalty, mpc_cfg, cache
-            )
+            found = mpc_returns(scenario, key, cfg.variants, cfg.rudder_penalty, mpc_cfg, cache, cfg.cached_only)
+            if found is not None:
+                mpcs[f"MPC, current {knowledge}"] = found
         baselines = baseline_returns(scenario, cfg.rudder_penalty, cfg.optimum.compile)
         rows = []
         for v in cfg.variants:
@@ -174,7 +195,9 @@ def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
     for task in cfg.tasks:
         vessel, _, path = task.partition(":")
         t0 = time.perf_counter()
-        found = task_optimum(vessel, path, cfg.optimum, cache)
+        found = task_optimum(vessel, path, cfg.optimum, cache, cached_only=cfg.cached_only)
+        if found is None:
+            continue
         row = {"task": task, "optimum": found["optimum"], "optimum_starts": found["starts"]}
         row["controllers"] = {BAR_NAMES[name]: value for name, value in found["bars"].items()}
         if task in learner:

@@ -105,11 +105,13 @@ def scenario_optimum(
     vessel: str = "mariner",
     cache_dir: str | Path | None = None,
     sub_step: float = 0.1,
+    cached_only: bool = False,
 ) -> dict[str, dict]:
     """The clairvoyant optimum of `scenario` under each of Table 1's reward `variants` (every term scored
     with the penalty's c = `rudder_penalty`): {variant: {"optimum", "starts", "start_returns",
     "history", "commands"}}. Cached variants are read back, the missing ones computed in one batch.
-    `sub_step` is the env's integrator step (the evaluation's 0.1 s).
+    `sub_step` is the env's integrator step (the evaluation's 0.1 s). With `cached_only` nothing is
+    computed: the cached variants alone.
     """
     if vessel != "mariner":
         raise ValueError(f"the paper's scenarios are the Mariner's; vessel={vessel!r} has no scenario env here")
@@ -125,7 +127,7 @@ def scenario_optimum(
             out[variant] = json.loads(path.read_text())
         else:
             missing.append((variant, path))
-    if not missing:
+    if not missing or cached_only:
         return out
     starts = [s for s in cfg.starts if s == "los" or scenario.current_speed > 0]
     todo = [v for v, _ in missing]
@@ -204,8 +206,13 @@ def task_bars(conf) -> dict[str, tuple]:
 
 
 def task_optimum(
-    vessel: str, path: str, cfg: OptimumConfig, cache_dir: str | Path | None = None, overrides: tuple[str, ...] = ()
-) -> dict:
+    vessel: str,
+    path: str,
+    cfg: OptimumConfig,
+    cache_dir: str | Path | None = None,
+    overrides: tuple[str, ...] = (),
+    cached_only: bool = False,
+) -> dict | None:
     """The clairvoyant optimum on a task's evaluation starts: the training config of `vessel=<vessel>
     path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
     benchmark's final return is scored on, in the task's reward). The corrections start from the
@@ -225,6 +232,8 @@ def task_optimum(
     file = cache / f"task_{vessel}_{path}_{digest}.json" if cache is not None else None
     if file is not None and file.is_file():
         return json.loads(file.read_text())
+    if cached_only:
+        return None
     env = make_env(conf, num_envs=conf.eval.num_envs, seed=conf.eval.seed)
     base = env.base_env
     p, h = base._control_step_params, conf.env.control_interval
