@@ -26,8 +26,10 @@ on its starts, the highest of the tuned LOS, the paper's and, where the path ahe
 previewing LOS), how many seeds end above it and the lowest seed's final return over it, the updates
 and the wall seconds (compiling included) to the first evaluation above it (median and worst over the
 seeds that get there), and the settled |y_e| (mean over each ship's last 200 s) of the final
-evaluation. Writes `<out>/summary.json`,
-and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json), DIR/learning_curves.png
+evaluation. With `--ceiling DIR` (the ceiling study's cache) each cell also shows its clairvoyant
+optimum on the same starts and the final return and the bar as fractions of it. Writes
+`<out>/summary.json`, and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json),
+DIR/learning_curves.png
 (median and band of the evaluation return against updates, per agent, one panel per vessel:path) and
 DIR/front_table.md (a row per cell, a column per agent: the README's table).
 """
@@ -141,14 +143,35 @@ def cell_summary(runs: list[dict]) -> dict:
     }
 
 
+def add_optimum(summary: dict, cache: Path) -> None:
+    """Each cell's clairvoyant optimum on the same evaluation starts, where the ceiling study's cache
+    (pipelines/ceiling.py) holds it: "optimum", and the mean final return and the bar over it."""
+    from vessel_env.study.optimum import OptimumConfig, task_optimum
+
+    for cells in summary.values():
+        for cell, s in cells.items():
+            vessel, path = cell.split(":")
+            found = task_optimum(vessel, path, OptimumConfig(), cache, cached_only=True)
+            if found is not None:
+                s["optimum"] = found["optimum"]
+                s["final_over_optimum"] = s["final"]["mean"] / found["optimum"]
+                s["bar_over_optimum"] = s["los"] / found["optimum"]
+
+
+def _optimum(s: dict) -> str:
+    if "optimum" not in s:
+        return "not run"
+    return f"{s['optimum']:.1f} ({s['final_over_optimum']:.3f} / {s['bar_over_optimum']:.3f})"
+
+
 def report_markdown(summary: dict, header: str) -> str:
     lines = [
         header,
         "",
         "| agent | vessel:path | budget (iterations x episode) | final return | best return | bar (LOS) | "
         "seeds ending above the bar | lowest final / bar | updates to beat the bar (median / worst) | "
-        "s to beat the bar (median / worst) | settled abs(y_e) (m) |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "s to beat the bar (median / worst) | settled abs(y_e) (m) | optimum (final / optimum, bar / optimum) |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for agent, cells in summary.items():
         for cell, s in cells.items():
@@ -160,7 +183,7 @@ def report_markdown(summary: dict, header: str) -> str:
                 f"| {agent} | {cell} | {s['budget']} | {fmt_ci(s['final'], 1)} | {fmt_ci(s['best'], 1)} | "
                 f"{s['los']:.1f} | "
                 f"{s['final_above_los']} of {s['seeds']} | {_worst(s)} | {upd} | {sec} | "
-                f"{fmt_ci(s['steady_abs_y_e'], 2)} |"
+                f"{fmt_ci(s['steady_abs_y_e'], 2)} | {_optimum(s)} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -263,6 +286,12 @@ def main() -> None:
         help="a benchmark.json of an earlier run of this benchmark: a seed whose run directory holds no "
         "finished training is reported from it",
     )
+    parser.add_argument(
+        "--ceiling",
+        type=Path,
+        default=None,
+        help="the ceiling study's cache (pipelines/ceiling.py cache_dir): report each cell's clairvoyant optimum",
+    )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
     if args.cells is not None:
@@ -303,6 +332,8 @@ def main() -> None:
             print(f"{a} {v}:{p} seed {s}: no result (see {out / a / f'{v}_{p}' / f'seed_{s}' / 'stdout.log'})")
     results = {a: per for a, per in results.items() if per}
     summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
+    if args.ceiling is not None:
+        add_optimum(summary, args.ceiling)
     out.mkdir(parents=True, exist_ok=True)
     (out / "summary.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=2))
     header = (
