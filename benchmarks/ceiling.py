@@ -7,7 +7,7 @@ first step (which compiles); the median over --repeats. MPC: one episode of scen
 default `MPCConfig` (--current known or estimated), compiling included, and again with the graphs
 warm.
 
-    python benchmarks/ceiling.py [--ships 4] [--repeats 3] [--current known]
+    python benchmarks/ceiling.py [--ships 4] [--repeats 3] [--current known] [--mpc-duration 1000]
 """
 
 from __future__ import annotations
@@ -57,8 +57,9 @@ def optimum_step_s(ships: int, repeats: int) -> tuple[float, float]:
     return first_s, statistics.median(times)
 
 
-def mpc_episode_s(current: str) -> tuple[float, float, float]:
+def mpc_episode_s(current: str, duration: float) -> tuple[float, float, float]:
     scenario = paper_scenario_a()
+    scenario.duration = duration
     env = scenario_env(scenario, reward_config(0.01), num_envs=1, compile=True)
     controller = MPCController(env.base_env, MPCConfig(current=current), variant_weights(["boundary"]))
     t0 = time.perf_counter()
@@ -74,6 +75,7 @@ def main() -> None:
     parser.add_argument("--ships", type=int, default=4)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--current", default="known", choices=["known", "estimated"])
+    parser.add_argument("--mpc-duration", type=float, default=1000.0, help="s of scenario A the MPC sails")
     args = parser.parse_args()
     torch.set_num_threads(1)
     print(f"torch {torch.__version__}, {platform.processor() or platform.machine()}, 1 thread")
