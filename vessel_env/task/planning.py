@@ -5,14 +5,15 @@ through the true model with autograd. This module gives that map and a gradient-
 over it; `vessel_env.task.mpc` (receding horizon) and `vessel_env.study.optimum` (the whole episode,
 the current known) are built on it.
 
-    commands   ui_k = delta_max * tanh(z_k) (rad): inside the rudder's saturation by construction;
-               the model itself rate-limits the actual rudder
+    commands   open loop ui_k = delta_max * tanh(z_k) (rad), or closed loop (what makes a whole
+               episode's gradient usable) a feedback controller's command plus delta_max * tanh(z_k),
+               saturated; inside the rudder's limit by construction, the model rate-limits the rudder
     rollout    H control steps from a start state, the path switched as in the env, stopped where a
                ship leaves the corridor (later rewards masked, as an episode ends there)
     objective  a smooth surrogate of the reward, since the boundary reward and the heading gate are
                steps with no gradient (`surrogate_reward`), plus a wide Gaussian of y_e that pulls a
                ship far from the band; candidates are *scored* with the true reward only
-    optimiser  Adam on z, the best command sequence per ship by true return kept
+    optimiser  Adam on z (optionally charged an effort), the best sequence per ship by true return kept
 
 Only what is stationary over the plan is supported: a fixed current (known, or estimated by the
 caller) and a steady wind. A drifting current or gusts draw noise the plan cannot know.
