@@ -239,6 +239,8 @@ def test_the_ceiling_study_reports_every_controller_against_the_optimum(tmp_path
     for row in rows:
         assert set(row["controllers"]) == {"LOS, tuned", "ILOS, tuned", "MPC, current known"}
         assert row["optimum"] >= row["controllers"]["LOS, tuned"] - 1e-3  # LOS is the optimum's start
+        assert row["optimum"] == max(row["gradient_ascent"], row["controllers"]["MPC, current known"])
+        assert row["optimum_by"] in {"gradient ascent", "MPC, current known"}
         if row["optimum"] > 0:  # 100 m off, no controller reaches the 10 m band in 20 s: 0 for all
             assert row["fraction"]["LOS, tuned"] == pytest.approx(row["controllers"]["LOS, tuned"] / row["optimum"])
     assert rows[1]["optimum"] > 0

@@ -120,6 +120,8 @@ def mpc_returns(
         v: {"return": per_ship[f"reward[{v}]"][i], "steady_abs_y_e": per_ship["steady_abs_y_e"][i]}
         for i, v in enumerate(variants)
     }
+    for i, v in enumerate(variants):  # the sequence sailed: a start for a later optimisation
+        out[v]["commands"] = [round(float(c), 6) for c in episode["action"][i, :, 0]]
     out["wall_s"] = time.perf_counter() - t0
     write_json(path, out)
     return out
@@ -165,8 +167,13 @@ def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
         baselines = baseline_returns(scenario, cfg.rudder_penalty, cfg.optimum.compile)
         rows = []
         for v in cfg.variants:
-            best = optimum[v]["optimum"]
-            row = {"variant": v, "optimum": best, "optimum_starts": optimum[v]["starts"]}
+            # the optimum is the best sequence either optimiser found: the whole-episode ascent's, or an
+            # MPC's episode (a sequence the env itself sailed), whichever earns more
+            found = {"gradient ascent": optimum[v]["optimum"]} | {name: m[v]["return"] for name, m in mpcs.items()}
+            by = max(found, key=found.get)
+            best = found[by]
+            row = {"variant": v, "optimum": best, "optimum_by": by, "gradient_ascent": found["gradient ascent"]}
+            row["optimum_starts"] = optimum[v]["starts"]
             row["controllers"] = {name: b[v] for name, b in baselines.items()}
             row["controllers"] |= {name: m[v]["return"] for name, m in mpcs.items()}
             drl = _drl(metrics, key, v)
@@ -247,16 +254,21 @@ def report(cfg: CeilingConfig, result: dict) -> str:
         "# The ceiling of the paper's scenarios",
         "",
         "Cumulative reward over 1000 s; in brackets the fraction of the clairvoyant optimum. The optimum is the",
-        "best rudder sequence found by gradient ascent through the simulator with start, path and current known",
-        f"({cfg.optimum.iterations} Adam steps from each start controller, replayed open loop through the env);",
-        "it is a lower bound of the true maximum. DRL: the committed reproduction's mean [95 % CI] over its seeds.",
+        "best rudder sequence found with start, path and current known: by gradient ascent through the simulator",
+        f"over the whole episode ({cfg.optimum.iterations} Adam steps from each start controller, replayed open",
+        "loop through the env), or by an MPC's episode where that earned more (its sequence, sailed by the env).",
+        "It is a lower bound of the true maximum. DRL: the committed reproduction's mean [95 % CI] over its seeds.",
         "",
     ]
     for key, entry in result.items():
         rows = entry["rows"]
         names = list(rows[0]["controllers"])
-        lines += [f"## Scenario {key}", "", "| reward | optimum | " + " | ".join(names) + " |"]
-        lines.append("|---|---:|" + "---:|" * len(names))
+        lines += [
+            f"## Scenario {key}",
+            "",
+            "| reward | optimum | found by | gradient ascent | " + " | ".join(names) + " |",
+        ]
+        lines.append("|---|---:|---|---:|" + "---:|" * len(names))
         for row in rows:
             cells = []
             for name in names:
@@ -266,7 +278,11 @@ def report(cfg: CeilingConfig, result: dict) -> str:
                     d = row["DRL"]
                     text = f"{d['mean']:.1f} [{d['lo']:.1f}, {d['hi']:.1f}]"
                 cells.append(text + (f" ({fraction:.2f})" if fraction is not None else ""))
-            lines.append(f"| {row['variant']} | {row['optimum']:.1f} | " + " | ".join(cells) + " |")
+            lines.append(
+                f"| {row['variant']} | {row['optimum']:.1f} | {row['optimum_by']} | {row['gradient_ascent']:.1f} | "
+                + " | ".join(cells)
+                + " |"
+            )
         starts = ", ".join(
             f"{row['variant']}: " + ", ".join(f"{s.upper()} {v:.1f}" for s, v in row["optimum_starts"].items())
             for row in rows
