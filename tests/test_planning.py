@@ -295,3 +295,26 @@ def test_the_ceiling_cli_refuses_a_bad_value_before_running(tmp_path):
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=root, check=False)
     assert done.returncode != 0 and "mpc.horizon" in done.stderr
     assert not (tmp_path / "cache").exists() and not (tmp_path / "ceiling.md").exists()
+
+
+@pytest.mark.gpu
+def test_mpc_and_the_optimiser_run_on_cuda():
+    scenario = short(paper_scenario_b(), 10.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=2, sub_step=SUB_STEP, device="cuda")
+    cfg = MPCConfig(horizon=10.0, iterations=1, first_iterations=2, sub_step=SUB_STEP, compile=False)
+    episode = run_scenario(env, scenario, MPCController(env, cfg, variant_weights(["boundary", "gaussian"])))
+    assert episode.device.type == "cuda" and torch.isfinite(episode["next", "y_e"]).all()
+    first = start_of(env, scenario)
+    found = optimise_commands(
+        env.base_env._control_step_params,
+        plan_start(env.base_env, first),
+        torch.zeros(2, 10, device="cuda"),
+        0.7,
+        steps=10,
+        iterations=2,
+        lr=0.02,
+        compiled=False,
+        feedback=GuidanceConfig().policy("mariner", "line", H, "los"),
+        first=first,
+    )
+    assert found.commands.device.type == "cuda" and (found.value >= found.start_value).all()

@@ -137,9 +137,9 @@ def scenario_optimum(
     p = base._control_step_params
     h, steps = p.control_interval, base.env_cfg.steps_per_episode
     delta_max = VESSELS[vessel].delta_max
-    weights = variant_weights(todo).to(base.dtype)
+    weights = variant_weights(todo).to(base.dtype).to(base.device)
     found = {v: {"starts": {}, "start_returns": {}, "history": {}} for v in todo}
-    best = torch.full((ships,), -math.inf, dtype=torch.float64)
+    best = torch.full((ships,), -math.inf, dtype=torch.float64, device=base.device)
     best_commands = None
     for start_name in starts:
         feedback = GuidanceConfig().policy(vessel, "line", h, start_name)
@@ -147,7 +147,7 @@ def scenario_optimum(
         result = optimise_commands(
             p,
             plan_start(base, first),
-            torch.zeros(ships, steps, dtype=base.dtype),
+            torch.zeros(ships, steps, dtype=base.dtype, device=base.device),
             delta_max,
             steps=steps,
             iterations=cfg.iterations,
@@ -239,7 +239,7 @@ def task_optimum(
     p, h = base._control_step_params, conf.env.control_interval
     steps = base.env_cfg.steps_per_episode
     ships = base.batch_size[0]
-    best = torch.full((ships,), -math.inf, dtype=torch.float64)
+    best = torch.full((ships,), -math.inf, dtype=torch.float64, device=base.device)
     best_commands, found = None, {"bars": {}, "starts": {}, "history": {}}
     feedbacks = {
         name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
@@ -256,7 +256,7 @@ def task_optimum(
         result = optimise_commands(
             p,
             plan_start(base, first),
-            torch.zeros(ships, steps, dtype=base.dtype),
+            torch.zeros(ships, steps, dtype=base.dtype, device=base.device),
             base.vessel.delta_max,
             steps=steps,
             iterations=cfg.iterations,

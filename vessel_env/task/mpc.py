@@ -97,6 +97,7 @@ class MPCController(TensorDictModuleBase):
 
     def __init__(self, env, cfg: MPCConfig, weights: torch.Tensor | None = None) -> None:
         super().__init__()
+        env = getattr(env, "base_env", env)  # the ship env behind its InitTracker
         p = env._control_step_params
         h, episode = p.control_interval, env.env_cfg.episode_length
         if cfg.horizon > episode:
@@ -105,7 +106,8 @@ class MPCController(TensorDictModuleBase):
             n = getattr(cfg, key) / h
             if abs(n - round(n)) > 1e-9:
                 raise ValueError(f"mpc.{key} must be a whole number of control intervals ({h} s), got {n * h!r}")
-        self.env, self.cfg, self.weights = env, cfg, weights
+        self.env, self.cfg = env, cfg
+        self.weights = None if weights is None else weights.to(device=env.device, dtype=env.dtype)
         self.model = model_params(p, cfg.sub_step)
         self.block_steps = round(cfg.block / h)
         self.n_blocks = math.ceil(cfg.horizon / cfg.block)
@@ -125,12 +127,12 @@ class MPCController(TensorDictModuleBase):
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         env, cfg = self.env, self.cfg
         B = td.batch_size[0]
+        dtype, device = td.get("t").dtype, td.get("t").device
         fresh = td.get("is_init", None)
-        fresh = fresh.reshape(B) if fresh is not None else torch.ones(B, dtype=torch.bool)
-        dtype = td.get("t").dtype
-        zeros = torch.zeros(B, dtype=dtype)
-        z = td.get(("mpc", "z"), torch.zeros(B, self.n_blocks, dtype=dtype))
-        age = td.get(("mpc", "age"), torch.zeros(B, dtype=torch.long))
+        fresh = fresh.reshape(B) if fresh is not None else torch.ones(B, dtype=torch.bool, device=device)
+        zeros = torch.zeros(B, dtype=dtype, device=device)
+        z = td.get(("mpc", "z"), torch.zeros(B, self.n_blocks, dtype=dtype, device=device))
+        age = td.get(("mpc", "age"), torch.zeros(B, dtype=torch.long, device=device))
         north = torch.where(fresh, zeros, td.get(("mpc", "current_north"), zeros))
         east = torch.where(fresh, zeros, td.get(("mpc", "current_east"), zeros))
         start = plan_start(env, td)
@@ -184,7 +186,7 @@ class MPCController(TensorDictModuleBase):
         ship0 = env.state_type(*previous.unbind(-1))
         ui = td.get(("mpc", "previous_command"))
         measured = torch.stack([start.ship.u, start.ship.v, start.ship.r], -1)
-        scale = torch.tensor([1.0, 1.0, 100.0], dtype=measured.dtype)  # r in rad/s against m/s
+        scale = torch.tensor([1.0, 1.0, 100.0], dtype=measured.dtype, device=measured.device)  # r in rad/s against m/s
 
         def predicted(n, e):
             V, beta = torch.hypot(n, e), torch.atan2(e, n)
@@ -201,7 +203,7 @@ class MPCController(TensorDictModuleBase):
             ],
             -1,
         )  # (B, 3, 2)
-        JtJ = J.transpose(-1, -2) @ J + 1e-9 * torch.eye(2, dtype=J.dtype)
+        JtJ = J.transpose(-1, -2) @ J + 1e-9 * torch.eye(2, dtype=J.dtype, device=J.device)
         step = torch.linalg.solve(JtJ, (J.transpose(-1, -2) @ residual.unsqueeze(-1))).squeeze(-1)
         north = north + self.cfg.observer_gain * step[:, 0]
         east = east + self.cfg.observer_gain * step[:, 1]
