@@ -91,7 +91,8 @@ def cache_key(
     scenario: ScenarioConfig, variant: str, rudder_penalty: float, vessel: str, cfg: OptimumConfig, sub_step: float
 ) -> str:
     spec = {"scenario": asdict(scenario), "variant": variant, "c": rudder_penalty, "vessel": vessel, "h": sub_step}
-    spec["optimum"] = {**asdict(cfg), "compile": None}
+    settings = {k: v for k, v in asdict(cfg).items() if k not in ("compile", "task_starts")}  # not a scenario's
+    spec["optimum"] = settings | {"compile": None}
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
