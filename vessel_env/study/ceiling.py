@@ -190,7 +190,7 @@ def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
         }
     tasks = task_rows(cfg, cache)
     write_json(out / "ceiling.json", {"settings": _settings(cfg), "scenarios": result, "tasks": tasks})
-    (out / "ceiling.md").write_text(report(cfg, result) + task_report(cfg, tasks))
+    (out / "ceiling.md").write_text(report(cfg, result) + "\n" + task_report(cfg, tasks))
     return {"scenarios": result, "tasks": tasks}
 
 
@@ -289,9 +289,9 @@ def report(cfg: CeilingConfig, result: dict) -> str:
         )
         lines += ["", f"The optimum from each start: {starts}.", ""]
         lines.append(
-            f"Wall time: the optimum {entry['optimum_wall_s']:.0f} s (0 when cached); MPC "
+            f"Wall time: the optimum {entry['optimum_wall_s']:.0f} s in this run (0: read from the cache); "
             + ", ".join(f"{n} {s:.0f} s" for n, s in entry["mpc_wall_s"].items())
-            + " (when first computed)."
+            + " when first computed."
         )
         lines.append("")
     return "\n".join(lines)
