@@ -105,30 +105,14 @@ def test_a_non_finite_objective_stops_naming_the_plan():
     scenario = short(paper_scenario_a(), 5.0)
     env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)
     first = start_of(env, scenario)
-    with pytest.raises(FloatingPointError, match=r"scenario X.*iteration 0"):
+    p, start = env.base_env._control_step_params, plan_start(env.base_env, first)
+    with pytest.raises(FloatingPointError, match=r"X: the surrogate return is not finite at iteration 0"):
+        nan = torch.full((1, 3), math.nan)
         optimise_commands(
-            env.base_env._control_step_params,
-            plan_start(env.base_env, first),
-            torch.zeros(1, 5),
-            0.7,
-            steps=5,
-            iterations=2,
-            lr=0.01,
-            compiled=False,
-            weights=torch.full((1, 3), math.nan),
-            label="scenario X",
+            p, start, torch.zeros(1, 5), 0.7, steps=5, iterations=2, lr=0.01, compiled=False, weights=nan, label="X"
         )
     with pytest.raises(ValueError, match=r"at least one control step"):
-        optimise_commands(
-            env.base_env._control_step_params,
-            plan_start(env.base_env, first),
-            torch.zeros(1, 5),
-            0.7,
-            steps=0,
-            iterations=2,
-            lr=0.01,
-            compiled=False,
-        )
+        optimise_commands(p, start, torch.zeros(1, 5), 0.7, steps=0, iterations=2, lr=0.01)
 
 
 def test_mpc_estimates_the_current_online():

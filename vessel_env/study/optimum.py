@@ -26,7 +26,6 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from vessel_env.ships.vessels import VESSELS
 from vessel_env.study.scenarios import VARIANTS, ScenarioConfig, reward_config, run_scenario, scenario_env
 from vessel_env.task.control_step import REWARD_TERMS
 from vessel_env.task.guidance import GuidanceConfig
@@ -136,40 +135,19 @@ def scenario_optimum(
     env = scenario_env(scenario, reward_config(rudder_penalty), num_envs=ships, sub_step=sub_step, compile=cfg.compile)
     base = env.base_env
     p = base._control_step_params
-    h, steps = p.control_interval, base.env_cfg.steps_per_episode
-    delta_max = VESSELS[vessel].delta_max
+    h = p.control_interval
     weights = variant_weights(todo).to(base.dtype).to(base.device)
-    found = {v: {"starts": {}, "start_returns": {}, "history": {}} for v in todo}
-    best = torch.full((ships,), -math.inf, dtype=torch.float64, device=base.device)
-    best_commands = None
-    for start_name in starts:
-        feedback = GuidanceConfig().policy(vessel, "line", h, start_name)
-        first = env.reset(_start(base, scenario), set_state=True)
-        result = optimise_commands(
-            p,
-            plan_start(base, first),
-            torch.zeros(ships, steps, dtype=base.dtype, device=base.device),
-            delta_max,
-            steps=steps,
-            iterations=cfg.iterations,
-            lr=cfg.lr,
-            surrogate=cfg.surrogate,
-            compiled=cfg.compile,
-            feedback=feedback,
-            first=first,
-            weights=weights,
-            label=f"{name}: the optimum from {start_name.upper()}",
-        )
-        for i, v in enumerate(todo):
-            found[v]["starts"][start_name] = float(result.value[i])
-            found[v]["start_returns"][start_name] = float(result.start_value[i])
-            found[v]["history"][start_name] = [round(x, 3) for x in result.history]
-        value = result.value.double()
-        better = value > best
-        if best_commands is None:
-            best_commands = result.commands
-        best_commands = torch.where(better[:, None], result.commands, best_commands)
-        best = torch.where(better, value, best)
+    feedbacks = {s: GuidanceConfig().policy(vessel, "line", h, s) for s in starts}
+    first = env.reset(_start(base, scenario), set_state=True)
+    best_commands, results = ascend_from(p, base, first, feedbacks, cfg, name, weights)
+    found = {
+        v: {
+            "starts": {s: float(r.value[i]) for s, r in results.items()},
+            "start_returns": {s: float(r.start_value[i]) for s, r in results.items()},
+            "history": {s: [round(x, 3) for x in r.history] for s, r in results.items()},
+        }
+        for i, v in enumerate(todo)
+    }
     # the optimum is what the scenario's own env gives the best sequence, replayed open loop
     replay = run_scenario(env, scenario, CommandReplay(best_commands, h))
     terms = torch.stack([replay["next", "reward_terms", t] for t in REWARD_TERMS], -1)  # (B, T, 3)
@@ -184,6 +162,39 @@ def scenario_optimum(
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(entry))
     return out
+
+
+def ascend_from(p, base, first, feedbacks: dict, cfg: OptimumConfig, label: str, weights=None) -> tuple:
+    """The whole-episode ascent (closed loop) from each feedback controller of `feedbacks` {name: policy},
+    for the ships of `base` from `first` (the env's reset): the best sequence per ship over every start
+    (B, T) and each start's `Optimised`."""
+    ships, steps = base.batch_size[0], base.env_cfg.steps_per_episode
+    best = torch.full((ships,), -math.inf, dtype=torch.float64, device=base.device)
+    best_commands, results = None, {}
+    for name, feedback in feedbacks.items():
+        result = optimise_commands(
+            p,
+            plan_start(base, first),
+            torch.zeros(ships, steps, dtype=base.dtype, device=base.device),
+            base.vessel.delta_max,
+            steps=steps,
+            iterations=cfg.iterations,
+            lr=cfg.lr,
+            surrogate=cfg.surrogate,
+            compiled=cfg.compile,
+            feedback=feedback,
+            first=first,
+            weights=weights,
+            label=f"{label}: the optimum from {name}",
+        )
+        results[name] = result
+        value = result.value.double()
+        better = value > best
+        best_commands = torch.where(
+            better[:, None], result.commands, result.commands if best_commands is None else best_commands
+        )
+        best = torch.where(better, value, best)
+    return best_commands, results
 
 
 def _start(base, scenario: ScenarioConfig):
@@ -238,10 +249,7 @@ def task_optimum(
     env = make_env(conf, num_envs=conf.eval.num_envs, seed=conf.eval.seed)
     base = env.base_env
     p, h = base._control_step_params, conf.env.control_interval
-    steps = base.env_cfg.steps_per_episode
-    ships = base.batch_size[0]
-    best = torch.full((ships,), -math.inf, dtype=torch.float64, device=base.device)
-    best_commands, found = None, {"bars": {}, "starts": {}, "history": {}}
+    found = {"bars": {}}
     feedbacks = {
         name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
         for name, (guidance, controller) in task_bars(conf).items()
@@ -253,28 +261,9 @@ def task_optimum(
         feedbacks = {strongest: feedbacks[strongest]}
     base.set_seed(conf.eval.seed)
     first = env.reset()
-    for name, feedback in feedbacks.items():
-        result = optimise_commands(
-            p,
-            plan_start(base, first),
-            torch.zeros(ships, steps, dtype=base.dtype, device=base.device),
-            base.vessel.delta_max,
-            steps=steps,
-            iterations=cfg.iterations,
-            lr=cfg.lr,
-            surrogate=cfg.surrogate,
-            compiled=cfg.compile,
-            feedback=feedback,
-            first=first,
-            label=f"{vessel}:{path}: the optimum from {name}",
-        )
-        found["starts"][name] = float(result.value.double().mean())
-        found["history"][name] = [round(x, 3) for x in result.history]
-        value = result.value.double()
-        better = value > best
-        best_commands = result.commands if best_commands is None else best_commands
-        best_commands = torch.where(better[:, None], result.commands, best_commands)
-        best = torch.where(better, value, best)
+    best_commands, results = ascend_from(p, base, first, feedbacks, cfg, f"{vessel}:{path}")
+    found["starts"] = {name: float(r.value.double().mean()) for name, r in results.items()}
+    found["history"] = {name: [round(x, 3) for x in r.history] for name, r in results.items()}
     replay = run_episode(env, CommandReplay(best_commands, h), seed=conf.eval.seed)
     per_ship = (replay["next", "reward"][..., 0].double() * alive_mask(replay)).sum(-1)
     entry = found | {
