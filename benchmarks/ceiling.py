@@ -13,7 +13,6 @@ warm.
 from __future__ import annotations
 
 import argparse
-import math
 import platform
 import statistics
 import time
@@ -21,7 +20,14 @@ import time
 import torch
 
 from vessel_env.study.optimum import variant_weights
-from vessel_env.study.scenarios import VARIANTS, paper_scenario_a, reward_config, run_scenario, scenario_env
+from vessel_env.study.scenarios import (
+    VARIANTS,
+    paper_scenario_a,
+    reward_config,
+    run_scenario,
+    scenario_env,
+    scenario_start,
+)
 from vessel_env.task.guidance import GuidanceConfig
 from vessel_env.task.mpc import MPCConfig, MPCController
 from vessel_env.task.planning import optimise_commands, plan_start
@@ -31,8 +37,7 @@ def optimum_step_s(ships: int, repeats: int) -> tuple[float, float]:
     scenario = paper_scenario_a()
     env = scenario_env(scenario, reward_config(0.01), num_envs=ships, compile=True)
     base = env.base_env
-    north, east, heading = scenario.start
-    first = env.reset(base.scenario(x=north, y=east, psi=math.radians(heading), r=0.0, delta=0.0), set_state=True)
+    first = env.reset(scenario_start(base, scenario), set_state=True)
     los = GuidanceConfig().policy("mariner", "line", 1.0, "los")
     weights = variant_weights([list(VARIANTS)[i % 4] for i in range(ships)]).to(base.dtype)
 

@@ -16,6 +16,7 @@ from vessel_env.study.scenarios import (
     reward_config,
     run_scenario,
     scenario_env,
+    scenario_start,
 )
 from vessel_env.task.config import CurrentConfig, CurrentKind, EnvConfig
 from vessel_env.task.env import ShipPathEnv
@@ -33,10 +34,7 @@ def short(scenario: ScenarioConfig, duration: float) -> ScenarioConfig:
 
 
 def start_of(env, scenario: ScenarioConfig):
-    north, east, heading_deg = scenario.start
-    return env.reset(
-        env.base_env.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0), set_state=True
-    )
+    return env.reset(scenario_start(env.base_env, scenario), set_state=True)
 
 
 def test_closed_loop_rollout_at_zero_correction_is_the_feedback_controllers_episode():

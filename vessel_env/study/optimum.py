@@ -26,7 +26,14 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from vessel_env.study.scenarios import VARIANTS, ScenarioConfig, reward_config, run_scenario, scenario_env
+from vessel_env.study.scenarios import (
+    VARIANTS,
+    ScenarioConfig,
+    reward_config,
+    run_scenario,
+    scenario_env,
+    scenario_start,
+)
 from vessel_env.task.control_step import REWARD_TERMS
 from vessel_env.task.guidance import GuidanceConfig
 from vessel_env.task.planning import Surrogate, optimise_commands, plan_start
@@ -138,7 +145,7 @@ def scenario_optimum(
     h = p.control_interval
     weights = variant_weights(todo).to(base.dtype).to(base.device)
     feedbacks = {s: GuidanceConfig().policy(vessel, "line", h, s) for s in starts}
-    first = env.reset(_start(base, scenario), set_state=True)
+    first = env.reset(scenario_start(base, scenario), set_state=True)
     best_commands, results = ascend_from(p, base, first, feedbacks, cfg, name, weights)
     found = {
         v: {
@@ -195,11 +202,6 @@ def ascend_from(p, base, first, feedbacks: dict, cfg: OptimumConfig, label: str,
         )
         best = torch.where(better, value, best)
     return best_commands, results
-
-
-def _start(base, scenario: ScenarioConfig):
-    north, east, heading_deg = scenario.start
-    return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
 
 
 def task_bars(conf) -> dict[str, tuple]:

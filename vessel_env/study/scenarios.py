@@ -243,11 +243,15 @@ def scenario_env(
     return TransformedEnv(base, InitTracker())
 
 
+def scenario_start(base: ShipPathEnv, scenario: ScenarioConfig) -> TensorDictBase:
+    """The scenario's start for every ship of `base`: its position and heading, at rest with the rudder amidships."""
+    north, east, heading_deg = scenario.start
+    return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
+
+
 def run_scenario(env: TransformedEnv, scenario: ScenarioConfig, policy) -> TensorDictBase:
     """One deterministic episode of `policy` from the scenario's start, every ship alike (shape (B, T))."""
-    north, east, heading_deg = scenario.start
-    start = env.base_env.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
-    return run_episode(env, policy, scenario=start)
+    return run_episode(env, policy, scenario=scenario_start(env.base_env, scenario))
 
 
 class EnvCache:
