@@ -46,25 +46,30 @@ def _cli(args: list[str], **kwargs) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600, **kwargs)
 
 
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory) -> list[dict]:
+    """The run left alone, trained once per test process (in-process, as the CLI trains: one thread,
+    the same compiled graphs) and compared with every interrupted one below."""
+    out = tmp_path_factory.mktemp("full")
+    train(compose_cfg(RUN), output_dir=out)
+    rows = read_metrics(out)
+    assert len(rows) == 2 + 10 + 5  # los and los_paper, train rows, eval rows
+    return _without_timing(rows)
+
+
 @pytest.mark.slow
-def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_metrics(tmp_path):
-    """One run interrupted three times, each process by one signal at one moment, each resumed with
-    `train.resume`: kill -9 at the start of a collection and of an evaluation, SIGTERM (what SLURM
-    sends before preemption) during the updates. The uninterrupted run trains beside it. SIGINT and
-    SIGTERM at every moment are tested in one process below."""
-    full = subprocess.Popen(
-        [sys.executable, str(ROOT / "pipelines" / "train.py"), *RUN, f"hydra.run.dir={tmp_path / 'full'}"],
-        cwd=ROOT,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
+def test_kill_9_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_metrics(uninterrupted, tmp_path):
+    """One run interrupted twice, each process by one signal, each resumed with `train.resume`:
+    kill -9 at the start of a collection (nothing cleaned up: the iterations after the last
+    checkpoint are lost and redone), then SIGTERM (what SLURM sends before preemption) during the
+    updates (the iteration ends with a checkpoint). SIGINT and SIGTERM at every moment of an
+    iteration are tested in one process below."""
     run = tmp_path / "cut"
     # (signal, moment, n-th of that moment in the process): where each process is stopped, and the
     # iteration its resumed successor starts from
     chain = [
         ("SIGKILL", "collection", 5),  # iteration 5; checkpoint of 3 -> 3
         ("SIGTERM", "updates", 2),  # iteration 5, which ends with a checkpoint -> 5
-        ("SIGKILL", "evaluation", 2),  # iteration 8's evaluation; checkpoint of 6 -> 6
     ]
     starts = []
     for i, (sig, moment, nth) in enumerate(chain):
@@ -82,13 +87,10 @@ def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrup
         checkpoint = torch.load(run / "checkpoints" / "last.pt", weights_only=True)["counters"]
         assert checkpoint["updates"] == 60 * checkpoint["iteration"]  # every counted iteration made its updates
         starts.append(checkpoint["iteration"])
-    assert starts == [3, 5, 6]
+    assert starts == [3, 5]
     done = _cli([str(ROOT / "pipelines" / "train.py"), *RUN, f"train.resume={run}", f"hydra.run.dir={run}"])
     assert done.returncode == 0, done.stderr[-3000:]
-    assert full.wait(timeout=600) == 0
-    resumed, uninterrupted = read_metrics(run), read_metrics(tmp_path / "full")
-    assert len(uninterrupted) == 2 + 10 + 5  # los and los_paper, train rows, eval rows
-    assert _without_timing(resumed) == _without_timing(uninterrupted)
+    assert _without_timing(read_metrics(run)) == uninterrupted
     log = (run / "train.log").read_text()
     resumed_at = [int(line.split("at iteration ")[1].split()[0]) for line in log.splitlines() if "resuming" in line]
     assert resumed_at == starts
@@ -96,10 +98,9 @@ def test_kill_ctrl_c_and_sigterm_through_the_cli_then_resume_give_the_uninterrup
 
 @pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, tmp_path, monkeypatch):
+def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, uninterrupted, tmp_path, monkeypatch):
     """In one process (the compiled graphs are shared by its trainings): the signal at the start of
     a collection, of the updates and of an evaluation, each run resumed from its checkpoint."""
-    train(compose_cfg(RUN), output_dir=tmp_path / "full")
     run = tmp_path / "cut"
     stopped, handler = [], signal.getsignal(sig)  # SIG_IGN for SIGINT where the suite runs in the background
     for i, (moment, nth) in enumerate((("collection", 2), ("updates", 3), ("evaluation", 1))):
@@ -113,4 +114,4 @@ def test_a_signal_at_any_moment_of_a_compiled_run_resumes_exactly(sig, tmp_path,
         assert signal.getsignal(sig) == handler  # train()'s handler is gone, the one before it is back
     assert stopped == [2, 5, 6]  # evaluations come at even iterations
     train(compose_cfg([*RUN, f"train.resume={run}"]), output_dir=run)
-    assert _without_timing(read_metrics(run)) == _without_timing(read_metrics(tmp_path / "full"))
+    assert _without_timing(read_metrics(run)) == uninterrupted

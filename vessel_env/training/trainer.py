@@ -176,9 +176,13 @@ def train(
 
 def evaluated_weights(agent, which: EvalActor):
     """A context in which `agent.actor` carries the weights `eval.actor` names: its own (online), or
-    its loss's target actor (the Polyak average SoftUpdate keeps, DDPG and TD3)."""
+    its loss's target actor (the Polyak average SoftUpdate keeps, DDPG and TD3).
+
+    The target weights go in as a plain TensorDict of their data: `to_module` on the loss's
+    TensorDictParams writes them back as nn.Parameters when the context ends, and the compiled
+    loss, whose guards hold the targets' tensor type, recompiled at the next update (~12 s)."""
     if which == EvalActor.target:
-        return agent.loss.target_actor_network_params.to_module(agent.actor)
+        return agent.loss.target_actor_network_params.data.to_module(agent.actor)
     return contextlib.nullcontext()
 
 
