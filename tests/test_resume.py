@@ -9,6 +9,7 @@ another moment: what these tests check.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -35,6 +36,7 @@ RUN = [
     "train.checkpoint_interval=3",
     "current=random",
     "logger=none",
+    "eval.actor=target",  # evaluated with the target actor's weights (the tanker's curved paths do)
 ]
 
 
@@ -42,8 +44,19 @@ def _without_timing(rows: list[dict]) -> list[dict]:
     return [{**row, "wall_time_s": None} for row in rows]
 
 
-def _cli(args: list[str], **kwargs) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600, **kwargs)
+def _cli(args: list[str]) -> subprocess.CompletedProcess:
+    """A fresh process, logging dynamo's recompilations (see _loss_recompiles)."""
+    env = {**os.environ, "TORCH_LOGS": "recompiles"}
+    return subprocess.run([sys.executable, *args], cwd=ROOT, capture_output=True, text=True, timeout=600, env=env)
+
+
+def _loss_recompiles(done: subprocess.CompletedProcess) -> list[str]:
+    """The loss's recompilations in a process: it compiles in its warm-up only. A warm-up batch of
+    another provenance than the updates' let tensordict memoise a new type during the first update,
+    and evaluating the target actor turned the targets into Parameters; the loss's guards hold both
+    (tensordict's memo size, the targets' tensor type), so it recompiled there (~3-12 s)."""
+    recompiled = [line for line in done.stderr.splitlines() if "Recompiling function" in line]
+    return [line for line in recompiled if "torchrl/objectives" in line]
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +76,8 @@ def test_kill_9_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_m
     kill -9 at the start of a collection (nothing cleaned up: the iterations after the last
     checkpoint are lost and redone), then SIGTERM (what SLURM sends before preemption) during the
     updates (the iteration ends with a checkpoint). SIGINT and SIGTERM at every moment of an
-    iteration are tested in one process below."""
+    iteration are tested in one process below. No process, the resumed ones included, compiles the
+    loss again after its warm-up."""
     run = tmp_path / "cut"
     # (signal, moment, n-th of that moment in the process): where each process is stopped, and the
     # iteration its resumed successor starts from
@@ -77,6 +91,7 @@ def test_kill_9_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_m
         done = _cli(
             [str(ROOT / "tests" / "interrupting.py"), sig, moment, str(nth), *RUN, *resume, f"hydra.run.dir={run}"]
         )
+        assert not _loss_recompiles(done), _loss_recompiles(done)
         signum = signal.Signals[sig]
         if signum == signal.SIGKILL:
             assert done.returncode == -signal.SIGKILL, done.stdout[-2000:] + done.stderr[-2000:]
@@ -90,6 +105,7 @@ def test_kill_9_and_sigterm_through_the_cli_then_resume_give_the_uninterrupted_m
     assert starts == [3, 5]
     done = _cli([str(ROOT / "pipelines" / "train.py"), *RUN, f"train.resume={run}", f"hydra.run.dir={run}"])
     assert done.returncode == 0, done.stderr[-3000:]
+    assert not _loss_recompiles(done), _loss_recompiles(done)
     assert _without_timing(read_metrics(run)) == uninterrupted
     log = (run / "train.log").read_text()
     resumed_at = [int(line.split("at iteration ")[1].split()[0]) for line in log.splitlines() if "resuming" in line]

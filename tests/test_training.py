@@ -599,25 +599,6 @@ def test_compiled_update_trains_like_the_eager_one(tmp_path):
 
 
 @pytest.mark.slow
-def test_the_compiled_loss_compiles_once(tmp_path):
-    """A training as `make train` runs it (env and update compiled) compiles the loss in its warm-up
-    only: with the warm-up's batch drawn another way than the updates' batches, tensordict memoised a
-    new type during the first update and the loss recompiled there (dynamo guards that memo's size).
-    A fresh process: an earlier training in this one would have filled the memo already."""
-    args = [*TINY, "train.compile_update=true", "env.compile=true", "logger=none", f"hydra.run.dir={tmp_path}"]
-    done = subprocess.run(
-        [sys.executable, str(ROOT / "pipelines" / "train.py"), *args],
-        capture_output=True,
-        text=True,
-        cwd=ROOT,
-        timeout=600,
-        env={**os.environ, "TORCH_LOGS": "recompiles"},
-    )
-    assert done.returncode == 0, done.stderr[-2000:]
-    recompiled = [line for line in done.stderr.splitlines() if "Recompiling function" in line]
-    assert not [line for line in recompiled if "torchrl/objectives" in line], recompiled
-
-
 def test_training_flushes_denormals(tmp_path):
     """train.flush_denormal (default) sets torch's flush-to-zero for the process: denormal floats,
     which slowed the update as training went on, become 0."""
