@@ -135,7 +135,8 @@ def test_a_stopped_ship_stays_finite_in_the_env(name):
 
 @pytest.mark.parametrize("name", ["mariner", "container", "tanker"])
 def test_positive_action_turns_to_starboard_and_rudder_observation_has_its_sign(name):
-    cfg = EnvConfig(num_envs=2, observe_rudder=True, path=PathConfig(length=1e5))
+    # RK4 at 0.5 s (the 0.1 s sub-step is checked against MSS above; the signs hold at any step): 5x cheaper eager
+    cfg = EnvConfig(num_envs=2, observe_rudder=True, path=PathConfig(length=1e5), sub_step=0.5)
     env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=name))
     td = env.reset(env.scenario(psi=0.0, x=0.0, y=0.0, waypoints=[[0.0, 0.0], [1e5, 0.0]]), set_state=True)
     action = torch.tensor([[1.0], [-1.0]]) * math.radians(5.0)
@@ -149,7 +150,8 @@ def test_positive_action_turns_to_starboard_and_rudder_observation_has_its_sign(
 @pytest.mark.parametrize("name", ["container", "tanker"])
 def test_steady_speed_is_the_straight_running_speed(name):
     """The nominal speed (root of u_dot = 0) is an equilibrium the ship approaches; u is observed about it."""
-    cfg = EnvConfig(num_envs=2, dtype="float64", episode_length=5000.0, path=PathConfig(length=1e6))
+    # RK4 at 0.5 s: an equilibrium of the model is one of any step, and the approach is the model's
+    cfg = EnvConfig(num_envs=2, dtype="float64", episode_length=5000.0, path=PathConfig(length=1e6), sub_step=0.5)
     env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=name))
     start = torch.tensor([env.nominal_speed, env.nominal_speed - 1.0], dtype=torch.float64)
     td = env.reset(env.scenario(u=start, psi=0.0, y=0.0, x=0.0, waypoints=[[0.0, 0.0], [1e6, 0.0]]), set_state=True)
@@ -173,7 +175,8 @@ def test_steady_speed_is_the_straight_running_speed(name):
 def test_current_carries_the_ship_with_it(name):
     """Relative-velocity hydrodynamics: a ship moving steadily through the water drifts with the current,
     its motion through the water unchanged (no asymmetry in these models)."""
-    cfg = EnvConfig(num_envs=1, dtype="float64", episode_length=5000.0, path=PathConfig(length=1e6))
+    # RK4 at 0.5 s: a constant current adds a constant velocity, which any step integrates exactly
+    cfg = EnvConfig(num_envs=1, dtype="float64", episode_length=5000.0, path=PathConfig(length=1e6), sub_step=0.5)
     tracks = {}
     for speed in (0.0, 1.0):
         current = CurrentConfig(kind="fixed", speed=speed, direction_deg=90.0)
