@@ -75,10 +75,8 @@ def test_the_default_ddpg_is_the_time_studys_and_the_paper_presets_keep_the_pape
     assert [r["kind"] for r in read_metrics(tmp_path / "run")].count("eval") == 3
 
 
-@pytest.mark.parametrize("removed", sorted(REMOVED_AGENTS))
-def test_a_removed_preset_is_refused_naming_what_replaced_it(removed, tmp_path):
-    """agent=ddpg_fast and agent=ddpg_tuned are refused by the entry point before anything is written,
-    naming agent=ddpg; a run saved with one still loads (its values are in its resolved config)."""
+def test_the_entry_point_refuses_a_removed_preset_before_writing_anything(tmp_path):
+    removed = min(REMOVED_AGENTS)
     out = tmp_path / "refused"
     result = subprocess.run(
         [sys.executable, str(ROOT / "pipelines" / "train.py"), f"agent={removed}", f"hydra.run.dir={out}"],
@@ -88,6 +86,12 @@ def test_a_removed_preset_is_refused_naming_what_replaced_it(removed, tmp_path):
     )
     assert result.returncode != 0 and f"agent={removed} was removed: use agent=ddpg" in result.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize("removed", sorted(REMOVED_AGENTS))
+def test_a_removed_preset_is_refused_naming_what_replaced_it(removed):
+    """agent=ddpg_fast and agent=ddpg_tuned are refused (by the check the entry point calls, above),
+    naming agent=ddpg; a run saved with one still loads (its values are in its resolved config)."""
     with pytest.raises(ValueError, match=rf"agent={removed} was removed: use agent=ddpg"):
         check_removed_choices({"agent": removed, "vessel": "mariner"})
     check_removed_choices({"agent": "ddpg"})  # what replaced them passes

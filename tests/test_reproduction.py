@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import runpy
 import shutil
 import subprocess
 import sys
@@ -413,8 +414,8 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
         [*base, f'train_overrides=[{tiny},"agent.gamma=0.5"]'], capture_output=True, text=True, cwd=ROOT, check=False
     )
     assert other.returncode != 0 and "pass another train_root" in other.stderr
-    typo = subprocess.run([*base[:-1], "only=[boundry]"], capture_output=True, text=True, cwd=ROOT, check=False)
-    assert typo.returncode != 0 and "only names no variant of study=main" in typo.stderr and "boundry" in typo.stderr
+    with pytest.raises(ValueError, match=r"only names no variant of study=main .*boundry"):  # checked on composing
+        ReproduceConfig(only=["boundry"])
 
 
 def test_play_runs_a_saved_actor_beside_los(tiny_runs):
@@ -433,8 +434,8 @@ def test_play_runs_a_saved_actor_beside_los(tiny_runs):
         assert gif.n_frames == 1 and gif.size[0] >= 400
     bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
     assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
-    avi = subprocess.run([*cmd[:3], "animation=avi"], capture_output=True, text=True, cwd=ROOT, check=False)
-    assert avi.returncode != 0 and "animation must be one of none, gif, mp4, got 'avi'" in avi.stderr
+    with pytest.raises(ValueError, match=r"animation must be one of none, gif, mp4, got 'avi'"):
+        runpy.run_path(str(ROOT / "pipelines" / "play.py"))["PlayConfig"](run=str(run), animation="avi")
 
 
 def test_damaged_run_files_are_named(tiny_runs, tmp_path):
