@@ -35,8 +35,10 @@ class TestReferenceData:
         np.testing.assert_allclose(xdot.numpy(), ref, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(U.numpy(), d["U_mps"], rtol=1e-14)
 
-    @pytest.mark.parametrize("dtype", [torch.float64, torch.float32])
-    def test_rk4_trajectories_match_mss(self, dtype):
+    def test_rk4_trajectories_match_mss(self):
+        """In float64, to round-off; float32 (the env's default) over the same manoeuvre is
+        tests/test_env.py's TestReferenceThroughEnv, through the env's step."""
+        dtype = torch.float64
         cases = {"traj_a_const_plus10_rk4.csv": 10.0, "traj_x0_const_zero_rk4.csv": 0.0}
         ui = torch.tensor(list(cases.values()), dtype=dtype).deg2rad()
         states = _simulate(torch.zeros(2, 7, dtype=dtype), ui, 0.1, 6000)[::10].double().numpy()
@@ -45,8 +47,8 @@ class TestReferenceData:
             ref = np.stack([d[c] for c in STATE_COLUMNS], -1)
             pos_err = np.hypot(*(states[:, i, 3:5] - ref[:, 3:5]).T).max()
             psi_err_deg = np.degrees(np.abs(states[:, i, 5] - ref[:, 5]).max())
-            assert pos_err < (1e-6 if dtype == torch.float64 else 0.5), name
-            assert psi_err_deg < (1e-8 if dtype == torch.float64 else 0.01), name
+            assert pos_err < 1e-6, name
+            assert psi_err_deg < 1e-8, name
 
     def test_euler_converges_to_rk4(self):
         x0 = torch.zeros(7, dtype=torch.float64)
