@@ -166,6 +166,7 @@ TINY_SEARCH = [
     "agent=sac",
     "env.num_envs=2",
     "env.episode_length=40",
+    "env.sub_step=0.5",  # RK4 at 0.5 s: the search is under test, not the physics (5x cheaper eager)
     "env.compile=false",
     "train.compile_update=false",
     "train.buffer_size=1000",

@@ -44,10 +44,12 @@ from vessel_env.training.trainer import train
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"
-# a tiny but complete run: 2 ships, 6 s episodes, 2 iterations, eager physics
+# a tiny but complete run: 2 ships, 6 s episodes, 2 iterations, eager physics at RK4 steps of 0.5 s
+# (the pipeline is under test here; the 0.1 s sub-step is checked against MSS in the physics tests)
 TINY = [
     "env.num_envs=2",
     "env.episode_length=6",
+    "env.sub_step=0.5",
     "env.compile=false",
     "train.compile_update=false",
     "train.iterations=2",
