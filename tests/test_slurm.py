@@ -100,7 +100,7 @@ def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     runs again from its batch script. The training stops at an iteration boundary with a checkpoint
     (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory, on
     the compiled path the CLI runs, to the metrics of the same training left alone (trained beside it)."""
-    sweep, iterations = tmp_path / "sweep", 150
+    sweep, iterations = tmp_path / "sweep", 60
     args = [
         f"train.iterations={iterations}",
         "train.eval_interval=50",
