@@ -244,7 +244,8 @@ def scenario_env(
 
 
 def scenario_start(base: ShipPathEnv, scenario: ScenarioConfig) -> TensorDictBase:
-    """The scenario's start for every ship of `base`: its position and heading, at rest with the rudder amidships."""
+    """The scenario's start for every ship of `base`: its position and heading, moving steadily at U0
+    (the env's default), not turning, the rudder amidships."""
     north, east, heading_deg = scenario.start
     return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
 
