@@ -216,6 +216,7 @@ def test_bootstrap_intervals_and_the_claim_rule():
 TINY = [
     "env.num_envs=2",
     "env.episode_length=5",
+    "env.sub_step=0.5",
     "env.compile=false",
     "train.compile_update=false",
     "train.iterations=1",
@@ -408,12 +409,17 @@ def test_reproduce_skips_finished_trainings_and_refuses_other_settings(tmp_path)
     assert first.returncode == 0, first.stderr[-2000:]
     assert "boundary seed 3: " in first.stdout and (tmp_path / "train/boundary/seed_3/final_metrics.json").is_file()
     assert sorted(p.name for p in (tmp_path / "train/boundary").iterdir()) == ["seed_3"]  # more_seeds=false
-    again = subprocess.run([*base, f"train_overrides=[{tiny}]"], capture_output=True, text=True, cwd=ROOT, check=False)
-    assert again.returncode == 0 and "boundary seed 3: done before" in again.stdout
-    other = subprocess.run(
-        [*base, f'train_overrides=[{tiny},"agent.gamma=0.5"]'], capture_output=True, text=True, cwd=ROOT, check=False
-    )
-    assert other.returncode != 0 and "pass another train_root" in other.stderr
+    # run again, in this process: the finished training is skipped; other settings for it are refused
+    reproduce = runpy.run_path(str(ROOT / "pipelines" / "reproduce.py"))
+    run_dir = tmp_path / "train/boundary/seed_3"
+    settings = {"seeds": [3], "more_seeds": False, "only": ["boundary"], "train_root": str(tmp_path / "train")}
+    same = ReproduceConfig(**settings, train_overrides=[*TINY, "logger=none"])
+    other = ReproduceConfig(**settings, train_overrides=[*TINY, "logger=none", "agent.gamma=0.5"])
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        reproduce["check_overrides"](same, {("boundary", 3): run_dir})
+        with pytest.raises(SystemExit, match="pass another train_root"):
+            reproduce["check_overrides"](other, {("boundary", 3): run_dir})
+    assert reproduce["run_training"](reproduce["training_overrides"](same, "boundary", 3), run_dir) == "done before"
     with pytest.raises(ValueError, match=r"only names no variant of study=main .*boundry"):  # checked on composing
         ReproduceConfig(only=["boundry"])
 

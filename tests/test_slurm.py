@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TINY = [  # tests/test_training.py's tiny training
     "env.num_envs=2",
     "env.episode_length=6",
+    "env.sub_step=0.5",
     "env.compile=false",
     "train.compile_update=false",
     "agent.updates_per_frame=0.34",

@@ -373,7 +373,8 @@ class LoggerConfig:
     # also send every metrics row to a TorchRL logger ("" = none; metrics.csv and learning_curve.png
     # are always written): csv, tensorboard, wandb or mlflow, under <run>/logs
     backend: str = ""
-    learning_curve: bool = True  # learning_curve.png (evaluation return vs frames, LOS) with each checkpoint
+    # learning_curve.png (evaluation return vs frames, LOS): with a checkpoint after a new evaluation, and at the end
+    learning_curve: bool = True
 
     def __post_init__(self) -> None:
         _require(

@@ -128,6 +128,7 @@ def train(
         update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
         replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
         run.start_bar(progress.iteration, clock)
+        drawn_evals = -1  # evaluations in the learning curve last drawn (-1: none drawn by this process)
         for _ in range(progress.iteration, cfg.train.iterations):
             with clock("collection"):
                 batch = collector.collect()
@@ -162,16 +163,25 @@ def train(
                     on_eval_metrics(row)
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
                 run.checkpoint(state)
-                if cfg.logger.learning_curve:  # drawn with each checkpoint (~0.3 s), not at every evaluation
+                # drawn with a checkpoint that follows a new evaluation (~0.3 s a drawing), at the end and when stopped
+                if cfg.logger.learning_curve and (last or drawn_evals < _count_evals(metrics.rows)):
                     plot_learning_curve(metrics.rows, path / "learning_curve.png")
+                    drawn_evals = _count_evals(metrics.rows)
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
             if last:
                 break
             if run.stop.received is not None:
-                raise TrainingInterrupted(run.stop.received, progress.iteration, run.checkpoint(state))
+                saved = run.checkpoint(state)
+                if cfg.logger.learning_curve and drawn_evals < _count_evals(metrics.rows):
+                    plot_learning_curve(metrics.rows, path / "learning_curve.png")
+                raise TrainingInterrupted(run.stop.received, progress.iteration, saved)
         with evaluated_weights(agent, cfg.eval.actor):
             export_actor(agent.actor, env.action_spec_unbatched, path / "actor", extra, fields)
         return _finish(path, state, latest_eval, time.perf_counter() - t_start, run.say)
+
+
+def _count_evals(rows: list[dict]) -> int:
+    return sum(r["kind"] == "eval" for r in rows)
 
 
 def evaluated_weights(agent, which: EvalActor):
