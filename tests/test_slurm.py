@@ -32,7 +32,6 @@ TINY = [  # tests/test_training.py's tiny training
     "eval.num_envs=2",
     "logger.hull_every=2",
 ]
-COMPILED = ["env.compile=true", "train.compile_update=true"]  # what conf/config.yaml gives the CLI
 LAUNCHER = ["hydra/launcher=submitit_slurm", "hydra.launcher.timeout_min=10", "hydra.launcher.cpus_per_task=1"]
 
 
@@ -99,15 +98,16 @@ def test_sweep_through_submitit_slurm(tmp_path):
 def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     """`scontrol requeue` is what preemption with PreemptMode=REQUEUE does: SIGTERM, then the job
     runs again from its batch script. The training stops at an iteration boundary with a checkpoint
-    (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory, on
-    the compiled path the CLI runs, to the metrics of the same training left alone (trained beside it)."""
-    sweep, iterations = tmp_path / "sweep", 60
+    (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory, to
+    the metrics of the same training left alone (trained beside it). Eager: tests/test_resume.py
+    resumes the compiled path through the CLI; a tiny iteration takes ~0.15 s either way, so the
+    requeue, at iteration 3-5, leaves ~90 iterations of margin."""
+    sweep, iterations = tmp_path / "sweep", 100
     args = [
         f"train.iterations={iterations}",
         "train.eval_interval=50",
         "train.checkpoint_interval=1",
         "logger=none",
-        *COMPILED,
     ]
     alone = subprocess.Popen(
         [sys.executable, str(ROOT / "pipelines" / "train.py"), *TINY, *args, f"hydra.run.dir={tmp_path / 'alone'}"],
