@@ -108,3 +108,39 @@ def test_the_tankers_curved_task_anneals_its_exploration_over_the_first_half_of_
         assert annealing_frames(cfg) == round(share * cfg.train.iterations * frames_per_iteration(cfg)), overrides
     given = to_config(compose_cfg(["vessel=tanker", "path=curved", "exploration.annealing_frames=1000"]))
     assert annealing_frames(given) == 1000
+
+
+def test_the_containers_exploration_noise_is_the_mariners_share_of_its_rudder():
+    """vessel=container scales the OU noise's sigma by 0.25 (its +-10 deg rudder over the Mariner's +-40),
+    for every agent with OU noise; the Mariner and the tanker keep 1; an override wins; an agent that
+    samples its policy takes none. A container run saved before the key existed resumes only when told
+    its scale, and the refusal names the key."""
+    from omegaconf import OmegaConf
+
+    from vessel_env.training.builders import make_env, make_exploration
+    from vessel_env.training.config import annealing_frames
+    from vessel_env.training.run import check_resume_config
+
+    def ou_sigma(cfg):
+        env = make_env(cfg, num_envs=1)
+        _, ou = make_exploration(lambda td: td, cfg.exploration, env.action_spec_unbatched, annealing_frames(cfg))
+        return ou.ou.sigma
+
+    for agent, sigma in (("ddpg", 0.294), ("paper", 0.2), ("td3", 0.163)):
+        for vessel, scale in (("mariner", 1.0), ("container", 0.25), ("tanker", 1.0)):
+            cfg = to_config(compose_cfg([f"agent={agent}", f"vessel={vessel}"]))
+            assert cfg.exploration.sigma_scale == VESSEL_TASKS[vessel].exploration_scale == scale
+            assert ou_sigma(cfg) == sigma * scale, (agent, vessel)
+    assert VESSEL_TASKS["container"].exploration_scale == VESSELS["container"].delta_max / VESSELS["mariner"].delta_max
+    assert ou_sigma(to_config(compose_cfg(["vessel=container", "exploration.sigma_scale=1"]))) == 0.294
+    assert to_config(compose_cfg(["agent=sac", "vessel=container"])).exploration.sigma_scale is None
+    with pytest.raises(ValueError, match=r"exploration\.sigma_scale: OU noise settings"):
+        to_config(compose_cfg(["agent=sac", "exploration.sigma_scale=0.5"]))
+    with pytest.raises(ValueError, match=r"exploration\.sigma_scale must be > 0"):
+        to_config(compose_cfg(["exploration.sigma_scale=0"]))
+    cfg = to_config(compose_cfg(["vessel=container"]))
+    saved = OmegaConf.to_container(OmegaConf.structured(cfg), enum_to_str=True)
+    del saved["exploration"]["sigma_scale"]
+    with pytest.raises(ValueError, match=r"exploration\.sigma_scale: 1\.0 -> 0\.25"):
+        check_resume_config(saved, cfg, "old_run")
+    check_resume_config(saved, to_config(compose_cfg(["vessel=container", "exploration.sigma_scale=1"])), "old_run")

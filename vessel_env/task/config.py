@@ -481,6 +481,13 @@ class VesselTask:
     its last third, as the noise got small; annealed over the first 12 of its 24 iterations its
     seeds ended higher (docs/learners/task_settings.md).
 
+    `exploration_scale` multiplies the OU noise's sigma (exploration.sigma_scale, where unset). The
+    DDPG preset's sigma was searched on the Mariner's +-40 deg rudder; on the container's +-10 deg one it
+    is a stationary rudder noise of ~31 deg, which holds the rudder at its limits. Scaled to the same
+    share of its rudder (0.25) the container's seeds ended higher, every one above the bar on its
+    curved paths. The tanker keeps 1: scaled, its seeds ended lower on lines and on curved paths
+    (docs/learners/task_settings.md).
+
     `gamma` is the learner's discount per 1 s control step (`agent.gamma`, which `vessel=<name>` sets
     for every agent). The paper's 0.99 weighs rewards over 1 / (1 - gamma) = 100 s, 0.93 of the
     Mariner's T. A vessel with a longer T gets the same horizon in its own T (the tanker's 0.9957, about
@@ -498,10 +505,12 @@ class VesselTask:
     # the share of the budget over which the OU noise anneals to its end (where
     # exploration.annealing_frames is unset) on curved paths; 1: the whole run
     annealing_curved: float = 1.0
+    # what multiplies the OU noise's sigma (exploration.sigma_scale, where unset)
+    exploration_scale: float = 1.0
 
     def env_values(self) -> dict[str, float]:
         """The `env.*` keys of the task."""
-        learner = ("gamma", "iterations", "iterations_curved", "annealing_curved")
+        learner = ("gamma", "iterations", "iterations_curved", "annealing_curved", "exploration_scale")
         return {k: v for k, v in asdict(self).items() if k not in learner}
 
     def budget(self, path: PathConfig) -> int:
@@ -538,7 +547,8 @@ def _mariners() -> VesselTask:
 
 VESSEL_TASKS: dict[str, VesselTask] = {
     "mariner": _mariners(),
-    "container": _mariners(),
+    # the Mariner's noise as the same share of its +-10 deg rudder: 10 / 40
+    "container": replace(_mariners(), exploration_scale=0.25),
     # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
     "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=24, annealing_curved=0.5),
 }

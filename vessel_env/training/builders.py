@@ -283,7 +283,8 @@ def make_exploration(
     """The collection policy (actor + OU noise) and the OU module, whose `step` anneals the noise.
 
     `annealing_frames` (the trainer passes `config.annealing_frames(cfg)`, the run's own frames by
-    default) overrides `exploration.annealing_frames`; one of them must be given.
+    default) overrides `exploration.annealing_frames`; one of them must be given. The noise's sigma is
+    exploration.sigma x exploration.sigma_scale (the vessel's task's, resolved by Config; unset: 1).
     """
     frames = annealing_frames if annealing_frames is not None else exploration.annealing_frames
     if frames is None:
@@ -291,7 +292,7 @@ def make_exploration(
     ou = AnnealedOU(
         spec=action_spec,
         theta=exploration.theta,
-        sigma=exploration.sigma,
+        sigma=exploration.sigma * (1.0 if exploration.sigma_scale is None else exploration.sigma_scale),
         dt=exploration.dt,
         eps_init=1.0,
         eps_end=exploration.eps_end,

@@ -272,6 +272,9 @@ class ExplorationConfig:
     # steps per episode), so every run ends at eps_end whatever its length. A fixed 1e6 left the
     # default run (320k frames) at eps = 0.74, its rudder held at the rate limit on ~40 % of steps
     annealing_frames: int | None = None
+    # multiplies sigma; None: the vessel's task's (VesselTask.exploration_scale: 0.25 on the container,
+    # whose +-10 deg rudder the Mariner's noise would saturate; 1 elsewhere), resolved by Config
+    sigma_scale: float | None = None
 
     def __post_init__(self) -> None:
         self.kind = _enum("exploration.kind", ExplorationKind, self.kind)
@@ -282,6 +285,9 @@ class ExplorationConfig:
         _require(0 <= self.eps_end <= 1, "exploration.eps_end", "must be in [0, 1]", self.eps_end)
         if self.annealing_frames is not None:
             _require(self.annealing_frames >= 1, "exploration.annealing_frames", "must be >= 1", self.annealing_frames)
+        if self.sigma_scale is not None:
+            scale = self.sigma_scale
+            _require(scale > 0, "exploration.sigma_scale", "must be > 0 (or unset: the task's)", scale)
 
 
 @dataclass
@@ -440,8 +446,11 @@ class Config:
     logger: LoggerConfig = field(default_factory=LoggerConfig)
 
     def __post_init__(self) -> None:
+        task = VESSEL_TASKS[self.vessel.name.value]
         if self.train.iterations is None:  # the task's budget on this vessel and path kind
-            self.train.iterations = VESSEL_TASKS[self.vessel.name.value].budget(self.env.path)
+            self.train.iterations = task.budget(self.env.path)
+        if self.exploration.sigma_scale is None and not samples_own_actions(self.agent):  # the task's noise scale
+            self.exploration.sigma_scale = task.exploration_scale
 
 
 def curved_path() -> PathConfig:
