@@ -471,8 +471,8 @@ class VesselTask:
 
     `iterations` and `iterations_curved` are the training budget on straight-line and on curved paths
     (`train.iterations` when it is left unset), in iterations of one episode per ship. The default DDPG
-    first beats the bar after 3-7 of them on the Mariner's paths and the container's lines, 6-10 on the
-    container's curved paths and 3-9 on the tanker's lines, so 12 leaves it room to settle; on the
+    first beats the bar after 3-7 of them on the Mariner's paths, 4-9 on the container's and 3-9 on the
+    tanker's lines, so 12 leaves it room to settle; on the
     tanker's curved paths it was still far below the previewing LOS and rising after 12, and passed it
     after 17-24 of 24 on 7 of 10 seeds (docs/learners/benchmark.md).
 
