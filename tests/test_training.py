@@ -303,7 +303,14 @@ def test_resumed_run_reproduces_uninterrupted_metrics(tmp_path, monkeypatch):
         "current=random",
         "exploration.annealing_frames=100",
     ]
+    drawn = []  # the evaluations in the rows at each drawing of the learning curve
+    plot = trainer_module.plot_learning_curve
+    monkeypatch.setattr(
+        trainer_module, "plot_learning_curve", lambda rows, p: drawn.append(sum(r["kind"] == "eval" for r in rows))
+    )
     train(compose_cfg(overrides), output_dir=tmp_path / "full")
+    assert drawn == [1, 2]  # checkpoints at every iteration, a drawing only after each new evaluation
+    monkeypatch.setattr(trainer_module, "plot_learning_curve", plot)
     first = [o if not o.startswith("train.iterations") else "train.iterations=2" for o in overrides]
     train(compose_cfg(first), output_dir=tmp_path / "half")
     shutil.copytree(tmp_path / "half", tmp_path / "requeued")

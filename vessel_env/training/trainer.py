@@ -128,7 +128,7 @@ def train(
         update_warm = not (cfg.train.compile_update and n_updates)  # compiled in this process
         replay_keys = REPLAY_KEYS + (MULTISTEP_KEYS if cfg.agent.n_steps > 1 else ())
         run.start_bar(progress.iteration, clock)
-        drawn_evals = -1  # evaluations in the learning curve last drawn (-1: none drawn by this process)
+        curve_stale = False  # an evaluation came since learning_curve.png was last drawn
         for _ in range(progress.iteration, cfg.train.iterations):
             with clock("collection"):
                 batch = collector.collect()
@@ -150,6 +150,7 @@ def train(
                     latest_eval = evaluate(agent.actor, eval_env, cfg.eval.seed, progress.iteration, path, on_evaluate)
                 row = {"kind": "eval", **progress.row()} | latest_eval
                 metrics.write(row)
+                curve_stale = True
                 if latest_eval["return"] > progress.best_return:  # the evaluation fluctuates: keep the best actor
                     progress.best_return, progress.best_iteration = latest_eval["return"], progress.iteration
                     with clock("checkpoints"), evaluated_weights(agent, cfg.eval.actor):
@@ -163,25 +164,27 @@ def train(
                     on_eval_metrics(row)
             if progress.iteration % cfg.train.checkpoint_interval == 0 or last:
                 run.checkpoint(state)
-                # drawn with a checkpoint that follows a new evaluation (~0.3 s a drawing), at the end and when stopped
-                if cfg.logger.learning_curve and (last or drawn_evals < _count_evals(metrics.rows)):
-                    plot_learning_curve(metrics.rows, path / "learning_curve.png")
-                    drawn_evals = _count_evals(metrics.rows)
+                # drawn with a checkpoint that follows a new evaluation (~0.3 s a drawing; the last iteration
+                # evaluates), and when stopped
+                curve_stale = _draw_curve(cfg, metrics, path, curve_stale)
             run.iteration_done(progress, batch.numel(), n_updates, latest_eval)
             if last:
                 break
             if run.stop.received is not None:
                 saved = run.checkpoint(state)
-                if cfg.logger.learning_curve and drawn_evals < _count_evals(metrics.rows):
-                    plot_learning_curve(metrics.rows, path / "learning_curve.png")
+                _draw_curve(cfg, metrics, path, curve_stale)
                 raise TrainingInterrupted(run.stop.received, progress.iteration, saved)
         with evaluated_weights(agent, cfg.eval.actor):
             export_actor(agent.actor, env.action_spec_unbatched, path / "actor", extra, fields)
         return _finish(path, state, latest_eval, time.perf_counter() - t_start, run.say)
 
 
-def _count_evals(rows: list[dict]) -> int:
-    return sum(r["kind"] == "eval" for r in rows)
+def _draw_curve(cfg: Config, metrics, path: Path, stale: bool) -> bool:
+    """learning_curve.png redrawn where an evaluation came since the last drawing; whether it is still stale."""
+    if stale and cfg.logger.learning_curve:
+        plot_learning_curve(metrics.rows, path / "learning_curve.png")
+        return False
+    return stale
 
 
 def evaluated_weights(agent, which: EvalActor):
