@@ -14,7 +14,10 @@ The budget is the task's own (`train.iterations`, in iterations of one episode p
 `--iterations N` gives every vessel N, or `--vessel-iterations tanker=6` one vessel its own.
 `--variant LABEL AGENT OVERRIDE...` adds an agent with its own overrides, reported (and stored under
 --out) as LABEL. A training whose final_metrics.json exists is not redone, and one with a checkpoint
-but no final metrics continues from it (`train.resume`), so an interrupted benchmark resumes;
+but no final metrics continues from it (`train.resume`), so an interrupted benchmark resumes; so
+does a finished one whose budget is shorter than `--iterations` / `--vessel-iterations` asks (a
+longer budget on the same runs: the exploration's annealing must then not depend on the budget,
+e.g. `exploration.annealing_frames` given);
 `--jobs 2` runs two at a time (one per core); `--no-train` reports what is finished and starts
 nothing. `--merge docs/learners/benchmark.json` reports the trainings an earlier run of the benchmark
 recorded there (each with its seed) where `--out` holds no finished training of that label, cell and
@@ -58,7 +61,8 @@ from vessel_env.study.stats import fmt_ci, mean_ci  # noqa: E402
 def run_one(
     run_dir: Path, agent: str, vessel: str, path: str, seed: int, iterations: int | None, extra: list[str]
 ) -> Path:
-    if (run_dir / "final_metrics.json").exists():
+    final = run_dir / "final_metrics.json"
+    if final.exists() and (iterations is None or json.loads(final.read_text())["iteration"] >= iterations):
         return run_dir
     run_dir.mkdir(parents=True, exist_ok=True)
     cmd = [
@@ -75,7 +79,8 @@ def run_one(
         f"hydra.run.dir={run_dir}",
         *extra,
     ]
-    if (run_dir / "checkpoints" / "last.pt").is_file():  # an interrupted training continues, exactly
+    # an interrupted training, or a finished one on a shorter budget, continues from its checkpoint
+    if (run_dir / "checkpoints" / "last.pt").is_file():
         cmd.append(f"train.resume={run_dir}")
     t0 = time.perf_counter()
     with (run_dir / "stdout.log").open("w") as log:
