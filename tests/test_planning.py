@@ -247,6 +247,8 @@ def test_a_bad_ceiling_setting_is_refused_naming_the_key():
         CeilingConfig(reproduction="no/such/metrics.json")
     with pytest.raises(ValueError, match=r"tasks"):
         CeilingConfig(tasks=["mariner:spiral"])
+    with pytest.raises(ValueError, match=r"learner_runs"):
+        CeilingConfig(learner_runs="no/such/benchmark/out")
 
 
 def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tmp_path):
@@ -259,6 +261,27 @@ def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tm
     assert found["optimum"] >= max(found["bars"].values()) - 1e-3
     assert len(found["per_ship"]) == 2 and len(found["commands"][0]) == 15
     assert found["optimum"] == pytest.approx(sum(found["per_ship"]) / 2)
+
+
+def test_a_learners_actor_starts_the_tasks_ascent_from_its_own_episode(tmp_path):
+    from test_training import TINY, compose_cfg
+
+    from vessel_env.study.optimum import task_optimum
+    from vessel_env.training.trainer import train
+
+    run = tmp_path / "run"
+    train(compose_cfg([*TINY, "logger=none"]), output_dir=run)
+    cfg = OptimumConfig(iterations=2, lr=0.02, compile=False)
+    shrink = ("env.episode_length=15", "eval.num_envs=2", "env.sub_step=0.5", "env.compile=false")
+    found = task_optimum("mariner", "line", cfg, tmp_path / "cache", overrides=shrink, learner=run)
+    assert set(found["starts"]) == {"los", "learner"}
+    # at zero correction the closed-loop rollout is the actor's own episode on the evaluation starts
+    assert found["history"]["learner"][0] == pytest.approx(found["learner"], abs=1e-3)
+    assert found["optimum"] >= max(found["learner"], *found["bars"].values()) - 1e-3
+    without = task_optimum("mariner", "line", cfg, tmp_path / "cache", overrides=shrink, cached_only=True)
+    assert without is None  # keyed by the actor: the learner's result is not the bars-only one
+    with pytest.raises(ValueError, match=r"learner start .*its actor reads .*the task's env observes"):
+        task_optimum("mariner", "curved", cfg, tmp_path / "cache", overrides=shrink, learner=run)
 
 
 def test_the_ceiling_cli_refuses_a_bad_value_before_running(tmp_path):

@@ -57,6 +57,9 @@ class CeilingConfig:
     )
     learners: str = "docs/learners/benchmark.json"  # the benchmark whose final returns are compared ("" for none)
     learner_agent: str = "ddpg"  # which of its agents
+    # the benchmark's run directories (its --out: <agent>/<vessel>_<path>/seed_<s>); where given, on each
+    # task the exported actor of `learner_agent`'s best seed (by final return) also starts the ascent
+    learner_runs: str = ""
     cache_dir: str = "outputs/ceiling/cache"  # the optimum's and MPC's results, one file each
     cached_only: bool = False  # compute nothing: report what the cache holds (a stopped study's results so far)
 
@@ -74,6 +77,10 @@ class CeilingConfig:
         if self.learners:
             path = _resolve(self.learners)
             _require(path.is_file(), "learners", "must be a learner benchmark's benchmark.json", self.learners)
+        if self.learner_runs:
+            _require(bool(self.learners), "learner_runs", "needs `learners` (which seed is best)", self.learner_runs)
+            path = _resolve(self.learner_runs)
+            _require(path.is_dir(), "learner_runs", "must be a learner benchmark's --out directory", self.learner_runs)
         for task in self.tasks:
             vessel, _, path_kind = task.partition(":")
             ok = vessel in ("mariner", "container", "tanker") and path_kind in ("line", "curved")
@@ -196,16 +203,19 @@ def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
 
 def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
     """Each task: the optimum on its evaluation starts, its bar controllers and the benchmark's learner."""
-    summary = json.loads(_resolve(cfg.learners).read_text())["summary"] if cfg.learners else {}
-    learner = summary.get(cfg.learner_agent, {})
+    benchmark = json.loads(_resolve(cfg.learners).read_text()) if cfg.learners else {}
+    learner = benchmark.get("summary", {}).get(cfg.learner_agent, {})
     rows = []
     for task in cfg.tasks:
         vessel, _, path = task.partition(":")
         t0 = time.perf_counter()
-        found = task_optimum(vessel, path, cfg.optimum, cache, cached_only=cfg.cached_only)
+        run = best_learner_run(cfg, benchmark, task)
+        found = task_optimum(vessel, path, cfg.optimum, cache, cached_only=cfg.cached_only, learner=run)
         if found is None:
             continue
         row = {"task": task, "optimum": found["optimum"], "optimum_starts": found["starts"]}
+        if "learner" in found:  # the best seed's own return on the starts, before its ascent
+            row["learner_start"] = {"run": str(run), "return": found["learner"]}
         row["controllers"] = {BAR_NAMES[name]: value for name, value in found["bars"].items()}
         if task in learner:
             row["DRL"] = learner[task]["final"]
@@ -217,7 +227,21 @@ def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
     return rows
 
 
+def best_learner_run(cfg: CeilingConfig, benchmark: dict, task: str) -> Path | None:
+    """The run directory of `cfg.learner_agent`'s best seed on `task` (by the benchmark's final return)
+    under `cfg.learner_runs`; None without learner_runs or where the benchmark has no run of the task."""
+    runs = benchmark.get("runs", {}).get(cfg.learner_agent, {}).get(task, [])
+    if not cfg.learner_runs or not runs:
+        return None
+    best = max(runs, key=lambda r: r["final"])
+    vessel, _, path = task.partition(":")
+    run = _resolve(cfg.learner_runs) / cfg.learner_agent / f"{vessel}_{path}" / f"seed_{best['seed']}"
+    _require(run.is_dir(), "learner_runs", f"must hold {task}'s best seed's run ({run})", cfg.learner_runs)
+    return run
+
+
 BAR_NAMES = {"los": "LOS, tuned", "los_paper": "LOS, paper", "los_preview": "PLOS, tuned"}
+START_NAMES = {"los": "LOS", "los_paper": "LOS (paper)", "los_preview": "PLOS"}
 
 
 def task_report(cfg: CeilingConfig, rows: list[dict]) -> str:
@@ -228,10 +252,12 @@ def task_report(cfg: CeilingConfig, rows: list[dict]) -> str:
         "",
         "Mean return per ship over each task's 16 evaluation starts (the training's evaluation env and seed), in the",
         f"task's reward; DRL is the benchmark's `{cfg.learner_agent}`, final return, mean [95 % CI] over its seeds. In",
-        "brackets the fraction of the optimum.",
+        "brackets the fraction of the optimum. The ascent starts from the strongest bar controller and, where",
+        "given (`learner_runs`), from the best seed's actor (its own return before the arrow); per start the mean",
+        "its ascent reached.",
         "",
-        "| vessel:path | optimum | LOS, tuned | LOS, paper | PLOS, tuned | DRL |",
-        "|---|---:|---:|---:|---:|---:|",
+        "| vessel:path | optimum | LOS, tuned | LOS, paper | PLOS, tuned | DRL | ascent from |",
+        "|---|---:|---:|---:|---:|---:|---|",
     ]
     for row in rows:
         cells = []
@@ -241,6 +267,14 @@ def task_report(cfg: CeilingConfig, rows: list[dict]) -> str:
         drl = row.get("DRL")
         key = f"DRL ({cfg.learner_agent})"
         cells.append("" if drl is None else f"{fmt_ci(drl, 1)} ({row['fraction'][key]:.2f})")
+        starts = []
+        for name, value in row["optimum_starts"].items():
+            if name == "learner" and "learner_start" in row:
+                seed = Path(row["learner_start"]["run"]).name.replace("_", " ")
+                starts.append(f"DRL {seed} {row['learner_start']['return']:.1f} -> {value:.1f}")
+            else:
+                starts.append(f"{START_NAMES.get(name, name)} {value:.1f}")
+        cells.append(", ".join(starts))
         lines.append(f"| {row['task']} | {row['optimum']:.1f} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -219,6 +219,39 @@ def task_bars(conf) -> dict[str, tuple]:
     return bars
 
 
+class ActorFeedback(TensorDictModuleBase):
+    """A training run's exported actor as a closed-loop start of the ascent: observation -> action, in
+    the env's dtype and device, differentiable in the observation (its own weights frozen)."""
+
+    def __init__(self, module: torch.nn.Module) -> None:
+        super().__init__()
+        self.in_keys, self.out_keys = ["observation"], ["action"]
+        self.module = module
+        for parameter in self.module.parameters():
+            parameter.requires_grad_(False)
+
+    def forward(self, td: TensorDictBase) -> TensorDictBase:
+        observation = td.get("observation")
+        action = self.module(observation.to("cpu", torch.float32))
+        td.set("action", action.to(observation.device, observation.dtype))
+        return td
+
+
+def learner_start(run: str | Path, conf) -> tuple[ActorFeedback, str]:
+    """The exported actor of the training run `run` as a start of a task's ascent, and its digest (a hash
+    of the actor file: what keys the cache). The run must observe what the task's env observes."""
+    from vessel_env.study.scenarios import load_policy
+    from vessel_env.task.env import observation_names
+    from vessel_env.training.checkpoint import actor_file
+
+    loaded = load_policy(run)
+    reads, observed = list(observation_names(loaded.config["env"])), list(observation_names(conf.env))
+    if reads != observed:
+        raise ValueError(f"learner start {run}: its actor reads {reads}, the task's env observes {observed}")
+    digest = hashlib.sha256(actor_file(Path(run) / "actor").read_bytes()).hexdigest()[:16]
+    return ActorFeedback(loaded.module), digest
+
+
 def task_optimum(
     vessel: str,
     path: str,
@@ -226,13 +259,16 @@ def task_optimum(
     cache_dir: str | Path | None = None,
     overrides: tuple[str, ...] = (),
     cached_only: bool = False,
+    learner: str | Path | None = None,
 ) -> dict | None:
     """The clairvoyant optimum on a task's evaluation starts: the training config of `vessel=<vessel>
     path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
     benchmark's final return is scored on, in the task's reward). The corrections start from the
-    controllers of the task's bar (`task_bars`; `cfg.task_starts`); per ship the best is kept, then the
-    sequences are replayed through the evaluation env. Returns {"optimum": the mean return over the starts,
-    "per_ship", "bars": each bar controller's own mean, "starts": the optimum's mean from each}.
+    controllers of the task's bar (`task_bars`; `cfg.task_starts`) and, with `learner` (a training run of
+    the task), from that run's exported actor; per ship the best is kept, then the sequences are replayed
+    through the evaluation env. Returns {"optimum": the mean return over the starts, "per_ship", "bars":
+    each bar controller's own mean, "learner": the learner's own mean (with `learner`), "starts": the
+    optimum's mean from each}.
     """
     from vessel_env.study.seeds import _setting_config
     from vessel_env.task.guidance import path_key
@@ -242,6 +278,9 @@ def task_optimum(
     conf = _setting_config(f"vessel={vessel} path={path}", overrides)
     cache = Path(cache_dir) if cache_dir is not None else None
     spec = {"task": f"{vessel}:{path}", "overrides": list(overrides), "optimum": {**asdict(cfg), "compile": None}}
+    actor = None
+    if learner is not None:  # keyed by the actor itself; without one the key is as before
+        actor, spec["learner"] = learner_start(learner, conf)
     digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
     file = cache / f"task_{vessel}_{path}_{digest}.json" if cache is not None else None
     if file is not None and file.is_file():
@@ -261,6 +300,9 @@ def task_optimum(
     if cfg.task_starts == "strongest":
         strongest = max(found["bars"], key=found["bars"].get)
         feedbacks = {strongest: feedbacks[strongest]}
+    if actor is not None:
+        feedbacks["learner"] = actor
+        found["learner"] = episode_metrics(run_episode(env, actor, seed=conf.eval.seed))["return"]
     base.set_seed(conf.eval.seed)
     first = env.reset()
     best_commands, results = ascend_from(p, base, first, feedbacks, cfg, f"{vessel}:{path}")
