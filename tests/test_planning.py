@@ -263,9 +263,10 @@ def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tm
     assert found["optimum"] == pytest.approx(sum(found["per_ship"]) / 2)
 
 
-def test_a_learners_actor_starts_the_tasks_ascent_from_its_own_episode(tmp_path):
+def test_a_learners_actor_starts_the_tasks_ascent_from_its_own_episode(tmp_path, monkeypatch):
     from test_training import TINY, compose_cfg
 
+    from vessel_env.study import optimum as optimum_module
     from vessel_env.study.optimum import task_optimum
     from vessel_env.training.trainer import train
 
@@ -273,13 +274,21 @@ def test_a_learners_actor_starts_the_tasks_ascent_from_its_own_episode(tmp_path)
     train(compose_cfg([*TINY, "logger=none"]), output_dir=run)
     cfg = OptimumConfig(iterations=2, lr=0.02, compile=False)
     shrink = ("env.episode_length=15", "eval.num_envs=2", "env.sub_step=0.5", "env.compile=false")
+    bars_only = task_optimum("mariner", "line", cfg, tmp_path / "cache", overrides=shrink)
+    ascents = []  # the starts each ascent runs from
+    ascend = optimum_module.ascend_from
+    monkeypatch.setattr(
+        optimum_module,
+        "ascend_from",
+        lambda p, b, f, feedbacks, *a: ascents.append(list(feedbacks)) or ascend(p, b, f, feedbacks, *a),
+    )
     found = task_optimum("mariner", "line", cfg, tmp_path / "cache", overrides=shrink, learner=run)
-    assert set(found["starts"]) == {"los", "learner"}
+    assert ascents == [["learner"]]  # LOS's ascent is the cached one
+    assert set(found["starts"]) == {"los", "learner"} and found["history"]["los"] == bars_only["history"]["los"]
     # at zero correction the closed-loop rollout is the actor's own episode on the evaluation starts
     assert found["history"]["learner"][0] == pytest.approx(found["learner"], abs=1e-3)
-    assert found["optimum"] >= max(found["learner"], *found["bars"].values()) - 1e-3
-    without = task_optimum("mariner", "line", cfg, tmp_path / "cache", overrides=shrink, cached_only=True)
-    assert without is None  # keyed by the actor: the learner's result is not the bars-only one
+    assert found["optimum"] >= max(found["learner"], bars_only["optimum"]) - 1e-3
+    assert len(list((tmp_path / "cache").glob("task_mariner_line_*.json"))) == 2  # keyed by the actor too
     with pytest.raises(ValueError, match=r"learner start .*its actor reads .*the task's env observes"):
         task_optimum("mariner", "curved", cfg, tmp_path / "cache", overrides=shrink, learner=run)
 

@@ -211,6 +211,8 @@ def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
         t0 = time.perf_counter()
         run = best_learner_run(cfg, benchmark, task)
         found = task_optimum(vessel, path, cfg.optimum, cache, cached_only=cfg.cached_only, learner=run)
+        if found is None and run is not None:  # cached_only: the task without the learner's start, if cached
+            found = task_optimum(vessel, path, cfg.optimum, cache, cached_only=True)
         if found is None:
             continue
         row = {"task": task, "optimum": found["optimum"], "optimum_starts": found["starts"]}

@@ -252,6 +252,11 @@ def learner_start(run: str | Path, conf) -> tuple[ActorFeedback, str]:
     return ActorFeedback(loaded.module), digest
 
 
+def _task_file(cache: Path | None, vessel: str, path: str, spec: dict) -> Path | None:
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
+    return cache / f"task_{vessel}_{path}_{digest}.json" if cache is not None else None
+
+
 def task_optimum(
     vessel: str,
     path: str,
@@ -265,7 +270,8 @@ def task_optimum(
     path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
     benchmark's final return is scored on, in the task's reward). The corrections start from the
     controllers of the task's bar (`task_bars`; `cfg.task_starts`) and, with `learner` (a training run of
-    the task), from that run's exported actor; per ship the best is kept, then the sequences are replayed
+    the task), from that run's exported actor (the bar controllers' ascents read from the cache where it
+    holds the task without a learner); per ship the best is kept, then the sequences are replayed
     through the evaluation env. Returns {"optimum": the mean return over the starts, "per_ship", "bars":
     each bar controller's own mean, "learner": the learner's own mean (with `learner`), "starts": the
     optimum's mean from each}.
@@ -278,11 +284,11 @@ def task_optimum(
     conf = _setting_config(f"vessel={vessel} path={path}", overrides)
     cache = Path(cache_dir) if cache_dir is not None else None
     spec = {"task": f"{vessel}:{path}", "overrides": list(overrides), "optimum": {**asdict(cfg), "compile": None}}
-    actor = None
+    actor, bars_only = None, None
     if learner is not None:  # keyed by the actor itself; without one the key is as before
+        bars_only = _task_file(cache, vessel, path, spec)
         actor, spec["learner"] = learner_start(learner, conf)
-    digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
-    file = cache / f"task_{vessel}_{path}_{digest}.json" if cache is not None else None
+    file = _task_file(cache, vessel, path, spec)
     if file is not None and file.is_file():
         return json.loads(file.read_text())
     if cached_only:
@@ -290,16 +296,21 @@ def task_optimum(
     env = make_env(conf, num_envs=conf.eval.num_envs, seed=conf.eval.seed)
     base = env.base_env
     p, h = base._control_step_params, conf.env.control_interval
-    found = {"bars": {}}
-    feedbacks = {
-        name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
-        for name, (guidance, controller) in task_bars(conf).items()
-    }
-    for name, feedback in feedbacks.items():
-        found["bars"][name] = episode_metrics(run_episode(env, feedback, seed=conf.eval.seed))["return"]
-    if cfg.task_starts == "strongest":
-        strongest = max(found["bars"], key=found["bars"].get)
-        feedbacks = {strongest: feedbacks[strongest]}
+    # the bar controllers' ascents where the cache holds them already: only the learner's is run
+    earlier = json.loads(bars_only.read_text()) if bars_only is not None and bars_only.is_file() else None
+    if earlier is not None:
+        found, feedbacks = {"bars": earlier["bars"]}, {}
+    else:
+        found = {"bars": {}}
+        feedbacks = {
+            name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
+            for name, (guidance, controller) in task_bars(conf).items()
+        }
+        for name, feedback in feedbacks.items():
+            found["bars"][name] = episode_metrics(run_episode(env, feedback, seed=conf.eval.seed))["return"]
+        if cfg.task_starts == "strongest":
+            strongest = max(found["bars"], key=found["bars"].get)
+            feedbacks = {strongest: feedbacks[strongest]}
     if actor is not None:
         feedbacks["learner"] = actor
         found["learner"] = episode_metrics(run_episode(env, actor, seed=conf.eval.seed))["return"]
@@ -308,6 +319,13 @@ def task_optimum(
     best_commands, results = ascend_from(p, base, first, feedbacks, cfg, f"{vessel}:{path}")
     found["starts"] = {name: float(r.value.double().mean()) for name, r in results.items()}
     found["history"] = {name: [round(x, 3) for x in r.history] for name, r in results.items()}
+    if earlier is not None:  # per ship the better of the cached sequence and the learner's ascent
+        value = results["learner"].value.double()
+        cached = torch.tensor(earlier["commands"], dtype=best_commands.dtype, device=best_commands.device)
+        keep = torch.tensor(earlier["per_ship"], dtype=value.dtype, device=value.device) >= value
+        best_commands = torch.where(keep[:, None], cached, best_commands)
+        found["starts"] = earlier["starts"] | found["starts"]
+        found["history"] = earlier["history"] | found["history"]
     replay = run_episode(env, CommandReplay(best_commands, h), seed=conf.eval.seed)
     per_ship = (replay["next", "reward"][..., 0].double() * alive_mask(replay)).sum(-1)
     entry = found | {
