@@ -29,8 +29,8 @@ on its starts, the highest of the tuned LOS, the paper's and, where the path ahe
 previewing LOS), how many seeds end above it and the lowest seed's final return over it, the updates
 and the wall seconds (compiling included) to the first evaluation above it (median and worst over the
 seeds that get there), and the settled |y_e| (mean over each ship's last 200 s) of the final
-evaluation. With `--ceiling DIR` (the ceiling study's cache) each cell also shows its clairvoyant
-optimum on the same starts and the final return and the bar as fractions of it. Writes
+evaluation. With `--ceiling FILE` (the ceiling study's ceiling.json) each cell also shows its
+clairvoyant optimum on the same starts and the final return and the bar as fractions of it. Writes
 `<out>/summary.json`, and with `--report DIR` DIR/benchmark.md, DIR/benchmark.json (summary.json),
 DIR/learning_curves.png
 (median and band of the evaluation return against updates, per agent, one panel per vessel:path) and
@@ -148,19 +148,17 @@ def cell_summary(runs: list[dict]) -> dict:
     }
 
 
-def add_optimum(summary: dict, cache: Path) -> None:
-    """Each cell's clairvoyant optimum on the same evaluation starts, where the ceiling study's cache
-    (pipelines/ceiling.py) holds it: "optimum", and the mean final return and the bar over it."""
-    from vessel_env.study.optimum import OptimumConfig, task_optimum
-
+def add_optimum(summary: dict, report: Path) -> None:
+    """Each cell's clairvoyant optimum on the same evaluation starts, where the ceiling study's report
+    (pipelines/ceiling.py's ceiling.json) has its task: "optimum", and the mean final return and the bar
+    over it."""
+    optimum = {row["task"]: row["optimum"] for row in json.loads(report.read_text()).get("tasks", [])}
     for cells in summary.values():
         for cell, s in cells.items():
-            vessel, path = cell.split(":")
-            found = task_optimum(vessel, path, OptimumConfig(), cache, cached_only=True)
-            if found is not None:
-                s["optimum"] = found["optimum"]
-                s["final_over_optimum"] = s["final"]["mean"] / found["optimum"]
-                s["bar_over_optimum"] = s["los"] / found["optimum"]
+            if cell in optimum:
+                s["optimum"] = optimum[cell]
+                s["final_over_optimum"] = s["final"]["mean"] / optimum[cell]
+                s["bar_over_optimum"] = s["los"] / optimum[cell]
 
 
 def _optimum(s: dict) -> str:
@@ -295,7 +293,7 @@ def main() -> None:
         "--ceiling",
         type=Path,
         default=None,
-        help="the ceiling study's cache (pipelines/ceiling.py cache_dir): report each cell's clairvoyant optimum",
+        help="the ceiling study's report (pipelines/ceiling.py's ceiling.json): each cell's clairvoyant optimum",
     )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()

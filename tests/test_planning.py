@@ -99,6 +99,49 @@ def test_the_optimiser_improves_on_its_start_and_its_commands_replay_to_its_valu
     torch.testing.assert_close((terms * weights[:, None]).sum((-1, -2)), found.value, rtol=0, atol=1e-3)
 
 
+class _OverflowsForShipZero(torch.autograd.Function):
+    """The identity, whose gradient overflows for ship 0 (as a whole episode back through a high-gain
+    feedback can in float32)."""
+
+    @staticmethod
+    def forward(ctx, x):
+        return x.clone()
+
+    @staticmethod
+    def backward(ctx, grad):
+        grad = grad.clone()
+        grad[0] = math.inf
+        return grad
+
+
+def test_a_ship_whose_gradient_overflows_keeps_its_plan_and_the_others_go_on():
+    scenario = short(paper_scenario_a(), 40.0)
+    env = scenario_env(scenario, reward_config(0.01), num_envs=2, sub_step=SUB_STEP)
+    los = GuidanceConfig().policy("mariner", "line", H, "los")
+
+    def overflowing(td):
+        td = los(td)
+        return td.set("action", td.get("action") + 0.0 * _OverflowsForShipZero.apply(td.get("y_e")).unsqueeze(-1))
+
+    first = start_of(env, scenario)
+    found = optimise_commands(
+        env.base_env._control_step_params,
+        plan_start(env.base_env, first),
+        torch.zeros(2, 40),
+        0.7,
+        steps=40,
+        iterations=4,
+        lr=0.02,
+        compiled=False,
+        feedback=overflowing,
+        first=first,
+        weights=variant_weights(["gaussian", "gaussian"]),
+    )
+    assert torch.isfinite(found.z).all()
+    assert float(found.value[0]) == float(found.start_value[0])  # ship 0 never moved off its start
+    assert float(found.value[1]) > float(found.start_value[1])
+
+
 def test_a_non_finite_objective_stops_naming_the_plan():
     scenario = short(paper_scenario_a(), 5.0)
     env = scenario_env(scenario, reward_config(0.01), num_envs=1, sub_step=SUB_STEP)

@@ -281,7 +281,8 @@ def optimise_commands(
     effort * tanh(z)^2 per control step (a correction of the full rudder range held costs `effort` per
     step, against a reward of at most 1): a plan departs from its start only where that pays.
 
-    A non-finite surrogate return stops with an error naming `label` and the iteration.
+    A ship whose gradient is not finite takes no step at that iteration; a non-finite surrogate return
+    stops with an error naming `label` and the iteration.
     """
     if steps <= 0:
         raise ValueError(f"{label}: the horizon must be at least one control step, got {steps}")
@@ -318,5 +319,9 @@ def optimise_commands(
             break
         optimiser.zero_grad()
         loss.backward()
+        # a ship whose gradient overflowed (a whole episode back through a high-gain feedback can pass
+        # float32's range) takes no step this iteration: Adam would turn its inf into a NaN plan
+        overflowed = ~torch.isfinite(z.grad).all(-1, keepdim=True)
+        z.grad.masked_fill_(overflowed, 0.0)
         optimiser.step()
     return Optimised(best, best_value, best_z, start_value, history)
