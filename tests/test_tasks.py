@@ -93,13 +93,16 @@ def test_the_gymnasium_adapter_completes_a_dict_from_the_vessels_task():
     assert _task(given) == (100.0, 45.0, 500.0, 1000.0)
 
 
-def test_the_tankers_curved_task_anneals_its_exploration_over_the_first_half_of_its_budget():
-    """The noise falls to its end over half of the 24 iterations on the tanker's curved paths, over the
-    whole run elsewhere; exploration.annealing_frames, where given, wins."""
+def test_the_tankers_curved_task_anneals_its_exploration_over_the_first_12_of_its_36_iterations():
+    """The noise falls to its end over the first 12 of the 36 iterations on the tanker's curved paths (the
+    442944 frames its study annealed over), over the whole run elsewhere; exploration.annealing_frames,
+    where given, wins."""
     from vessel_env.training.config import annealing_frames, frames_per_iteration
 
+    tanker_curved = to_config(compose_cfg(["vessel=tanker", "path=curved"]))
+    assert tanker_curved.train.iterations == 36 and annealing_frames(tanker_curved) == 442944
     for overrides, share in (
-        (["vessel=tanker", "path=curved"], 0.5),
+        (["vessel=tanker", "path=curved"], 1 / 3),
         (["vessel=tanker"], 1.0),
         (["vessel=container", "path=curved"], 1.0),
         ([], 1.0),

@@ -472,14 +472,14 @@ class VesselTask:
     `iterations` and `iterations_curved` are the training budget on straight-line and on curved paths
     (`train.iterations` when it is left unset), in iterations of one episode per ship. The default DDPG
     first beats the bar after 3-7 of them on the Mariner's paths, 4-9 on the container's and 3-9 on the
-    tanker's lines, so 12 leaves it room to settle; on the
-    tanker's curved paths it was still far below the previewing LOS and rising after 12, and passed it
-    after 17-24 of 24 on 7 of 10 seeds (docs/learners/benchmark.md).
+    tanker's lines, so 12 leaves it room to settle; on the tanker's curved paths it was still far
+    below the previewing LOS and rising after 12, passed it on 7 of 10 seeds by 24, every one of them
+    still rising, and on 9 of 10 by 36 (docs/learners/task_settings.md).
 
     `annealing_curved` is the share of that budget over which the OU exploration noise falls to its end
     on curved paths (where exploration.annealing_frames is unset). Every tanker curve rose mostly in
-    its last third, as the noise got small; annealed over the first 12 of its 24 iterations its
-    seeds ended higher (docs/learners/task_settings.md).
+    its last third, as the noise got small; annealed over its first 12 iterations its seeds ended
+    higher (docs/learners/task_settings.md), so the tanker's 36 iterations anneal over their first third.
 
     `exploration_scale` multiplies the OU noise's sigma (exploration.sigma_scale, where unset). The
     DDPG preset's sigma was searched on the Mariner's +-40 deg rudder; on the container's +-10 deg one it
@@ -550,7 +550,7 @@ VESSEL_TASKS: dict[str, VesselTask] = {
     # the Mariner's noise as the same share of its +-10 deg rudder: 10 / 40
     "container": replace(_mariners(), exploration_scale=0.25),
     # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
-    "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=24, annealing_curved=0.5),
+    "tanker": replace(_in_own_units("tanker", 25.0), iterations_curved=36, annealing_curved=12 / 36),
 }
 
 
