@@ -73,8 +73,12 @@ class TestAgainstMSS:
 
     @pytest.mark.parametrize("dtype", ["float64", "float32"])
     def test_env_reset_and_step_follow_mss(self, name, dtype):
-        """The env (no current) reproduces the MSS manoeuvre from its explicit start, one step per second."""
+        """The env (no current) reproduces the MSS manoeuvre from its explicit start, one step per second:
+        in float64 the whole manoeuvre to round-off; in float32 its first 300 s within 5 cm (its error grows
+        to 2-4 cm over the whole manoeuvre, 2 mm over the first 300 s: the float64 run is the long one)."""
         ref, _ = _trajectory_states(name)
+        if dtype == "float32":
+            ref = ref[:301]
         _, delta_c_deg, rpm = TRAJECTORIES[name]
         cfg = EnvConfig(num_envs=2, dtype=dtype, episode_length=5000.0, corridor=1e9, path=PathConfig(length=1e6))
         env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=name, shaft_rpm=rpm))
@@ -88,7 +92,7 @@ class TestAgainstMSS:
             states.append(torch.stack([td["ship", c][0] for c in STATES[name]]).double().numpy())
         sim = np.array(states)
         pos_err = np.hypot(*(sim[:, 3:5] - ref[1:, 3:5]).T).max()
-        assert pos_err < (1e-6 if dtype == "float64" else 2.0)
+        assert pos_err < (1e-6 if dtype == "float64" else 0.05)
         if dtype == "float64":
             np.testing.assert_allclose(sim, ref[1:], rtol=1e-9, atol=1e-9)
 
