@@ -294,6 +294,25 @@ def test_a_bad_ceiling_setting_is_refused_naming_the_key():
         CeilingConfig(learner_runs="no/such/benchmark/out")
 
 
+def test_the_learner_start_is_the_benchmarks_best_seed_and_a_missing_run_is_refused_unless_reporting(tmp_path):
+    from vessel_env.study.ceiling import CeilingConfig, best_learner_run
+
+    benchmark = {"runs": {"ddpg": {"mariner:curved": [{"seed": 0, "final": 900.0}, {"seed": 3, "final": 905.0}]}}}
+    learners = tmp_path / "benchmark.json"
+    learners.write_text("{}")
+    cfg = CeilingConfig(learners=str(learners), learner_runs=str(tmp_path), reproduction="")
+    with pytest.raises(ValueError, match=r"learner_runs must hold mariner:curved's best seed's run .*seed_3"):
+        best_learner_run(cfg, benchmark, "mariner:curved")
+    (tmp_path / "ddpg" / "mariner_curved" / "seed_3").mkdir(parents=True)
+    assert best_learner_run(cfg, benchmark, "mariner:curved") == tmp_path / "ddpg" / "mariner_curved" / "seed_3"
+    assert best_learner_run(cfg, benchmark, "container:line") is None  # no run of the task in the benchmark
+    reporting = dataclasses.replace(cfg, cached_only=True)
+    assert (
+        best_learner_run(reporting, {"runs": {"ddpg": {"mariner:line": [{"seed": 1, "final": 1.0}]}}}, "mariner:line")
+        is None
+    )
+
+
 def test_the_optimum_on_a_tasks_evaluation_starts_replays_to_at_least_its_bar(tmp_path):
     from vessel_env.study.optimum import task_optimum
 

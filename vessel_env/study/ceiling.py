@@ -231,13 +231,16 @@ def task_rows(cfg: CeilingConfig, cache: Path) -> list[dict]:
 
 def best_learner_run(cfg: CeilingConfig, benchmark: dict, task: str) -> Path | None:
     """The run directory of `cfg.learner_agent`'s best seed on `task` (by the benchmark's final return)
-    under `cfg.learner_runs`; None without learner_runs or where the benchmark has no run of the task."""
+    under `cfg.learner_runs`; None without learner_runs, where the benchmark has no run of the task, or
+    (cached_only) where learner_runs lacks that run."""
     runs = benchmark.get("runs", {}).get(cfg.learner_agent, {}).get(task, [])
     if not cfg.learner_runs or not runs:
         return None
     best = max(runs, key=lambda r: r["final"])
     vessel, _, path = task.partition(":")
     run = _resolve(cfg.learner_runs) / cfg.learner_agent / f"{vessel}_{path}" / f"seed_{best['seed']}"
+    if cfg.cached_only and not run.is_dir():  # a report of what is cached: the task without the learner's start
+        return None
     _require(run.is_dir(), "learner_runs", f"must hold {task}'s best seed's run ({run})", cfg.learner_runs)
     return run
 
