@@ -201,7 +201,9 @@ def test_a_search_runs_its_trials_records_them_and_resumes_without_repeating(tmp
     db, sweep = tmp_path / "db" / "studies.db", tmp_path / "sweep"
 
     def search(n_trials: int) -> str:
-        done = _search(f"sqlite:///{db}", sweep, f"hydra.sweeper.n_trials={n_trials}")
+        # trials one at a time in the search's own process (joblib with n_jobs=1): the study's bookkeeping is
+        # under test; the search's default two joblib workers are in the pruned and time-to-LOS searches
+        done = _search(f"sqlite:///{db}", sweep, f"hydra.sweeper.n_trials={n_trials}", "hydra.launcher.n_jobs=1")
         assert done.returncode == 0, done.stderr[-3000:]
         return done.stdout + done.stderr
 
