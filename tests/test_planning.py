@@ -72,26 +72,30 @@ def test_rollout_gradient_matches_finite_differences():
     assert float(grad.abs().sum()) > 0
 
 
-def test_the_optimiser_improves_on_its_start_and_its_commands_replay_to_its_value():
+def _ascend_on_scenario_a(feedback, weights, iterations: int):
+    """`iterations` Adam steps on 40 s of scenario A, two ships, corrections to `feedback`."""
     scenario = short(paper_scenario_a(), 40.0)
     env = scenario_env(scenario, reward_config(0.01), num_envs=2, sub_step=SUB_STEP)
-    los = GuidanceConfig().policy("mariner", "line", H, "los")
     first = start_of(env, scenario)
-    weights = variant_weights(["gaussian", "boundary + rudder penalty"])
-    p = env.base_env._control_step_params
     found = optimise_commands(
-        p,
+        env.base_env._control_step_params,
         plan_start(env.base_env, first),
         torch.zeros(2, 40),
         0.7,
         steps=40,
-        iterations=6,
+        iterations=iterations,
         lr=0.02,
         compiled=False,
-        feedback=los,
+        feedback=feedback,
         first=first,
         weights=weights,
     )
+    return scenario, env, found
+
+
+def test_the_optimiser_improves_on_its_start_and_its_commands_replay_to_its_value():
+    weights = variant_weights(["gaussian", "boundary + rudder penalty"])
+    scenario, env, found = _ascend_on_scenario_a(GuidanceConfig().policy("mariner", "line", H, "los"), weights, 6)
     assert (found.value >= found.start_value).all()
     assert float(found.value[0]) > float(found.start_value[0])  # the Gaussian term has a gradient everywhere
     replay = run_scenario(env, scenario, CommandReplay(found.commands, H))
@@ -115,28 +119,13 @@ class _OverflowsForShipZero(torch.autograd.Function):
 
 
 def test_a_ship_whose_gradient_overflows_keeps_its_plan_and_the_others_go_on():
-    scenario = short(paper_scenario_a(), 40.0)
-    env = scenario_env(scenario, reward_config(0.01), num_envs=2, sub_step=SUB_STEP)
     los = GuidanceConfig().policy("mariner", "line", H, "los")
 
     def overflowing(td):
         td = los(td)
         return td.set("action", td.get("action") + 0.0 * _OverflowsForShipZero.apply(td.get("y_e")).unsqueeze(-1))
 
-    first = start_of(env, scenario)
-    found = optimise_commands(
-        env.base_env._control_step_params,
-        plan_start(env.base_env, first),
-        torch.zeros(2, 40),
-        0.7,
-        steps=40,
-        iterations=4,
-        lr=0.02,
-        compiled=False,
-        feedback=overflowing,
-        first=first,
-        weights=variant_weights(["gaussian", "gaussian"]),
-    )
+    _, _, found = _ascend_on_scenario_a(overflowing, variant_weights(["gaussian", "gaussian"]), 4)
     assert torch.isfinite(found.z).all()
     assert float(found.value[0]) == float(found.start_value[0])  # ship 0 never moved off its start
     assert float(found.value[1]) > float(found.start_value[1])
