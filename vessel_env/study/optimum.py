@@ -285,7 +285,7 @@ def task_optimum(
     cache = Path(cache_dir) if cache_dir is not None else None
     spec = {"task": f"{vessel}:{path}", "overrides": list(overrides), "optimum": {**asdict(cfg), "compile": None}}
     actor, bars_only = None, None
-    if learner is not None:  # keyed by the actor itself; without one the key is as before
+    if learner is not None:  # keyed by the actor itself too; without one, the bars-only task's key
         bars_only = _task_file(cache, vessel, path, spec)
         actor, spec["learner"] = learner_start(learner, conf)
     file = _task_file(cache, vessel, path, spec)
