@@ -177,36 +177,28 @@ class SeaTables:
         drift = _interp_frequency(table.drift_w, table.drift, w)
         wrap = lambda x: np.concatenate([x, x[..., :1]], -1)  # noqa: E731
         headings = np.append(table.headings, 2 * math.pi)
-        real = omega.dtype if not omega.is_complex() else torch.float64
-        complex_dtype = torch.complex128 if real == torch.float64 else torch.complex64
+        complex_dtype = torch.complex128 if omega.dtype == torch.float64 else torch.complex64
         return cls(
-            torch.as_tensor(headings, dtype=real, device=omega.device),
+            torch.as_tensor(headings, dtype=omega.dtype, device=omega.device),
             torch.as_tensor(wrap(motion), dtype=complex_dtype, device=omega.device),
-            torch.as_tensor(wrap(drift), dtype=real, device=omega.device),
+            torch.as_tensor(wrap(drift), dtype=omega.dtype, device=omega.device),
         )
 
-    def _weights(self, beta: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-        """Periodic linear interpolation in heading: the lower index, the upper and the weight, (B,)."""
+    def _at(self, values: Tensor, beta: Tensor) -> Tensor:
+        """values (3, N, H + 1) at the relative wave directions beta (B,): (3, B, N), linear in heading over
+        the circle."""
         b = torch.remainder(beta, 2 * math.pi)
         i = (torch.searchsorted(self.headings, b.contiguous(), right=True) - 1).clamp(0, len(self.headings) - 2)
-        t = (b - self.headings[i]) / (self.headings[i + 1] - self.headings[i])
-        return i, i + 1, t
+        t = ((b - self.headings[i]) / (self.headings[i + 1] - self.headings[i]))[None, :, None]
+        return values[..., i].permute(0, 2, 1) * (1 - t) + values[..., i + 1].permute(0, 2, 1) * t
 
     def motion_at(self, beta: Tensor) -> Tensor:
         """The complex motion RAOs (3, B, N) at the relative wave directions beta (B,)."""
-        i, j, t = self._weights(beta)
-        return (
-            self.motion[..., i].permute(0, 2, 1) * (1 - t)[None, :, None]
-            + self.motion[..., j].permute(0, 2, 1) * t[None, :, None]
-        )
+        return self._at(self.motion, beta)
 
     def drift_at(self, beta: Tensor) -> Tensor:
         """The mean drift coefficients (3, B, N) at the relative wave directions beta (B,)."""
-        i, j, t = self._weights(beta)
-        return (
-            self.drift[..., i].permute(0, 2, 1) * (1 - t)[None, :, None]
-            + self.drift[..., j].permute(0, 2, 1) * t[None, :, None]
-        )
+        return self._at(self.drift, beta)
 
 
 def encounter_frequency(omega: Tensor, U: Tensor, beta: Tensor, g: float) -> Tensor:
