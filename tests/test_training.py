@@ -279,6 +279,8 @@ def test_exported_actor_loads_standalone_and_matches(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd="/")
     value, unit, first = out.stdout.split()
     assert unit == "rad" and first == "y_e" and abs(float(value)) <= 0.6982
+    # it names no path of the machine that exported it (the tracing's source lines are dropped)
+    assert str(ROOT).encode() not in (tmp_path / "actor" / "actor.pt2").read_bytes()
 
     # and it equals the trained actor restored from the checkpoint
     ckpt = torch.load(tmp_path / "checkpoints" / "last.pt", weights_only=False)

@@ -239,17 +239,19 @@ class ActorFeedback(TensorDictModuleBase):
 
 def learner_start(run: str | Path, conf) -> tuple[ActorFeedback, str]:
     """The exported actor of the training run `run` as a start of a task's ascent, and its digest (a hash
-    of the actor file: what keys the cache). The run must observe what the task's env observes."""
+    of its parameters and buffers, by name: what keys the cache, wherever the file lies and whatever
+    metadata it carries). The run must observe what the task's env observes."""
     from vessel_env.study.scenarios import load_policy
     from vessel_env.task.env import observation_names
-    from vessel_env.training.checkpoint import actor_file
 
     loaded = load_policy(run)
     reads, observed = list(observation_names(loaded.config["env"])), list(observation_names(conf.env))
     if reads != observed:
         raise ValueError(f"learner start {run}: its actor reads {reads}, the task's env observes {observed}")
-    digest = hashlib.sha256(actor_file(Path(run) / "actor").read_bytes()).hexdigest()[:16]
-    return ActorFeedback(loaded.module), digest
+    digest = hashlib.sha256()
+    for name, tensor in sorted(loaded.module.state_dict().items()):
+        digest.update(name.encode() + tensor.detach().cpu().contiguous().numpy().tobytes())
+    return ActorFeedback(loaded.module), digest.hexdigest()[:16]
 
 
 def _task_file(cache: Path | None, vessel: str, path: str, spec: dict) -> Path | None:

@@ -149,6 +149,8 @@ def export_actor(
     low, high = action_spec.space.low, action_spec.space.high
     policy = BoundedPolicy(backbone, low, high, stochastic=isinstance(actor, ProbabilisticActor)).to("cpu").eval()
     program = torch.export.export(policy, (torch.zeros(2, n_obs),), dynamic_shapes=({0: torch.export.Dim("batch")},))
+    for node in program.graph.nodes:  # the source lines that traced it: paths of this machine, not the actor's
+        node.meta.pop("stack_trace", None)
     torch.export.save(program, out_dir / ACTOR_FILE)
     conventions = {
         "input": {"name": "observation", "shape": [-1, n_obs], "dtype": "float32", "fields": names},
