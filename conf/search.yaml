@@ -14,6 +14,7 @@ defaults:
   - current: none
   - sse: "off"
   - wind: none
+  - waves: none
   - path: line
   - guidance: tuned
   - exploration: auto  # before agent: an agent's preset may set its exploration noise (agent=td3)

@@ -68,10 +68,13 @@ COMMAND = ("env.observe_previous_action=true", "reward.rudder_rate_on=command", 
 # the drifting current: its samples carried from step to step, its draws from the env's generator
 DRIFT = ("current=gauss_markov", "current.speed_diffusion=0.05", "current.direction_diffusion_deg=3")
 WIND = ("wind=gusty", "wind.speed_min=5", "wind.speed_max=20")  # carried with the current, its draws after
+WAVES = ("waves=jonswap", "waves.Hs_min=1", "waves.Hs_max=4")  # the sea's phases carried, its draws at resets
 
 
 @pytest.mark.parametrize(
-    "extra", [(), COMMAND, (*DRIFT, *WIND)], ids=["default", "previous-command", "drifting-current-wind"]
+    "extra",
+    [(), COMMAND, (*DRIFT, *WIND, *WAVES)],
+    ids=["default", "previous-command", "drifting-current-wind-waves"],
 )
 def test_fused_collection_equals_torchrl_collector(extra):
     """Eagerly, the same transitions as Collector(env, actor + OU, reset_at_each_iter=True)."""
@@ -260,8 +263,8 @@ def test_warm_up_changes_no_random_stream():
 @pytest.mark.parametrize("vessel", ["container", "tanker"])
 def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vessel):
     """The compiled control step of the container / tanker through arcs, piece switches and resets,
-    observing the path ahead (as path=curved does); the tanker in a gusty wind."""
-    from vessel_env.task.config import VesselConfig, WindConfig
+    observing the path ahead (as path=curved does); the container ship in a sea, the tanker in a gusty wind."""
+    from vessel_env.task.config import VesselConfig, WavesConfig, WindConfig
 
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [800.0, 0.0], [800.0, 1500.0]], turn_radius=300.0)
     rolls = []
@@ -278,6 +281,7 @@ def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vess
             current=CurrentConfig(kind="random"),
             vessel=VesselConfig(name=vessel),
             wind=WindConfig(kind="gusty", speed_max=20.0) if vessel == "tanker" else None,
+            waves=WavesConfig(kind="jonswap", Hs_min=1.0, Hs_max=2.0) if vessel == "container" else None,
             seed=5,
         )
         action = torch.tensor([0.17, -0.17, 0.05, 0.0]).unsqueeze(-1)
@@ -294,3 +298,6 @@ def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vess
         assert torch.equal(eager["next", key], compiled["next", key]), key
     for key in ("observation", "reward", "y_e", "t", ("ship", "delta"), ("ship", "n")):
         torch.testing.assert_close(eager["next", key], compiled["next", key], rtol=1e-5, atol=1e-3)
+    if vessel == "container":  # the sea moved on and was measured alike
+        for key in (("waves", "phase"), ("measured", "y_e"), ("measured", "psi_tilde")):
+            torch.testing.assert_close(eager["next", key], compiled["next", key], rtol=1e-5, atol=1e-3)

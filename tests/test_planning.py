@@ -191,13 +191,18 @@ def test_bad_mpc_settings_are_refused_naming_the_key(change, match):
         MPCConfig(**change)
 
 
-def test_mpc_refuses_a_horizon_longer_than_the_episode_and_a_drifting_current():
+def test_mpc_refuses_a_horizon_longer_than_the_episode_a_drifting_current_and_a_sea():
+    from vessel_env.task.config import WavesConfig
+
     env = ShipPathEnv(EnvConfig(num_envs=1, episode_length=60.0))
     with pytest.raises(ValueError, match=r"mpc.horizon must not exceed the episode"):
         MPCController(env, MPCConfig(horizon=120.0))
     drifting = ShipPathEnv(EnvConfig(num_envs=1), current=CurrentConfig(kind=CurrentKind.gauss_markov))
     with pytest.raises(ValueError, match=r"stationary over the plan"):
         plan_start(drifting, drifting.reset())
+    sea = ShipPathEnv(EnvConfig(num_envs=1), waves=WavesConfig(kind="jonswap"))
+    with pytest.raises(ValueError, match=r"planning does not take a sea yet.*waves=none"):
+        plan_start(sea, sea.reset())
 
 
 def test_bad_optimum_and_surrogate_settings_are_refused_naming_the_key():

@@ -230,16 +230,18 @@ def test_preactivation_penalty_is_read_off_the_actor_loss_forward(agent_name):
     assert not torch.allclose(grads[0.5][0], grads[0.0][0])  # and the penalty reaches the actor
 
 
-# every stationary current with every reward and SSE in calm air; the drifting current in gusts once
+# every stationary current with every reward and SSE in calm water and air; the drifting current in gusts
+# and a sea once
+CALM = "wind=none waves=none"
 COMBOS = [
-    *((*combo, "none") for combo in itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"])),
-    ("gaussian", "gauss_markov", "integral", "gusty"),
+    *((*combo, CALM) for combo in itertools.product(GROUPS["reward"], ["none", "fixed", "random"], GROUPS["sse"])),
+    ("gaussian", "gauss_markov", "integral", "wind=gusty waves=jonswap"),
 ]
 
 
-@pytest.mark.parametrize(("reward", "current", "sse", "wind"), COMBOS)
-def test_tiny_training_writes_every_output(reward, current, sse, wind, tmp_path):
-    cfg = to_config(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}", f"wind={wind}"]))
+@pytest.mark.parametrize(("reward", "current", "sse", "weather"), COMBOS)
+def test_tiny_training_writes_every_output(reward, current, sse, weather, tmp_path):
+    cfg = to_config(compose_cfg([*TINY, f"reward={reward}", f"current={current}", f"sse={sse}", *weather.split()]))
     final = train(cfg, output_dir=tmp_path, on_evaluate=evaluation_recorder(cfg))  # as pipelines/train.py
     assert (tmp_path / "checkpoints" / "last.pt").is_file()
     assert (tmp_path / "config_resolved.yaml").read_text().count(f"kind: {reward}") == 1

@@ -1,4 +1,5 @@
-"""Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current and wind."""
+"""Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current, wind and
+waves."""
 
 from vessel_env.ships.container import container
 from vessel_env.ships.mariner import mariner
@@ -10,6 +11,7 @@ from vessel_env.task.config import (
     RewardConfig,
     SSEConfig,
     VesselConfig,
+    WavesConfig,
     WindConfig,
 )
 from vessel_env.task.env import MarinerPathEnv, ShipPathEnv
@@ -23,6 +25,7 @@ __all__ = [
     "SSEConfig",
     "ShipPathEnv",
     "VesselConfig",
+    "WavesConfig",
     "WindConfig",
     "container",
     "mariner",

@@ -51,6 +51,7 @@ import math
 from dataclasses import dataclass
 from functools import cache
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -161,40 +162,48 @@ def _interp_frequency(w: np.ndarray, values: np.ndarray, omega: np.ndarray) -> n
     return values[..., i, :] * (1 - t)[:, None] + values[..., i + 1, :] * t[:, None]
 
 
-@dataclass
-class SeaTables:
-    """A table read at a sea's component frequencies, as tensors for the batched env: (3, N, H + 1) with
-    the first heading repeated at 2 pi, so that heading interpolation is periodic."""
+class SeaTables(NamedTuple):
+    """A table read at a sea's component frequencies, as tensors for the batched env (and a compiled
+    step's inputs): the headings' spacing (rad) and, over the headings with the first repeated at 2 pi
+    so that heading interpolation is periodic, the motion RAOs' real and imaginary parts and the drift
+    coefficients, each (3, N, H + 1). The table's headings are equally spaced from 0."""
 
-    headings: Tensor  # (H + 1,)
-    motion: Tensor  # (3, N, H + 1) complex
+    dh: Tensor  # () rad
+    motion_re: Tensor  # (3, N, H + 1)
+    motion_im: Tensor  # (3, N, H + 1)
     drift: Tensor  # (3, N, H + 1)
 
     @classmethod
     def at(cls, table: RAOTable, omega: Tensor) -> SeaTables:
         w = omega.detach().cpu().double().numpy()
+        steps = np.diff(np.append(table.headings, 2 * math.pi))
+        if table.headings[0] != 0 or not np.allclose(steps, steps[0]):
+            raise ValueError(f"RAO table {table.name!r}: headings must be equally spaced from 0")
         motion = _interp_frequency(table.motion_w, table.motion, w)
         drift = _interp_frequency(table.drift_w, table.drift, w)
-        wrap = lambda x: np.concatenate([x, x[..., :1]], -1)  # noqa: E731
-        headings = np.append(table.headings, 2 * math.pi)
-        complex_dtype = torch.complex128 if omega.dtype == torch.float64 else torch.complex64
-        return cls(
-            torch.as_tensor(headings, dtype=omega.dtype, device=omega.device),
-            torch.as_tensor(wrap(motion), dtype=complex_dtype, device=omega.device),
-            torch.as_tensor(wrap(drift), dtype=omega.dtype, device=omega.device),
-        )
+
+        def wrap(x: np.ndarray) -> Tensor:
+            return torch.as_tensor(np.concatenate([x, x[..., :1]], -1), dtype=omega.dtype, device=omega.device)
+
+        dh = torch.tensor(float(steps[0]), dtype=omega.dtype, device=omega.device)
+        return cls(dh, wrap(motion.real), wrap(motion.imag), wrap(drift))
 
     def _at(self, values: Tensor, beta: Tensor) -> Tensor:
         """values (3, N, H + 1) at the relative wave directions beta (B,): (3, B, N), linear in heading over
         the circle."""
-        b = torch.remainder(beta, 2 * math.pi)
-        i = (torch.searchsorted(self.headings, b.contiguous(), right=True) - 1).clamp(0, len(self.headings) - 2)
-        t = ((b - self.headings[i]) / (self.headings[i + 1] - self.headings[i]))[None, :, None]
+        x = torch.remainder(beta, 2 * math.pi) / self.dh
+        i = x.floor().clamp(0, values.shape[-1] - 2)
+        t = (x - i)[None, :, None]
+        i = i.long()
         return values[..., i].permute(0, 2, 1) * (1 - t) + values[..., i + 1].permute(0, 2, 1) * t
+
+    def motion_parts_at(self, beta: Tensor) -> tuple[Tensor, Tensor]:
+        """The motion RAOs' real and imaginary parts (3, B, N) at the relative wave directions beta (B,)."""
+        return self._at(self.motion_re, beta), self._at(self.motion_im, beta)
 
     def motion_at(self, beta: Tensor) -> Tensor:
         """The complex motion RAOs (3, B, N) at the relative wave directions beta (B,)."""
-        return self._at(self.motion, beta)
+        return torch.complex(*self.motion_parts_at(beta))
 
     def drift_at(self, beta: Tensor) -> Tensor:
         """The mean drift coefficients (3, B, N) at the relative wave directions beta (B,)."""
@@ -212,23 +221,33 @@ def advance_phases(theta: Tensor, omega_e: Tensor, dt: float) -> Tensor:
     return torch.remainder(theta + omega_e * dt, 2 * math.pi)
 
 
+def wave_frequency_motion_parts(
+    rao_re: Tensor, rao_im: Tensor, amplitude: Tensor, theta: Tensor, omega_e: Tensor
+) -> tuple[Tensor, Tensor]:
+    """`wave_frequency_motion` from the RAOs' real and imaginary parts (3, B, N), in real arithmetic (a
+    compiled step's form): Re[R a e^{i theta}] = a (Re R cos theta - Im R sin theta), and the velocity
+    Re[i w_e R a e^{i theta}] = -w_e a (Re R sin theta + Im R cos theta)."""
+    c, s = amplitude * torch.cos(theta), amplitude * torch.sin(theta)  # (B, N)
+    eta = (rao_re * c - rao_im * s).sum(-1)
+    nu = -(omega_e * (rao_re * s + rao_im * c)).sum(-1)
+    return eta, nu
+
+
 def wave_frequency_motion(rao: Tensor, amplitude: Tensor, theta: Tensor, omega_e: Tensor) -> tuple[Tensor, Tensor]:
     """The WF position and velocity (3, B) in surge, sway (m, m/s) and yaw (rad, rad/s) from the complex
     RAOs (3, B, N), the amplitudes (N,) or (B, N), the phases (B, N) and the encounter frequencies (B, N)."""
-    wave = amplitude * torch.exp(1j * theta)  # (B, N)
-    eta = (rao * wave).real.sum(-1)
-    nu = (1j * omega_e * rao * wave).real.sum(-1)
-    return eta, nu
+    return wave_frequency_motion_parts(rao.real, rao.imag, amplitude, theta, omega_e)
 
 
 def drift_loads(drift: Tensor, amplitude: Tensor, theta: Tensor) -> Tensor:
     """The mean and slowly varying drift loads (3, B): surge X, sway Y (N), yaw N (N m), by Newman's
-    approximation from the drift coefficients (3, B, N), the amplitudes (N,) or (B, N) and the phases (B, N)."""
+    approximation from the drift coefficients (3, B, N), the amplitudes (N,) or (B, N) and the phases (B, N):
+    Re[S conj(P)] with S = sum_k s_k r_k a_k e^{i theta_k} and P = sum_k r_k a_k e^{i theta_k}, r_k =
+    sqrt|D_k|, in real arithmetic."""
     root = torch.sqrt(drift.abs())
-    wave = amplitude * torch.exp(1j * theta)
-    signed = (torch.sign(drift) * root * wave).sum(-1)
-    plain = (root * wave).sum(-1)
-    return (signed * plain.conj()).real
+    c, s = amplitude * torch.cos(theta), amplitude * torch.sin(theta)
+    signed = torch.sign(drift) * root
+    return (signed * c).sum(-1) * (root * c).sum(-1) + (signed * s).sum(-1) * (root * s).sum(-1)
 
 
 def wave_elevation(amplitude: Tensor, theta: Tensor) -> Tensor:

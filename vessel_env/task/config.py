@@ -69,6 +69,11 @@ class WindKind(StrEnum):
     gusty = "gusty"  # constant's mean wind with Gauss-Markov gusts of its speed and direction
 
 
+class WavesKind(StrEnum):
+    none = "none"
+    jonswap = "jonswap"  # a long-crested JONSWAP sea per ship, its Hs, peak period and direction drawn at each reset
+
+
 class PathKind(StrEnum):
     random_line = "random_line"
     waypoints = "waypoints"
@@ -211,6 +216,67 @@ class WindConfig:
             "must be in [0, 180] deg",
             self.gust_direction_deviation_max_deg,
         )
+
+
+@dataclass
+class WavesConfig:
+    """A long-crested sea per ship (`vessel_env.ships.rao`): a JONSWAP spectrum (Fossen 2021, §10.2.1;
+    `vessel_env.task.waves.jonswap`) of significant wave height Hs ~ U[Hs_min, Hs_max] and peak period
+    T_p ~ U[peak_period_min, peak_period_max], travelling towards ~ U[direction - spread, direction +
+    spread] (from North to East, as the current), drawn at each reset with random component phases.
+    The sea is `components` regular waves, one frequency drawn uniformly in each of as many equal bins
+    over [frequency_min, frequency_max] (drawn once per env from `frequency_seed`: equal spacing would
+    repeat the sea every 2 pi / d_omega seconds). The ship feels the second-order drift loads (Newman's
+    approximation; `drift`), and what it measures, the controller's every input, carries the
+    first-order wave-frequency motion (`wave_frequency_motion`); the reward, the corridor and the
+    waypoint switching see the low-frequency motion."""
+
+    kind: WavesKind = WavesKind.none
+    Hs_min: float = 2.0  # m, significant wave height
+    Hs_max: float = 2.0  # m
+    peak_period_min: float = 9.0  # s, T_p = 2 pi / w_0
+    peak_period_max: float = 9.0  # s
+    gamma: float = 3.3  # JONSWAP peak-enhancement factor, in [1, 7]
+    direction_deg: float = 0.0  # deg, the direction the waves travel towards (0: towards North)
+    direction_spread_deg: float = 180.0  # deg, in [0, 180]
+    components: int = 40
+    frequency_min: float = 0.2  # rad/s
+    frequency_max: float = 2.0  # rad/s
+    frequency_seed: int = 0
+    drift: bool = True  # the second-order drift loads act on the ship
+    wave_frequency_motion: bool = True  # the measured position, heading and velocities carry the WF motion
+
+    def __post_init__(self) -> None:
+        _require_finite(self, "waves")
+        self.kind = _enum("waves.kind", WavesKind, self.kind)
+        _require(self.Hs_min >= 0, "waves.Hs_min", "must be >= 0 m", self.Hs_min)
+        _require(self.Hs_max >= self.Hs_min, "waves.Hs_max", "must be >= waves.Hs_min", self.Hs_max)
+        _require(self.peak_period_min > 0, "waves.peak_period_min", "must be > 0 s", self.peak_period_min)
+        _require(
+            self.peak_period_max >= self.peak_period_min,
+            "waves.peak_period_max",
+            "must be >= waves.peak_period_min",
+            self.peak_period_max,
+        )
+        _require(1 <= self.gamma <= 7, "waves.gamma", "must be in [1, 7]", self.gamma)
+        _require(
+            0 <= self.direction_spread_deg <= 180,
+            "waves.direction_spread_deg",
+            "must be in [0, 180] deg",
+            self.direction_spread_deg,
+        )
+        _require(self.components >= 1, "waves.components", "must be >= 1", self.components)
+        _require(self.frequency_min > 0, "waves.frequency_min", "must be > 0 rad/s", self.frequency_min)
+        _require(
+            self.frequency_max > self.frequency_min,
+            "waves.frequency_max",
+            "must be > waves.frequency_min",
+            self.frequency_max,
+        )
+
+    @property
+    def on(self) -> bool:
+        return self.kind != WavesKind.none
 
 
 @dataclass

@@ -27,6 +27,7 @@ import torch
 from torch import Tensor
 from torch._higher_order_ops.while_loop import while_loop
 
+from vessel_env.ships.rao import SeaTables, drift_loads, encounter_frequency, wave_frequency_motion_parts
 from vessel_env.ships.vessels import VESSELS
 from vessel_env.task.currents import GaussMarkov, gauss_markov_step, ned_current
 from vessel_env.task.dynamics import (
@@ -110,6 +111,29 @@ class WindGust(NamedTuple):
     noise: Tensor
 
 
+class Sea(NamedTuple):
+    """A long-crested sea's carried state per ship and the env's constants of its components
+    (`vessel_env.ships.rao`): amplitudes a_k (B, N) m, the direction the waves travel towards (B,) rad,
+    the components' phases theta_k (B, N) rad, their frequencies (N,) rad/s and the hull's tables read
+    at them."""
+
+    amplitude: Tensor
+    beta_wave: Tensor
+    phase: Tensor
+    omega: Tensor
+    tables: SeaTables
+
+
+@dataclass(frozen=True)
+class WaveParams:
+    """What a sea does in a control step: its drift loads act on the ship (`drift`), the measured
+    signals carry its wave-frequency motion (`wave_frequency_motion`); `g` is the RAO table's."""
+
+    g: float
+    drift: bool = True
+    wave_frequency_motion: bool = True
+
+
 @dataclass(frozen=True)
 class StepParams:
     """The constants of a control step, from the env's config (baked into a compiled graph)."""
@@ -149,6 +173,7 @@ class StepParams:
     # (vessel_env.task.currents), sampled every control interval; None: the current is stationary
     drift: DriftParams | None = None
     gust: DriftParams | None = None  # a gusty wind's Gauss-Markov constants (sampled every control interval)
+    waves: WaveParams | None = None  # a sea (waves=jonswap); None: calm water
 
     @property
     def carries_command(self) -> bool:
@@ -175,6 +200,10 @@ class StepResult(NamedTuple):
     current: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
     # a gusty wind's samples after the step: (V_w, beta_w, V_w_next, beta_w_next); None if steady or calm
     wind: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
+    # in a sea: the components' phases after the step (B, N), and what the ship measures of its path,
+    # (y_e, psi_tilde, gamma_p, r) with the wave-frequency motion (the observation's source); None in calm water
+    wave_phase: Tensor | None = None
+    measured: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
 
 
 def surge_over_ground(ship, U0: float, vessel: str = "mariner") -> Tensor:
@@ -247,6 +276,39 @@ def observe(
     return psi_tilde, torch.where(observation.abs() < math.inf, observation, 0.0), finite
 
 
+def wave_encounter(p: StepParams, ship, sea: Sea) -> tuple[Tensor, Tensor]:
+    """The waves' direction relative to each ship, beta = beta_wave - psi (B,), and the components'
+    encounter frequencies (B, N) at the ship's speed over ground."""
+    beta = sea.beta_wave - ship.psi
+    U = torch.sqrt(surge_over_ground(ship, p.U0, p.vessel) ** 2 + ship.v**2)
+    return beta, encounter_frequency(sea.omega, U, beta, p.waves.g)
+
+
+def wave_loads(p: StepParams, sea: Sea, beta: Tensor) -> tuple[Tensor, ...]:
+    """The sea's drift loads on the ship in BODY axes in the model's `tau_ext` layout: (X, Y, N) in N and
+    N m, with the container ship's roll moment K = 0 (the tables hold the horizontal plane only)."""
+    # distinct tensors, not views of one: a compiled while_loop refuses inputs that alias each other
+    X, Y, N = (load.clone() for load in drift_loads(sea.tables.drift_at(beta), sea.amplitude, sea.phase))
+    return (X, Y, torch.zeros_like(X), N) if p.vessel == "container" else (X, Y, N)
+
+
+def measured_ship(p: StepParams, ship, sea: Sea):
+    """The ship as its sensors see it: its low-frequency state plus the sea's wave-frequency motion
+    (Fossen 2021, §10.2.3): surge and sway displacements rotated into NED by psi, the yaw angle, and the
+    velocities u, v, r."""
+    beta, omega_e = wave_encounter(p, ship, sea)
+    eta, nu = wave_frequency_motion_parts(*sea.tables.motion_parts_at(beta), sea.amplitude, sea.phase, omega_e)
+    c, s = torch.cos(ship.psi), torch.sin(ship.psi)
+    return ship._replace(
+        x=ship.x + c * eta[0] - s * eta[1],
+        y=ship.y + s * eta[0] + c * eta[1],
+        psi=ship.psi + eta[2],
+        u=ship.u + nu[0],
+        v=ship.v + nu[1],
+        r=ship.r + nu[2],
+    )
+
+
 def integrate(
     p: StepParams,
     ship: ShipState,
@@ -255,6 +317,7 @@ def integrate(
     current_east: Tensor,
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None,
     wind: tuple[Tensor, ...] | None = None,
+    tau: tuple[Tensor, ...] | None = None,
 ) -> ShipState:
     """`p.substeps` integrator sub-steps of the ship in current, command ui held (rad, positive turns
     to starboard; the model gets `command_sign * ui`).
@@ -269,7 +332,8 @@ def integrate(
     as the command is (MSS's simulations compute tau_wind once per sample time). Evaluated at every
     RK4 stage they left the compiled Mariner at ~0.4 of its calm-air steps/s at 16k ships, held per
     sub-step at ~0.8 (benchmarks/disturbances.py), for a heading that changes by hundredths of a
-    degree within a 0.1 s sub-step.
+    degree within a 0.1 s sub-step. `tau`, loads in the model's `tau_ext` layout (a sea's drift, which
+    varies at the wave groups' difference frequencies), is held over the whole step and added to the wind's.
     """
     step = INTEGRATORS[p.integrator]
     state_type = STATE_TYPES[p.vessel]
@@ -302,10 +366,12 @@ def integrate(
         return (*rates, V_c_dot, beta_c_dot, *extra)
 
     def substep(s: tuple) -> tuple:
-        loads = {}
+        loads = {} if tau is None else {"tau_ext": tau}
         if wind is not None:
             V_w, beta_w = (s[n_wind], s[n_wind + 1]) if gusty else wind
-            loads = {"tau_ext": wind_loads_on(p.vessel, state_type(*s[:n_ship]), p.U0, V_w, beta_w)}
+            blown = wind_loads_on(p.vessel, state_type(*s[:n_ship]), p.U0, V_w, beta_w)
+            # the same layout, summed by index (zip(strict=True) breaks a compiled while_loop's body)
+            loads = {"tau_ext": blown if tau is None else tuple(blown[k] + tau[k] for k in range(len(tau)))}
         return tuple(step(partial(f, loads=loads), s, p.sub_step))
 
     start = (*ship, *(drift[:2] if drift is not None else ()), *(wind[:2] if gusty else ()))
@@ -343,6 +409,7 @@ def control_step(
     ui_prev: Tensor | None = None,
     drift: CurrentDrift | None = None,
     wind: tuple[Tensor, Tensor] | WindGust | None = None,
+    sea: Sea | None = None,
 ) -> StepResult:
     """Advance every ship by one control interval under the commanded rudder ui (rad, (B,)).
 
@@ -352,18 +419,27 @@ def control_step(
     (`p.drift`) needs `drift`: V_c, beta_c are its samples at the step's start, `drift` the next ones,
     which the current reaches at the step's end (the sample time is the control interval). Where a
     wind blows, `wind` = (V_w, beta_w), or for a gusty one (`p.gust`) a `WindGust`, moved on as the
-    drifting current is.
+    drifting current is. In a sea (`p.waves`), `sea` is its state at the step's start: its drift loads
+    on the ship at the step's start are held over the step, its phases move on at the encounter
+    frequencies, and the observation (with the SSE integral it feeds) is made of the measured ship,
+    its low-frequency motion plus the wave-frequency motion; the reward, the corridor and the switching
+    see the low-frequency motion.
     """
-    current = wind_after = None
+    current = wind_after = phase = None
     h = p.control_interval
+    tau = None
+    if p.waves is not None:
+        beta, omega_e = wave_encounter(p, ship0, sea)
+        tau = wave_loads(p, sea, beta) if p.waves.drift else None
+        phase = torch.remainder(sea.phase + omega_e * h, 2 * math.pi)
     if p.gust is not None:
         wind_after = _move_on(p.gust, h, wind.V_w_next, wind.beta_w_next, wind.V_w_mean, wind.beta_w_mean, wind.noise)
         wind = (wind.V_w, wind.beta_w, (wind.V_w_next - wind.V_w) / h, (wind.beta_w_next - wind.beta_w) / h)
     if p.drift is None:
-        ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c), wind=wind)
+        ship = integrate(p, ship0, ui, *current_ned(V_c, beta_c), wind=wind, tau=tau)
     else:
         rates = ((drift.V_c_next - V_c) / h, (drift.beta_c_next - beta_c) / h)
-        ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates), wind)
+        ship = integrate(p, ship0, ui, V_c, beta_c, (V_c, beta_c, *rates), wind, tau)
         current = _move_on(p.drift, h, *drift)
     wp_prev = wp_index
     if p.curved:
@@ -373,18 +449,27 @@ def control_step(
         errors = path_errors(ship.x, ship.y, path, wp_index)
         wp_index = next_wp_index(errors, wp_index, p.switch_radius, p.n_waypoints)
         errors = path_errors(ship.x, ship.y, path, wp_index)
+    seen, seen_errors = ship, errors  # what the ship measures of itself and its path
+    if p.waves is not None and p.waves.wave_frequency_motion:
+        seen = measured_ship(p, ship, sea._replace(phase=phase))
+        seen_errors = (piece_errors if p.curved else path_errors)(seen.x, seen.y, path, wp_index)
     if p.sse_enabled:
         switched = wp_index != wp_prev if p.sse_reset_on_switch else None
-        y_e_dot = heading_error_and_rate(ship, errors, p.U0, p.vessel)[1]
+        y_e_dot = heading_error_and_rate(seen, seen_errors, p.U0, p.vessel)[1]
+        band, rate_band = p.sse_band, p.sse_rate_band
         y_ss = integrate_steady_state_error(
-            y_ss, errors.y_e, p.control_interval, p.k_i, p.sse_limit, p.sse_band, switched, y_e_dot, p.sse_rate_band
+            y_ss, seen_errors.y_e, p.control_interval, p.k_i, p.sse_limit, band, switched, y_e_dot, rate_band
         )
     t = t + p.control_interval
     previous = ui if p.observe_previous_action else None  # the next step's previous command is this one
-    preview = path_preview(errors, path if p.curved else None, wp_index) if p.observe_path_preview else None
+    preview = path_preview(seen_errors, path if p.curved else None, wp_index) if p.observe_path_preview else None
     psi_tilde, observation, finite = observe(
-        ship, errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous, p.observe_yaw_rate, preview
+        seen, seen_errors, y_ss, p.U0, p.observe_rudder, p.vessel, p.U_nominal, previous, p.observe_yaw_rate, preview
     )
+    measured = None
+    if p.waves is not None:
+        measured = (seen_errors.y_e, psi_tilde, seen_errors.gamma_p, seen.r)
+        psi_tilde = heading_error_and_rate(ship, errors, p.U0, p.vessel)[0]  # the reward's, low-frequency
 
     if p.rudder_rate_on == "command":
         delta_dot_deg = torch.rad2deg(ui - ui_prev) / p.control_interval
@@ -417,4 +502,6 @@ def control_step(
         (~finite).to(dtype),
         current,
         wind_after,
+        phase,
+        measured,
     )

@@ -53,6 +53,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from vessel_env.compiling import INDUCTOR_OPTIONS, compile_or_eager
+from vessel_env.ships.rao import SeaTables, vessel_table
 from vessel_env.task.config import (
     CurrentConfig,
     CurrentKind,
@@ -61,6 +62,7 @@ from vessel_env.task.config import (
     RewardConfig,
     SSEConfig,
     VesselConfig,
+    WavesConfig,
     WindConfig,
     WindKind,
     check_current_below_ship_speed,
@@ -69,15 +71,19 @@ from vessel_env.task.control_step import (
     REWARD_TERMS,
     CurrentDrift,
     DriftParams,
+    Sea,
     StepParams,
+    WaveParams,
     WindGust,
     control_step,
+    measured_ship,
     observe,
     path_preview,
 )
 from vessel_env.task.currents import gauss_markov_step
 from vessel_env.task.dynamics import STATE_TYPES, ShipState, current_ned
-from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_errors, segment_lengths
+from vessel_env.task.path import PathErrors, fillet_pieces, path_errors, piece_errors, segment_lengths, wrap_to_pi
+from vessel_env.task.waves import jonswap
 
 OBSERVATION_NAMES = ("y_e", "y_e_dot", "psi_tilde", "psi_tilde_dot", "u", "v")
 # the 7th observation entry with env.observe_rudder: the actual rudder angle, positive as the command
@@ -117,6 +123,13 @@ CURRENT_KEYS = (("current", "V_c"), ("current", "beta_c"))
 DRIFT_KEYS = (("current", "V_c_next"), ("current", "beta_c_next"), ("current", "V_c_mean"), ("current", "beta_c_mean"))
 WIND_KEYS = (("wind", "V_w"), ("wind", "beta_w"))
 GUST_KEYS = (("wind", "V_w_next"), ("wind", "beta_w_next"), ("wind", "V_w_mean"), ("wind", "beta_w_mean"))
+# a sea (waves=jonswap): each ship's significant wave height (m), peak period (s) and the direction its
+# waves travel towards (rad), then its components' amplitudes and phases (B, N)
+WAVE_KEYS = (("waves", "Hs"), ("waves", "T_p"), ("waves", "beta_wave"))
+SEA_KEYS = (("waves", "amplitude"), ("waves", "phase"))
+# in a sea, what the ship measures of its path (with the wave-frequency motion): what the observation
+# is made of and what LOS reads; y_e, psi_tilde and gamma_p at the top level stay the low-frequency ones
+MEASURED_KEYS = (("measured", "y_e"), ("measured", "psi_tilde"), ("measured", "gamma_p"), ("measured", "r"))
 PIECES_KEY = "path_pieces"  # (B, P, 5) on curved paths: the chain of lines and arcs (vessel_env.task.path)
 
 
@@ -159,6 +172,7 @@ class ShipPathEnv(EnvBase):
         *,
         vessel: VesselConfig | None = None,
         wind: WindConfig | None = None,
+        waves: WavesConfig | None = None,
         device: str | torch.device = "cpu",
         seed: int = 0,
     ) -> None:
@@ -168,6 +182,7 @@ class ShipPathEnv(EnvBase):
         self.sse_cfg = sse if sse is not None else SSEConfig()
         self.vessel_cfg = vessel if vessel is not None else VesselConfig()
         self.wind_cfg = wind if wind is not None else WindConfig()
+        self.waves_cfg = waves if waves is not None else WavesConfig()
         for name, cfg, cls in (
             ("env", self.env_cfg, EnvConfig),
             ("reward", self.reward_cfg, RewardConfig),
@@ -175,6 +190,7 @@ class ShipPathEnv(EnvBase):
             ("sse", self.sse_cfg, SSEConfig),
             ("vessel", self.vessel_cfg, VesselConfig),
             ("wind", self.wind_cfg, WindConfig),
+            ("waves", self.waves_cfg, WavesConfig),
         ):
             if not isinstance(cfg, cls):
                 raise TypeError(f"{name} must be a {cls.__name__}, got {type(cfg).__name__}")
@@ -201,7 +217,19 @@ class ShipPathEnv(EnvBase):
         self.gusts = self.wind_cfg.kind == WindKind.gusty
         self.wind_keys = (*WIND_KEYS, *(GUST_KEYS if self.gusts else ())) if self.blows else ()
         scenario_wind = WIND_KEYS if self.blows else ()  # a gusty wind's V_w, beta_w set its mean
-        self.scenario_keys = (*self.ship_keys, *CURRENT_KEYS, *scenario_wind, "waypoints", "wp_index")
+        self.wavy = self.waves_cfg.on
+        if self.wavy:
+            self._make_sea()
+        self.wave_keys = (*WAVE_KEYS, *SEA_KEYS) if self.wavy else ()
+        scenario_waves = WAVE_KEYS if self.wavy else ()
+        self.scenario_keys = (
+            *self.ship_keys,
+            *CURRENT_KEYS,
+            *scenario_wind,
+            *scenario_waves,
+            "waypoints",
+            "wp_index",
+        )
         # the state a control step reads, in `control_step`'s argument order (the collector's too)
         geometry = PIECES_KEY if self.curved else "waypoints"
         self.step_state_keys = (*self.ship_keys, *CURRENT_KEYS, geometry, "wp_index", "t", "y_ss")
@@ -213,6 +241,8 @@ class ShipPathEnv(EnvBase):
         if self.drifts:
             self.step_state_keys += DRIFT_KEYS
         self.step_state_keys += self.wind_keys
+        if self.wavy:  # in `Sea`'s order
+            self.step_state_keys += (SEA_KEYS[0], WAVE_KEYS[2], SEA_KEYS[1])
         self._control_step = compiled_control_step(params) if self.env_cfg.compile else partial(control_step, params)
         self._make_spec()
         self.set_seed(seed)
@@ -253,7 +283,39 @@ class ShipPathEnv(EnvBase):
             n_pieces=self.n_pieces if self.curved else 0,
             drift=self._drift_params(),
             gust=self._gust_params(),
+            waves=WaveParams(self._sea_table.g, self.waves_cfg.drift, self.waves_cfg.wave_frequency_motion)
+            if self.wavy
+            else None,
         )
+
+    def _make_sea(self) -> None:
+        """The sea's components: one frequency drawn uniformly in each of `components` equal bins (from
+        `frequency_seed`, the same in every env of that config), their bin widths, and the vessel's RAO
+        table read at them."""
+        w = self.waves_cfg
+        edges = torch.linspace(w.frequency_min, w.frequency_max, w.components + 1, dtype=torch.float64)
+        u = torch.rand(w.components, generator=torch.Generator().manual_seed(w.frequency_seed), dtype=torch.float64)
+        omega = edges[:-1] + u * (edges[1:] - edges[:-1])
+        self._sea_table = vessel_table(self.vessel.name)
+        real = {"dtype": self.dtype, "device": self.device}
+        self.sea_omega = omega.to(**real)
+        self.sea_tables = SeaTables.at(self._sea_table, self.sea_omega)
+
+    def _sea(self, amplitude, beta_wave, phase) -> Sea:
+        return Sea(amplitude, beta_wave, phase, self.sea_omega, self.sea_tables)
+
+    def sea_amplitudes(self, Hs: torch.Tensor, T_p: torch.Tensor) -> torch.Tensor:
+        """The components' amplitudes a_k = sqrt(2 int_bin S dw) (B, N), m, of JONSWAP seas of significant
+        wave heights Hs and peak periods T_p (B,): each component carries its bin's energy (the
+        integral by the midpoint rule on 16 points a bin), so that sum a_k^2 / 2 is the band's variance
+        wherever in its bin the component's frequency lies."""
+        w = self.waves_cfg
+        fine = 16
+        edges = torch.linspace(w.frequency_min, w.frequency_max, w.components * fine + 1, dtype=torch.float64)
+        mid = ((edges[:-1] + edges[1:]) / 2).to(dtype=self.dtype, device=self.device)
+        w0 = (2 * math.pi / T_p).unsqueeze(-1)
+        S = jonswap(mid, Hs.unsqueeze(-1), w0, w.gamma) * (edges[1] - edges[0]).item()
+        return torch.sqrt(2 * S.reshape(*S.shape[:-1], w.components, fine).sum(-1))
 
     def _gust_params(self) -> DriftParams | None:
         w = self.wind_cfg
@@ -302,6 +364,7 @@ class ShipPathEnv(EnvBase):
             ship=Composite({name: scalar() for name in self.state_type._fields}, shape=B),
             current=Composite({k[-1]: scalar() for k in self.current_keys}, shape=B),
             **({"wind": Composite({k[-1]: scalar() for k in self.wind_keys}, shape=B)} if self.blows else {}),
+            **({"waves": self._waves_spec()} if self.wavy else {}),
             waypoints=Unbounded(shape=(*B, N, 2), **real),
             wp_index=Bounded(low=0, high=last_index, shape=B, dtype=torch.int64, device=self.device),
             t=scalar(),
@@ -319,6 +382,8 @@ class ShipPathEnv(EnvBase):
         for name in ("y_e", "psi_tilde", "gamma_p", *(() if carried else ("delta_c",))):
             observation[name] = scalar()
         observation["reward_terms"] = Composite({name: scalar() for name in REWARD_TERMS}, shape=B)
+        if self.wavy:
+            observation["measured"] = Composite({k[-1]: scalar() for k in MEASURED_KEYS}, shape=B)
         # NaN or inf in the state or the observation (shown as 0 there; the episode terminates)
         observation["non_finite"] = Categorical(2, shape=(*B, 1), dtype=torch.bool, device=self.device)
         self.observation_spec = observation
@@ -333,6 +398,13 @@ class ShipPathEnv(EnvBase):
             },
             shape=B,
         )
+
+    def _waves_spec(self) -> Composite:
+        B, n = self.batch_size, self.waves_cfg.components
+        real = {"dtype": self.dtype, "device": self.device}
+        spec = {k[-1]: Unbounded(shape=B, **real) for k in WAVE_KEYS}
+        spec.update({k[-1]: Unbounded(shape=(*B, n), **real) for k in SEA_KEYS})
+        return Composite(spec, shape=B)
 
     def _set_seed(self, seed: int | None) -> None:
         self.rng = torch.Generator(device=self.device)
@@ -377,6 +449,15 @@ class ShipPathEnv(EnvBase):
             spread = math.radians(wind.direction_spread_deg)
             out["wind", "V_w"] = self._uniform(wind.speed_min, wind.speed_max)
             out["wind", "beta_w"] = math.radians(wind.direction_deg) + self._uniform(-spread, spread)
+        if self.wavy:
+            waves = self.waves_cfg
+            spread = math.radians(waves.direction_spread_deg)
+            out["waves", "Hs"] = self._uniform(waves.Hs_min, waves.Hs_max)
+            out["waves", "T_p"] = self._uniform(waves.peak_period_min, waves.peak_period_max)
+            out["waves", "beta_wave"] = math.radians(waves.direction_deg) + self._uniform(-spread, spread)
+            shape = (*B, waves.components)
+            u = torch.rand(shape, generator=self.rng, device=self.device, dtype=self.dtype)
+            out["waves", "phase"] = 2 * math.pi * u
         out["wp_index"] = torch.zeros(B, dtype=torch.int64, device=self.device)
         return out
 
@@ -406,6 +487,8 @@ class ShipPathEnv(EnvBase):
             self._start_drift(state)
         if self.gusts:  # and the gusts at the wind's mean
             self._start_gusts(state)
+        if self.wavy:  # the sea of the drawn or given Hs and T_p
+            state["waves", "amplitude"] = self.sea_amplitudes(state["waves", "Hs"], state["waves", "T_p"])
         # a start not given explicitly moves steadily through the water at U0 (nu_r = 0), so over
         # ground it carries the current's velocity in BODY axes
         current_north, current_east = current_ned(*(state[k] for k in CURRENT_KEYS))
@@ -441,10 +524,15 @@ class ShipPathEnv(EnvBase):
         delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
         previous = delta_c if params.observe_previous_action else None
         pieces = state[PIECES_KEY] if self.curved else None
-        preview = path_preview(errors, pieces, wp_index) if params.observe_path_preview else None
+        seen, seen_errors = ship, errors
+        if self.wavy and self.waves_cfg.wave_frequency_motion:
+            seen = measured_ship(params, ship, self._sea(*(state[k] for k in self.step_state_keys[-3:])))
+            geometry = pieces if self.curved else waypoints
+            seen_errors = (piece_errors if self.curved else path_errors)(seen.x, seen.y, geometry, wp_index)
+        preview = path_preview(seen_errors, pieces, wp_index) if params.observe_path_preview else None
         psi_tilde, observation, finite = observe(
-            ship,
-            errors,
+            seen,
+            seen_errors,
             zero,
             params.U0,
             params.observe_rudder,
@@ -454,6 +542,11 @@ class ShipPathEnv(EnvBase):
             params.observe_yaw_rate,
             preview,
         )
+        measured = {}
+        if self.wavy:
+            values = (seen_errors.y_e, psi_tilde, seen_errors.gamma_p, seen.r)
+            measured = {"measured": {k[-1]: v for k, v in zip(MEASURED_KEYS, values, strict=True)}}
+            psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
         return self._output(
             ship,
@@ -469,6 +562,7 @@ class ShipPathEnv(EnvBase):
             reward_terms=dict.fromkeys(REWARD_TERMS, zero),
             non_finite=~finite.unsqueeze(-1),
             **({PIECES_KEY: state[PIECES_KEY]} if self.curved else {}),
+            **measured,
             done=done,
             terminated=done.clone(),
             truncated=done.clone(),
@@ -509,6 +603,10 @@ class ShipPathEnv(EnvBase):
             _refuse_outside(key, value, value < 0, "[0, inf) m/s (beta_c gives the direction)")
         if key == ("wind", "V_w"):
             _refuse_outside(key, value, value < 0, "[0, inf) m/s (beta_w gives the direction)")
+        if key == ("waves", "Hs"):
+            _refuse_outside(key, value, value < 0, "[0, inf) m")
+        if key == ("waves", "T_p"):
+            _refuse_outside(key, value, value <= 0, "(0, inf) s")
         if key == "waypoints":
             self._check_waypoints(value)
         return value
@@ -540,8 +638,9 @@ class ShipPathEnv(EnvBase):
         """Explicit initial conditions for `reset(td, set_state=True)`, broadcast to all ships.
 
         Keys: u, v, r, x, y, psi, delta (ship state, see `ShipState`; u and v are over ground),
-        V_c, beta_c (current), V_w, beta_w (wind, where one blows), waypoints ((N, 2) or (B, N, 2), m)
-        and wp_index. Omitted keys are
+        V_c, beta_c (current), V_w, beta_w (wind, where one blows), Hs, T_p, beta_wave (in a sea: the
+        significant wave height m, the peak period s, the direction the waves travel towards rad; the
+        components' phases are drawn), waypoints ((N, 2) or (B, N, 2), m) and wp_index. Omitted keys are
         drawn at random, except u and v, which default to moving steadily through the water at U0.
         """
         td = TensorDict(batch_size=self.batch_size, device=self.device)
@@ -549,6 +648,7 @@ class ShipPathEnv(EnvBase):
             **{k[-1]: k for k in self.ship_keys},
             **{k[-1]: k for k in CURRENT_KEYS},
             **{k[-1]: k for k in (WIND_KEYS if self.blows else ())},
+            **{k[-1]: k for k in (WAVE_KEYS if self.wavy else ())},
             "waypoints": "waypoints",
             "wp_index": "wp_index",
         }
@@ -585,6 +685,7 @@ class ShipPathEnv(EnvBase):
         drift = None
         if self.drifts:
             drift = CurrentDrift(*(tensordict.get(k) for k in DRIFT_KEYS), self.current_noise())
+        sea = self._sea(*(tensordict.get(k) for k in self.step_state_keys[-3:])) if self.wavy else None
         step = self._control_step(
             ship0,
             ui,
@@ -597,13 +698,18 @@ class ShipPathEnv(EnvBase):
             previous,
             drift,
             self._wind_argument(tensordict),
+            sea,
         )
         terminated, truncated = step.terminated.bool().unsqueeze(-1), step.truncated.bool().unsqueeze(-1)
-        current = {k: tensordict.get(k) for k in (*self.current_keys, *self.wind_keys)}
+        current = {k: tensordict.get(k) for k in (*self.current_keys, *self.wind_keys, *self.wave_keys)}
         if step.current is not None:
             current.update(zip((*CURRENT_KEYS, *DRIFT_KEYS[:2]), step.current, strict=True))
         if step.wind is not None:
             current.update(zip((*WIND_KEYS, *GUST_KEYS[:2]), step.wind, strict=True))
+        measured = {}
+        if self.wavy:
+            current["waves", "phase"] = step.wave_phase
+            measured = {"measured": {k[-1]: v for k, v in zip(MEASURED_KEYS, step.measured, strict=True)}}
         return self._output(
             step.ship,
             current,
@@ -619,6 +725,7 @@ class ShipPathEnv(EnvBase):
             reward=step.reward.unsqueeze(-1),
             non_finite=step.non_finite.bool().unsqueeze(-1),
             **({PIECES_KEY: geometry} if self.curved else {}),
+            **measured,
             terminated=terminated,
             truncated=truncated,
             done=terminated | truncated,
@@ -670,6 +777,7 @@ class ShipPathEnv(EnvBase):
                 "ship": ship._asdict(),
                 "current": {k[-1]: state[k] for k in self.current_keys},
                 **({"wind": {k[-1]: state[k] for k in self.wind_keys}} if self.blows else {}),
+                **({"waves": {k[-1]: state[k] for k in self.wave_keys}} if self.wavy else {}),
                 "waypoints": waypoints,
                 "wp_index": wp_index,
                 "t": t,

@@ -163,9 +163,11 @@ class LOSAutopilot(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         cfg, h = self.cfg, self.h
-        y_e, gamma_p, psi_tilde = td["y_e"], td["gamma_p"], td["psi_tilde"]
+        # in a sea the env's measured signals, which carry the wave-frequency motion, as a real autopilot's
+        seen = "measured" if ("measured", "y_e") in td.keys(include_nested=True) else None
+        y_e, gamma_p, psi_tilde = (td[(seen, k) if seen else k] for k in ("y_e", "gamma_p", "psi_tilde"))
         obs = td["observation"]
-        r, y_e_dot = td.get(("ship", "r"), obs[..., 3]), obs[..., 1]
+        r, y_e_dot = td.get(("measured", "r") if seen else ("ship", "r"), obs[..., 3]), obs[..., 1]
         gamma_p_dot = r - obs[..., 3]  # psi_tilde_dot = r - gamma_p_dot: exactly 0 on a straight line
         zero = torch.zeros_like(y_e)
         fresh = td.get("is_init", None)

@@ -60,6 +60,11 @@ def plan_start(env, td) -> PlanStart:
             "planning needs a current and wind stationary over the plan: current=gauss_markov and wind=gusty "
             "draw noise no plan can know (use current=fixed|random|none, wind=none|constant)"
         )
+    if p.waves is not None:
+        raise ValueError(
+            "planning does not take a sea yet: waves=jonswap moves the ship by phases the plan would have to "
+            "carry (use waves=none)"
+        )
     ship = env.state_type(*(td.get(k) for k in env.ship_keys))
     wind = tuple(td.get(("wind", k)) for k in ("V_w", "beta_w")) if env.blows else None
     return PlanStart(

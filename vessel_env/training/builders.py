@@ -202,6 +202,7 @@ def make_env(cfg: Config, *, num_envs: int | None = None, seed: int | None = Non
         cfg.sse,
         vessel=cfg.vessel,
         wind=cfg.wind,
+        waves=cfg.waves,
         device=cfg.train.device,
         seed=cfg.train.seed if seed is None else seed,
     )

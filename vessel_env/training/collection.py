@@ -35,7 +35,7 @@ from torchrl.envs import EnvBase
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env.compiling import compile_or_eager
-from vessel_env.task.control_step import CurrentDrift, WindGust
+from vessel_env.task.control_step import CurrentDrift, Sea, WindGust
 from vessel_env.task.env import DRIFT_KEYS, ShipPathEnv
 from vessel_env.training.overrides import OUConstants, ou_noise, tanh_module_map, tanh_normal_map
 
@@ -68,16 +68,21 @@ class CarriedState(NamedTuple):
     drift: tuple[Tensor, Tensor, Tensor, Tensor] | None = None
     # (V_w, beta_w) where a wind blows (`env.WIND_KEYS`), then a gusty one's `env.GUST_KEYS`
     wind: tuple[Tensor, ...] | None = None
+    # in a sea: the components' amplitudes, the waves' direction and the phases (`control_step.Sea`'s first three)
+    waves: tuple[Tensor, Tensor, Tensor] | None = None
 
     def flat(self) -> tuple[Tensor, ...]:
         """Its tensors in the order of the env's `step_state_keys`."""
-        return (*self.ship, *(x for x in self[1:8] if x is not None), *(self.drift or ()), *(self.wind or ()))
+        rest = (*(self.drift or ()), *(self.wind or ()), *(self.waves or ()))
+        return (*self.ship, *(x for x in self[1:8] if x is not None), *rest)
 
-    def step_args(self, noise: Tensor | None, gust_noise: Tensor | None = None) -> tuple:
-        """`control_step`'s arguments after the ship and the command, given the drift's and gusts' draws."""
+    def step_args(self, noise: Tensor | None, gust_noise: Tensor | None = None, sea: tuple | None = None) -> tuple:
+        """`control_step`'s arguments after the ship and the command, given the drift's and gusts' draws
+        and, in a sea, its constants (the components' frequencies and the tables)."""
         drift = None if self.drift is None else CurrentDrift(*self.drift, noise)
         wind = WindGust(*self.wind, gust_noise) if gust_noise is not None else self.wind
-        return (*self[1:7], self.ui_prev, drift, wind)
+        waves = None if self.waves is None else Sea(*self.waves, *sea)
+        return (*self[1:7], self.ui_prev, drift, wind, waves)
 
 
 def _explore(
@@ -164,13 +169,16 @@ class FusedCollector:
     def _carried(self, values) -> CarriedState:
         """A CarriedState from tensors in the order of `step_state_keys`."""
         n, values = self._n_ship_fields, list(values)
+        waves = None
+        if self.env.wavy:
+            waves, values = tuple(values[-3:]), values[:-3]
         n_wind = len(self.env.wind_keys)
         wind = tuple(values[-n_wind:]) if n_wind else None
         if n_wind:
             values = values[:-n_wind]
         drift = tuple(values[-len(DRIFT_KEYS) :]) if self.env.drifts else None
         rest = values[n : len(values) - (len(DRIFT_KEYS) if self.env.drifts else 0)]
-        return CarriedState(self._state_type(*values[:n]), *rest, drift=drift, wind=wind)
+        return CarriedState(self._state_type(*values[:n]), *rest, drift=drift, wind=wind, waves=waves)
 
     @property
     def frames_per_batch(self) -> int:
@@ -229,6 +237,8 @@ class FusedCollector:
                 state = state._replace(V_c=V_c, beta_c=beta_c, drift=(V_c_next, beta_c_next, *state.drift[2:]))
             if step.wind is not None:  # and so do the gusts'
                 state = state._replace(wind=(*step.wind, *state.wind[4:]))
+            if step.wave_phase is not None:  # and the sea's phases
+                state = state._replace(waves=(*state.waves[:2], step.wave_phase))
             is_init = torch.zeros_like(is_init)
             if done.any():  # a terminated ship starts afresh (a device sync on CUDA, only here)
                 observation, state, is_init = self._partial_reset(observation, state, done)
@@ -240,7 +250,8 @@ class FusedCollector:
         action, noise, noise_steps = self._explore(observation, is_init, noise, noise_steps, eps, gaussian)
         # the env's own draw for the drifting current, after the exploration's (the order of env.step)
         draws = self.env.current_noise(), self.env.gust_noise()
-        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args(*draws))
+        sea = (self.env.sea_omega, self.env.sea_tables) if self.env.wavy else None
+        step = self._control_step(state.ship, action.squeeze(-1), *state.step_args(*draws, sea))
         return action, noise, noise_steps, step
 
     def _partial_reset(self, observation: Tensor, state: CarriedState, done: Tensor):

@@ -35,6 +35,8 @@ from vessel_env.task.config import (
     SSEConfig,
     VesselConfig,
     VesselName,
+    WavesConfig,
+    WavesKind,
     WindConfig,
     WindKind,
     _enum,
@@ -437,6 +439,7 @@ class Config:
     current: CurrentConfig = field(default_factory=CurrentConfig)
     sse: SSEConfig = field(default_factory=SSEConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    waves: WavesConfig = field(default_factory=WavesConfig)
     vessel: VesselConfig = field(default_factory=VesselConfig)
     guidance: GuidanceConfig = field(default_factory=GuidanceConfig)  # the LOS bar of the run
     agent: AgentConfig = field(default_factory=AgentConfig)
@@ -493,6 +496,8 @@ def register_configs() -> None:
     cs.store(group="wind", name="none", node=WindConfig(kind=WindKind.none))
     cs.store(group="wind", name="constant", node=WindConfig(kind=WindKind.constant))
     cs.store(group="wind", name="gusty", node=WindConfig(kind=WindKind.gusty))
+    cs.store(group="waves", name="none", node=WavesConfig(kind=WavesKind.none))
+    cs.store(group="waves", name="jonswap", node=WavesConfig(kind=WavesKind.jonswap))
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     # agent=ddpg writes two packages: its agent node and its OU sigma (after `exploration` in the defaults
     # lists, so an exploration option does not reset it; an exploration.sigma override still wins)
