@@ -118,19 +118,21 @@ def test_animation_has_a_frame_per_interval(tmp_path):
         animate_rollouts({"LOS": roll}, tmp_path / "a.avi", title="a")
 
 
-def test_a_drifting_current_and_the_wind_are_drawn_at_each_ship_as_it_sails(tmp_path):
-    """Arrows at the hull, changing with time, labelled with speed (m/s) and direction; the scenery's
-    one static arrow is for a steady current."""
-    from vessel_env import WindConfig
+def test_a_drifting_current_the_wind_and_the_sea_are_drawn_at_each_ship_as_it_sails(tmp_path):
+    """Arrows at the hull, changing with time, labelled with speed (m/s) or height (m) and direction; the
+    scenery's one static arrow is for a steady current. In a sea the measured cross-track error is plotted."""
+    from vessel_env import WavesConfig, WindConfig
 
     env = MarinerPathEnv(
         EnvConfig(num_envs=2, episode_length=20, sub_step=0.5),
         current=CurrentConfig(kind="gauss_markov"),
         wind=WindConfig(kind="gusty"),
+        waves=WavesConfig(kind="jonswap"),
     )
     roll = run_episode(TransformedEnv(env, InitTracker()), los_policy(), seed=1)
     cols = _columns(record_rollouts({"LOS": roll}, tmp_path / "x.rrd", title="x", ships=2, hull_every=5))
-    for what in ("current", "wind"):
+    for what in ("current", "wind", "waves"):
         for i in (0, 1):
+            assert f"/plots/measured_y_e/LOS/ship_{i}" in cols
             arrow = cols[f"/map/{what}/LOS/ship_{i}"]
             assert not arrow["Arrows2D:vectors"] and not arrow["Arrows2D:labels"]  # over time, not static

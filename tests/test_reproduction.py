@@ -474,3 +474,22 @@ def test_a_scenario_in_wind_puts_every_ship_in_the_same_steady_wind():
     assert rolls["windy"]["next", "y_e"][:, late].mean() < rolls["calm"]["next", "y_e"][:, late].mean() - 0.5
     with pytest.raises(ValueError, match=r"scenario.wind_speed must be finite and >= 0 m/s, got -3.0"):
         ScenarioConfig(waypoints=[[0.0, 0.0], [1.0, 0.0]], wind_speed=-3.0)
+
+
+def test_a_scenario_in_a_sea_puts_every_ship_in_the_same_sea():
+    """scenario.wave_height: one JONSWAP sea (height, period, direction, phases from wave_seed) for every
+    ship, so the ships of a scenario sail alike; another seed is another sea of the same spectrum."""
+    calm = ScenarioConfig(waypoints=[[0.0, 0.0], [8000.0, 0.0]], start=[0.0, 0.0, 0.0], duration=30.0)
+    rough = ScenarioConfig(**{**vars(calm), "wave_height": 3.0, "wave_period": 8.0, "wave_direction_deg": 90.0})
+    env = scenario_env(rough, reward_config(0.0), num_envs=2, sub_step=0.5)
+    roll = run_scenario(env, rough, los_policy())
+    sea = roll["waves"]
+    assert torch.equal(sea["Hs"], torch.full_like(sea["Hs"], 3.0)) and torch.equal(sea["phase"][0], sea["phase"][1])
+    torch.testing.assert_close(sea["beta_wave"], torch.full_like(sea["beta_wave"], math.radians(90.0)))
+    torch.testing.assert_close(roll["next", "measured", "y_e"][0], roll["next", "measured", "y_e"][1])
+    other = ScenarioConfig(**{**vars(rough), "wave_seed": 1})
+    assert not torch.equal(run_scenario(env, other, los_policy())["waves", "phase"][0, 0], sea["phase"][0, 0])
+    assert "waves" not in run_scenario(scenario_env(calm, reward_config(0.0)), calm, los_policy()).keys()  # noqa: SIM118
+    for key, value, match in (("wave_height", -1.0, ">= 0 m"), ("wave_period", 0.0, "> 0 s")):
+        with pytest.raises(ValueError, match=rf"scenario.{key} must be finite and {match}, got {value}"):
+            ScenarioConfig(waypoints=[[0.0, 0.0], [1.0, 0.0]], **{key: value})

@@ -272,13 +272,19 @@ def _log_rollout(
     drawn = min(ships, data.shape[0])
     # a ship's steps after its first `done` (left the corridor, non-finite) are void: not drawn
     alive_steps = alive_mask(data).sum(-1).tolist()
+    if "measured" in nxt.keys():  # noqa: SIM118 (in a sea: the cross-track error the ship measures)
+        series["measured_y_e"] = nxt["measured", "y_e"].double().numpy()
     # the disturbances each ship meets, drawn at its hull as it sails: a drifting current (a steady one
-    # is the scenery's arrow) and the wind, 200 m per m/s and 20 m per m/s
+    # is the scenery's arrow), the wind and the sea, 200 m per m/s, 20 m per m/s and 100 m per m of Hs
+    speed = "{what} {V:.2f} m/s towards {towards:.0f} deg"
     felt = []
     if "V_c_next" in nxt["current"].keys():  # noqa: SIM118 (a TensorDict has no __contains__)
-        felt.append(("current", nxt["current", "V_c"], nxt["current", "beta_c"], 200.0, [0, 120, 200]))
+        felt.append(("current", nxt["current", "V_c"], nxt["current", "beta_c"], 200.0, [0, 120, 200], speed))
     if "wind" in nxt.keys():  # noqa: SIM118
-        felt.append(("wind", nxt["wind", "V_w"], nxt["wind", "beta_w"], 20.0, [120, 120, 120]))
+        felt.append(("wind", nxt["wind", "V_w"], nxt["wind", "beta_w"], 20.0, [120, 120, 120], speed))
+    if "waves" in nxt.keys():  # noqa: SIM118
+        sea = "{what} Hs {V:.1f} m towards {towards:.0f} deg"
+        felt.append(("waves", nxt["waves", "Hs"], nxt["waves", "beta_wave"], 100.0, [0, 170, 170], sea))
     for i in range(drawn):
         steps = alive_steps[i]
         ship = f"{_entity_label(label)}/ship_{i}" if label else f"ship_{i}"
@@ -291,14 +297,14 @@ def _log_rollout(
             hull = hull_outline(north[k + 1], east[k + 1], psi[k + 1], vessel)
             rec.log(f"map/hull/{ship}", rr.LineStrips2D([hull], colors=[color], labels=[name] if labelled else None))
             rec.log(f"map/track/{ship}", rr.LineStrips2D([track[: k + 2]], colors=[color]))
-            for what, speed, towards, metres_per_mps, arrow_color in felt:
-                V, beta = float(speed[i, k]), float(towards[i, k])
+            for what, size, towards, metres_per_unit, arrow_color, text in felt:
+                V, beta = float(size[i, k]), float(towards[i, k])
                 rec.log(
                     f"map/{what}/{ship}",
                     rr.Arrows2D(
                         origins=to_view(north[k + 1 : k + 2], east[k + 1 : k + 2]),
-                        vectors=[metres_per_mps * V * np.array([math.sin(beta), -math.cos(beta)])],
-                        labels=[f"{what} {V:.2f} m/s towards {math.degrees(beta) % 360:.0f} deg"],
+                        vectors=[metres_per_unit * V * np.array([math.sin(beta), -math.cos(beta)])],
+                        labels=[text.format(what=what, V=V, towards=math.degrees(beta) % 360)],
                         colors=[arrow_color],
                     ),
                 )

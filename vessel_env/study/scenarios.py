@@ -31,6 +31,8 @@ from vessel_env.task.config import (
     RewardConfig,
     RewardKind,
     SSEConfig,
+    WavesConfig,
+    WavesKind,
     WindConfig,
     WindKind,
     _require,
@@ -58,6 +60,12 @@ class ScenarioConfig:
     current_direction_deg: float = 0.0  # direction the current flows towards, deg from North
     wind_speed: float = 0.0  # m/s, a steady wind (Blendermann's loads, `vessel_env.ships.wind`)
     wind_direction_deg: float = 0.0  # direction the wind blows towards, deg from North
+    # a long-crested JONSWAP sea (`waves=jonswap`'s model), the same for every ship: its components'
+    # phases drawn once from `wave_seed`
+    wave_height: float = 0.0  # m, significant wave height Hs; 0: calm water
+    wave_period: float = 9.0  # s, peak period T_p
+    wave_direction_deg: float = 0.0  # direction the waves travel towards, deg from North
+    wave_seed: int = 0
     duration: float = 1000.0  # s
 
     def __post_init__(self) -> None:
@@ -69,6 +77,18 @@ class ScenarioConfig:
             "scenario.wind_speed",
             "must be finite and >= 0 m/s",
             self.wind_speed,
+        )
+        _require(
+            math.isfinite(self.wave_height) and self.wave_height >= 0,
+            "scenario.wave_height",
+            "must be finite and >= 0 m",
+            self.wave_height,
+        )
+        _require(
+            math.isfinite(self.wave_period) and self.wave_period > 0,
+            "scenario.wave_period",
+            "must be finite and > 0 s",
+            self.wave_period,
         )
         _require(self.duration > 0, "scenario.duration", "must be > 0 s", self.duration)
 
@@ -239,7 +259,18 @@ def scenario_env(
             direction_deg=scenario.wind_direction_deg,
             direction_spread_deg=0.0,
         )
-    base = ShipPathEnv(env_cfg, reward, current, SSEConfig(), wind=wind, device=device, seed=0)
+    waves = None
+    if scenario.wave_height > 0:  # every ship in the same sea
+        waves = WavesConfig(
+            kind=WavesKind.jonswap,
+            Hs_min=scenario.wave_height,
+            Hs_max=scenario.wave_height,
+            peak_period_min=scenario.wave_period,
+            peak_period_max=scenario.wave_period,
+            direction_deg=scenario.wave_direction_deg,
+            direction_spread_deg=0.0,
+        )
+    base = ShipPathEnv(env_cfg, reward, current, SSEConfig(), wind=wind, waves=waves, device=device, seed=0)
     return TransformedEnv(base, InitTracker())
 
 
@@ -247,7 +278,11 @@ def scenario_start(base: ShipPathEnv, scenario: ScenarioConfig) -> TensorDictBas
     """The scenario's start for every ship of `base`: its position and heading, moving steadily at U0
     (the env's default), not turning, the rudder amidships."""
     north, east, heading_deg = scenario.start
-    return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0)
+    sea = {}
+    if base.wavy:
+        draw = torch.rand(base.waves_cfg.components, generator=torch.Generator().manual_seed(scenario.wave_seed))
+        sea = {"phase": 2 * math.pi * draw}
+    return base.scenario(x=north, y=east, psi=math.radians(heading_deg), r=0.0, delta=0.0, **sea)
 
 
 def run_scenario(env: TransformedEnv, scenario: ScenarioConfig, policy) -> TensorDictBase:

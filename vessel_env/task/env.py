@@ -221,7 +221,7 @@ class ShipPathEnv(EnvBase):
         if self.wavy:
             self._make_sea()
         self.wave_keys = (*WAVE_KEYS, *SEA_KEYS) if self.wavy else ()
-        scenario_waves = WAVE_KEYS if self.wavy else ()
+        scenario_waves = (*WAVE_KEYS, SEA_KEYS[1]) if self.wavy else ()  # the phases too; amplitudes follow Hs, T_p
         self.scenario_keys = (
             *self.ship_keys,
             *CURRENT_KEYS,
@@ -638,17 +638,18 @@ class ShipPathEnv(EnvBase):
         """Explicit initial conditions for `reset(td, set_state=True)`, broadcast to all ships.
 
         Keys: u, v, r, x, y, psi, delta (ship state, see `ShipState`; u and v are over ground),
-        V_c, beta_c (current), V_w, beta_w (wind, where one blows), Hs, T_p, beta_wave (in a sea: the
-        significant wave height m, the peak period s, the direction the waves travel towards rad; the
-        components' phases are drawn), waypoints ((N, 2) or (B, N, 2), m) and wp_index. Omitted keys are
-        drawn at random, except u and v, which default to moving steadily through the water at U0.
+        V_c, beta_c (current), V_w, beta_w (wind, where one blows), Hs, T_p, beta_wave, phase (in a sea:
+        the significant wave height m, the peak period s, the direction the waves travel towards rad and
+        the components' phases rad, (components,) or (B, components)), waypoints ((N, 2) or (B, N, 2), m)
+        and wp_index. Omitted keys are drawn at random, except u and v, which default to moving steadily
+        through the water at U0.
         """
         td = TensorDict(batch_size=self.batch_size, device=self.device)
         names = {
             **{k[-1]: k for k in self.ship_keys},
             **{k[-1]: k for k in CURRENT_KEYS},
             **{k[-1]: k for k in (WIND_KEYS if self.blows else ())},
-            **{k[-1]: k for k in (WAVE_KEYS if self.wavy else ())},
+            **{k[-1]: k for k in ((*WAVE_KEYS, SEA_KEYS[1]) if self.wavy else ())},
             "waypoints": "waypoints",
             "wp_index": "wp_index",
         }
