@@ -326,6 +326,7 @@ def test_a_time_to_los_search_minimises_the_seconds_each_trial_records(tmp_path)
     db, sweep = tmp_path / "studies.db", tmp_path / "sweep"
     cmd = [sys.executable, "pipelines/search.py", "-m", *TINY_SEARCH, "objective=time_to_los"]
     cmd += [f"hydra.sweeper.storage=sqlite:///{db}", f"hydra.sweep.dir={sweep}", "hydra.sweeper.n_trials=2"]
+    cmd += ["hydra.launcher.n_jobs=1"]  # its trials in the search's process: the pruned search has the workers
     done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
     assert done.returncode == 0, done.stderr[-3000:]
     study = optuna.load_study(study_name="sac_mariner_line_time", storage=f"sqlite:///{db}")

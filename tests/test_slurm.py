@@ -184,8 +184,10 @@ def test_two_slurm_workers_share_one_study_and_it_survives_a_killed_worker(tmp_p
         f"hydra.sweeper.storage={journal}",
         f"hydra.sweep.dir={sweep}",
         f"hydra.sweeper.n_trials={n_trials}",
-        "hydra.sweeper.heartbeat_interval=2",
-        "hydra.sweeper.grace_period=20",
+        # a beat a second: a lost worker's trial is failed 6 s after its last beat (a live worker beats
+        # from a thread of its own, which a busy core delays by milliseconds, not seconds)
+        "hydra.sweeper.heartbeat_interval=1",
+        "hydra.sweeper.grace_period=6",
     ]
     cmd = [sys.executable, "pipelines/search_workers.py", "--workers", "2", "--slurm", "--timeout-min", "15"]
     cmd += ["--cpus", "1", "--logs", str(tmp_path / "logs"), "--no-wait", "--", *search]

@@ -86,22 +86,24 @@ _cRr, _cRrrr, _cRrrv = -0.156, -0.275, 1.96
 _cRX, _aH, _zR, _xH = 0.71, 0.237, 0.033, -0.48
 
 
-def _lateral(c: tuple[float, ...], v, r, p, phi):
-    """Sway force, roll or yaw moment (non-dimensional), hull terms in (v, r, p, phi)."""
+def _lateral(c: tuple[float, ...], v, r, p, phi, v2, r2, phi2):
+    """Sway force, roll or yaw moment (non-dimensional), hull terms in (v, r, p, phi), given the squares
+    v2 = v * v, r2 = r * r, phi2 = phi * phi (shared by the three loads; x * x and x**2 are the same
+    number, and x * x * x is x**3)."""
     cv, cr, cp, cphi, vvv, rrr, vvr, vrr, vvphi, vphiphi, rrphi, rphiphi = c
     return (
         cv * v
         + cr * r
         + cp * p
         + cphi * phi
-        + vvv * v**3
-        + rrr * r**3
-        + vvr * v**2 * r
-        + vrr * v * r**2
-        + vvphi * v**2 * phi
-        + vphiphi * v * phi**2
-        + rrphi * r**2 * phi
-        + rphiphi * r * phi**2
+        + vvv * (v2 * v)
+        + rrr * (r2 * r)
+        + vvr * v2 * r
+        + vrr * v * r2
+        + vvphi * v2 * phi
+        + vphiphi * v * phi2
+        + rrphi * r2 * phi
+        + rphiphi * r * phi2
     )
 
 
@@ -128,7 +130,7 @@ def container_rates(
     its own units, container.m's 1/2 rho L^2 U^2 (forces) and 1/2 rho L^3 U^2 (moments), added to its
     non-dimensional X, Y, K, N before the mass matrix.
     """
-    U = torch.sqrt(u**2 + v**2)
+    U = torch.sqrt(u * u + v * v)
     n_pos = n
     if not strict:
         U = U.clamp_min(U_MIN)
@@ -137,41 +139,44 @@ def container_rates(
     un, vn = u / U, v / U
     pn, rn = p * L / U, r * L / U
     n_rps = n_pos / 60.0
+    U2, vn2, rn2, phi2 = U * U, vn * vn, rn * rn, phi * phi
 
-    W = _rho * _g * _nabla / (_rho * L**2 * U**2 / 2)
-    vR = _ga * vn + _cRr * rn + _cRrrr * rn**3 + _cRrrv * rn**2 * vn
-    uP = un * ((1 - _wp) + _tau * ((vn + _xp * rn) ** 2 + _cpv * vn + _cpr * rn))
+    W = _rho * _g * _nabla / (_rho * L**2 * U2 / 2)
+    vR = _ga * vn + _cRr * rn + _cRrrr * (rn2 * rn) + _cRrrv * rn2 * vn
+    wake = vn + _xp * rn
+    uP = un * ((1 - _wp) + _tau * (wake * wake + _cpv * vn + _cpr * rn))
     J = uP * U / (n_rps * _D)
     if not strict:  # a ship at rest: J -> 0 and uR -> 0 would make uR and atan(vR / uR) NaN
         J = torch.where(J.abs() < J_MIN, J_MIN, J)
     KT = 0.527 - 0.455 * J
-    uR = uP * _epsilon * torch.sqrt(1 + 8 * _kk * KT / (math.pi * J**2))
+    uR = uP * _epsilon * torch.sqrt(1 + 8 * _kk * KT / (math.pi * (J * J)))
     if not strict:
         uR = torch.where(uR.abs() < UR_MIN, UR_MIN, uR)
     alphaR = delta + torch.atan(vR / uR)
-    FN = -((6.13 * _Delta) / (_Delta + 2.25)) * (_AR / L**2) * (uR**2 + vR**2) * torch.sin(alphaR)
-    T = 2 * _rho * _D**4 / (U**2 * L**2 * _rho) * KT * n_rps * n_rps.abs()
+    FN = -((6.13 * _Delta) / (_Delta + 2.25)) * (_AR / L**2) * (uR * uR + vR * vR) * torch.sin(alphaR)
+    T = 2 * _rho * _D**4 / (U2 * L**2 * _rho) * KT * n_rps * n_rps.abs()
 
     cd, sd = torch.cos(delta), torch.sin(delta)
     X = (
-        Xuu * un**2
+        Xuu * (un * un)
         + (1 - _t) * T
         + Xvr * vn * rn
-        + Xvv * vn**2
-        + Xrr * rn**2
-        + Xphiphi * phi**2
+        + Xvv * vn2
+        + Xrr * rn2
+        + Xphiphi * phi2
         + _cRX * FN * sd
         + (_m + _my) * vn * rn
     )
-    Y = _lateral(Y_COEFFS, vn, rn, pn, phi) + (1 + _aH) * FN * cd - (_m + _mx) * un * rn
-    K = _lateral(K_COEFFS, vn, rn, pn, phi) - (1 + _aH) * _zR * FN * cd + _mx * _lx * un * rn - W * _GM * phi
-    N = _lateral(N_COEFFS, vn, rn, pn, phi) + (_xR + _aH * _xH) * FN * cd
+    hull = (vn, rn, pn, phi, vn2, rn2, phi2)
+    Y = _lateral(Y_COEFFS, *hull) + (1 + _aH) * FN * cd - (_m + _mx) * un * rn
+    K = _lateral(K_COEFFS, *hull) - (1 + _aH) * _zR * FN * cd + _mx * _lx * un * rn - W * _GM * phi
+    N = _lateral(N_COEFFS, *hull) + (_xR + _aH * _xH) * FN * cd
     if tau_ext is not None:
-        q = 0.5 * _rho * L**2 * U**2
+        q = 0.5 * _rho * L**2 * U2
         X, Y = X + tau_ext[0] / q, Y + tau_ext[1] / q
         K, N = K + tau_ext[2] / (q * L), N + tau_ext[3] / (q * L)
 
-    U2_L = U**2 / L
+    U2_L = U2 / L
     u_dot = X * U2_L / M11
     v_dot = -((-M33 * M44 * Y + M32 * M44 * K + M42 * M33 * N) / DET_M) * U2_L
     r_dot = ((-M42 * M33 * Y + M32 * M42 * K + N * M22 * M33 - N * M32**2) / DET_M) * (U2_L / L)

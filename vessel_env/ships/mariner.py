@@ -60,23 +60,25 @@ Y_COEFFS = (Yv, Yr, Yvvv, Yvvr, Yvu, Yru, Yd, Yddd, Yud, Yuud, Yvdd, Yvvd, Y0, Y
 N_COEFFS = (Nv, Nr, Nvvv, Nvvr, Nvu, Nru, Nd, Nddd, Nud, Nuud, Nvdd, Nvvd, N0, N0u, N0uu)
 
 
-def _lateral(c: tuple[float, ...], up, vp, rp, d, d2):
-    """Sway force Y or yaw moment N (non-dimensional) of §1.5, with the bias block last."""
+def _lateral(c: tuple[float, ...], up, vp, rp, d, d2, up2, vp2):
+    """Sway force Y or yaw moment N (non-dimensional) of §1.5, with the bias block last, given the squares
+    up2 = up * up and vp2 = vp * vp (shared by both loads; x * x and x**2 are the same number, and
+    x * x * x is x**3)."""
     v_, r_, vvv, vvr, vu, ru, d_, ddd, ud, uud, vdd, vvd, b0, b0u, b0uu = c
     return (
         v_ * vp
         + r_ * rp
-        + vvv * vp**3
-        + vvr * vp**2 * rp
+        + vvv * (vp2 * vp)
+        + vvr * vp2 * rp
         + vu * vp * up
         + ru * rp * up
         + d_ * d
         + ddd * d * d2
         + ud * up * d
-        + uud * up**2 * d
+        + uud * up2 * d
         + vdd * vp * d2
-        + vvd * vp**2 * d
-        + (b0 + b0u * up + b0uu * up**2)
+        + vvd * vp2 * d
+        + (b0 + b0u * up + b0uu * up2)
     )
 
 
@@ -114,21 +116,22 @@ def hydrodynamic_accelerations(
     rp = r * L_PP / U
     d = delta
     d2 = d * d
+    up2, vp2 = up * up, vp * vp
 
     X = (
         Xu * up
-        + Xuu * up**2
-        + Xuuu * up**3
-        + Xvv * vp**2
-        + Xrr * rp**2
+        + Xuu * up2
+        + Xuuu * (up2 * up)
+        + Xvv * vp2
+        + Xrr * (rp * rp)
         + Xrv * rp * vp
         + Xdd * d2
         + Xudd * up * d2
         + Xvd * vp * d
         + Xuvd * up * vp * d
     )
-    Y = _lateral(Y_COEFFS, up, vp, rp, d, d2)
-    N = _lateral(N_COEFFS, up, vp, rp, d, d2)
+    Y = _lateral(Y_COEFFS, up, vp, rp, d, d2, up2, vp2)
+    N = _lateral(N_COEFFS, up, vp, rp, d, d2, up2, vp2)
     if tau_ext is not None:
         q = 0.5 * RHO_WATER * L_PP**2 * U * U
         X, Y, N = X + tau_ext[0] / q, Y + tau_ext[1] / q, N + tau_ext[2] / (q * L_PP)

@@ -81,8 +81,9 @@ def tanker_rates(
     ratios m11, m22, m33.
     """
     L = L_PP
-    U = torch.sqrt(u**2 + v**2)
+    U = torch.sqrt(u * u + v * v)  # squares as products: the same numbers as x**2, without its Python wrapper
     uh = u if strict else u.clamp_min(U_MIN)
+    uh2, v2 = uh * uh, v * v
     n_rps = n / 60.0
     z, Yuvz = depth_ratio(h)
 
@@ -92,21 +93,21 @@ def tanker_rates(
     n_dot = 1 / _Tm * (n_c - n_rps) * 60.0
 
     beta = torch.atan(v / uh)
-    gT = 1 / L * _Tuu * uh**2 + _Tun * uh * n_rps + L * _Tnn * n_rps.abs() * n_rps
-    c = torch.sqrt(_cun * uh * n_rps + _cnn * n_rps**2)
+    gT = 1 / L * _Tuu * uh2 + _Tun * uh * n_rps + L * _Tnn * n_rps.abs() * n_rps
+    c = torch.sqrt(_cun * uh * n_rps + _cnn * (n_rps * n_rps))
     cc = c.abs() * c
     bb = beta.abs() * beta * delta.abs()
 
     gX = (1 / L) * (
-        Xuu * uh**2
+        Xuu * uh2
         + L * _d11 * v * r
-        + Xvv * v**2
-        + Xccdd * cc * delta**2
+        + Xvv * v2
+        + Xccdd * cc * (delta * delta)
         + Xccbd * cc * beta * delta
         + L * gT * (1 - _t)
-        + Xuuz * uh**2 * z
+        + Xuuz * uh2 * z
         + L * Xvrz * v * r * z
-        + Xvvzz * v**2 * z**2
+        + Xvvzz * v2 * (z * z)
     )
     gY = (1 / L) * (
         Yuv * uh * v
