@@ -9,6 +9,7 @@ defaults:
   - sse: "off"
   - wind: none
   - waves: none
+  - disturbances: calm  # after current, wind and waves: disturbances=all sets all three
   - path: line
   - guidance: tuned
   - exploration: auto  # before agent: an agent's preset may set its exploration noise (agent=td3)

@@ -10,7 +10,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from test_training import CONF, TINY, read_metrics
 
-from vessel_env.study.los_tuning import SearchSpace, TuneLOSConfig, tune, write_tuned
+from vessel_env.study.los_tuning import SearchSpace, TuneLOSConfig, tune, tuning_env, write_tuned
 from vessel_env.task import guidance as guidance_module
 from vessel_env.task.config import VESSEL_TASKS
 from vessel_env.task.guidance import (
@@ -170,6 +170,30 @@ def test_ilos_tuning_searches_kappa_and_stores_its_entry(tmp_path):
     table = json.loads(table_file.read_text())
     assert table["mariner"]["line"]["los"] == {"kept": True}  # other entries stay
     assert table["tanker"]["line"]["ilos"]["kappa"] == summary["kappa"]
+
+
+def test_a_tuning_under_every_disturbance_is_its_own_study_and_entry(tmp_path, monkeypatch):
+    """disturbances=all: the tuning ships meet train.py's disturbances=all (a drifting current, gusts, a
+    sea); the study and the table's entry ("los@all") are apart from the calm ones, and guidance with
+    disturbances=all (which train.py's disturbances=all sets) reads that entry, or names the command."""
+    summary = tune(_tiny(tmp_path, trials=1, disturbances="all"), tmp_path / "run")
+    assert summary["disturbances"] == "all" and summary["entry"] == "los@all"
+    storage = f"sqlite:///{tmp_path}/s.db"
+    assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["los:mariner:line:all"]
+    env = tuning_env(_tiny(tmp_path, disturbances="all"))
+    assert env.wavy and env.gusts and env.drifts
+    table_file = tmp_path / "tuned.json"
+    table_file.write_text(json.dumps({"mariner": {"line": {"los": {"kept": True}}}}))
+    write_tuned(summary, table_file)
+    monkeypatch.setattr(guidance_module, "TUNED_FILE", table_file)
+    table = json.loads(table_file.read_text())
+    assert table["mariner"]["line"]["los"] == {"kept": True} and "disturbances" in table["mariner"]["line"]["los@all"]
+    disturbed = GuidanceConfig(disturbances="all").values("mariner", "line")
+    assert disturbed["lookahead_lengths"] == summary["lookahead_lengths"]
+    with pytest.raises(ValueError, match=r"no tuned ILOS .* under disturbances=all.*controller=ilos disturbances=all"):
+        GuidanceConfig(disturbances="all").values("mariner", "line", "ilos")
+    with pytest.raises(ValueError, match=r"guidance.disturbances must be one of \['calm', 'all'\], got 'rough'"):
+        GuidanceConfig(disturbances="rough")
 
 
 def test_the_previewing_los_is_los_with_a_preview_distance():

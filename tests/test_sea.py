@@ -151,3 +151,19 @@ def test_a_scenario_sea_is_checked_and_sets_the_amplitudes():
     torch.testing.assert_close(a[1], 2 * a[0])  # the same spectrum's shape, twice the height
     with pytest.raises(KeyError, match="unknown scenario key 'Hs'"):
         ShipPathEnv(EnvConfig(num_envs=2)).scenario(Hs=1.0)
+
+
+def test_disturbances_all_draws_every_disturbance_and_calm_leaves_the_groups_as_chosen():
+    from test_training import compose_cfg
+
+    from vessel_env.training.config import to_config
+
+    rough = to_config(compose_cfg(["disturbances=all", "wind.speed_max=15"]))
+    assert (rough.current.kind.value, rough.wind.kind.value, rough.waves.kind.value) == (
+        "gauss_markov",
+        "gusty",
+        "jonswap",
+    )
+    assert (rough.wind.speed_min, rough.wind.speed_max, rough.waves.Hs_max) == (0.0, 15.0, 4.0)  # an override wins
+    calm = to_config(compose_cfg(["current=random"]))
+    assert (calm.current.kind.value, calm.wind.kind.value, calm.waves.kind.value) == ("random", "none", "none")

@@ -38,7 +38,7 @@ from vessel_env.task.config import (
 from vessel_env.task.env import ShipPathEnv
 from vessel_env.task.guidance import TUNED_FILE, GuidanceConfig, GuidanceKind, LOSAutopilot, tuned_guidance
 from vessel_env.task.rollout import episode_metrics, run_episode
-from vessel_env.training.config import curved_path
+from vessel_env.training.config import all_disturbances, curved_path
 
 
 class Controller(StrEnum):
@@ -50,6 +50,11 @@ class Controller(StrEnum):
 class PathName(StrEnum):
     line = "line"
     curved = "curved"
+
+
+class Disturbances(StrEnum):
+    calm = "calm"  # no wind or waves; ILOS in the random 0-2 m/s current, LOS in none
+    all = "all"  # train.py's disturbances=all: drifting current, gusty wind and a sea, for LOS and ILOS alike
 
 
 @dataclass
@@ -78,6 +83,8 @@ class TuneLOSConfig:
     vessel: VesselName = VesselName.mariner
     path_kind: PathName = PathName.line  # line or curved (train.py's path=line|curved)
     controller: Controller = Controller.los
+    # the conditions tuned for: the calm entry, or the disturbances=all one (stored as "<controller>@all")
+    disturbances: Disturbances = Disturbances.calm
     trials: int = 60  # finished trials the study should hold (a resumed study runs only the missing ones)
     ships: int = 64  # episodes per trial, all from the training start distribution
     seed: int = 7  # the tuning episodes' seed (the training evaluation uses 2018)
@@ -93,6 +100,7 @@ class TuneLOSConfig:
         self.vessel = _enum("vessel", VesselName, self.vessel)
         self.path_kind = _enum("path_kind", PathName, self.path_kind)
         self.controller = _enum("controller", Controller, self.controller)
+        self.disturbances = _enum("disturbances", Disturbances, self.disturbances)
         _require(self.trials >= 1, "trials", "must be >= 1", self.trials)
         _require(self.ships >= 1, "ships", "must be >= 1", self.ships)
         if self.episode_length is not None:
@@ -121,7 +129,14 @@ class TuneLOSConfig:
 
     @property
     def study_name(self) -> str:
-        return f"{self.controller.value}:{self.vessel.value}:{self.path_kind.value}"
+        calm = self.disturbances == Disturbances.calm
+        return f"{self.controller.value}:{self.vessel.value}:{self.path_kind.value}" + ("" if calm else ":all")
+
+    @property
+    def entry(self) -> str:
+        """The controller's key in the tuned table: "los", or "los@all" for the disturbed entry."""
+        calm = self.disturbances == Disturbances.calm
+        return self.controller.value + ("" if calm else f"@{self.disturbances.value}")
 
 
 OBJECTIVE = "mean over the tuning ships of (boundary return + Gaussian return) / 2 over the episode"
@@ -131,8 +146,13 @@ def tuning_env(cfg: TuneLOSConfig) -> ShipPathEnv:
     """The training's task (start distribution, corridor, reward terms) for the tuning ships."""
     path = curved_path() if cfg.path_kind == PathName.curved else PathConfig()
     env_cfg = EnvConfig(num_envs=cfg.ships, compile=cfg.compile, path=path, **cfg.task)
+    vessel = VesselConfig(name=cfg.vessel)
+    if cfg.disturbances == Disturbances.all:  # the training's disturbances=all, drawn alike
+        d = all_disturbances()
+        weather = {"wind": d["wind"], "waves": d["waves"]}
+        return ShipPathEnv(env_cfg, RewardConfig(), d["current"], SSEConfig(), vessel=vessel, **weather, seed=0)
     current = CurrentConfig(kind=CurrentKind.random if cfg.controller == Controller.ilos else CurrentKind.none)
-    return ShipPathEnv(env_cfg, RewardConfig(), current, SSEConfig(), vessel=VesselConfig(name=cfg.vessel), seed=0)
+    return ShipPathEnv(env_cfg, RewardConfig(), current, SSEConfig(), vessel=vessel, seed=0)
 
 
 def score(env: ShipPathEnv, guidance: GuidanceConfig, cfg: TuneLOSConfig) -> dict[str, float]:
@@ -212,6 +232,11 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         "episode_length_s": cfg.task["episode_length"],
         "task": cfg.task,
         "current": "random 0-2 m/s" if cfg.controller == Controller.ilos else "none",
+        **(
+            {}
+            if cfg.disturbances == Disturbances.calm
+            else {"current": "gauss_markov about 0-2 m/s", "disturbances": cfg.disturbances.value, "entry": cfg.entry}
+        ),
         "objective_name": OBJECTIVE,
         "space": searched_space(cfg),
         "sampler": f"TPE (seed {cfg.seed})",
@@ -264,9 +289,12 @@ def write_tuned(summary: dict, file: Path = TUNED_FILE) -> None:
     """Store a study's best values as the vessel:path entry of its controller (the other entries kept)."""
     table = tuned_guidance() if file == TUNED_FILE else (json.loads(file.read_text()) if file.is_file() else {})
     keep = {
-        k: v for k, v in summary.items() if k not in ("controller", "vessel", "path", "wall_time_s_this_invocation")
+        k: v
+        for k, v in summary.items()
+        if k not in ("controller", "vessel", "path", "entry", "wall_time_s_this_invocation")
     }
-    table.setdefault(summary["vessel"], {}).setdefault(summary["path"], {})[summary["controller"]] = keep
+    entry = summary.get("entry", summary["controller"])  # "los", or "los@all" tuned under disturbances=all
+    table.setdefault(summary["vessel"], {}).setdefault(summary["path"], {})[entry] = keep
     file.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
 
 
@@ -279,16 +307,19 @@ def tuned_table_markdown(table: dict | None = None) -> str:
         "trials |",
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
-    for controller in Controller:
+    entries = [(c.value, c.value.upper()) for c in Controller]
+    disturbed = [d for d in Disturbances if d != Disturbances.calm]
+    entries += [(f"{c}@{d}", f"{c.value.upper()}, disturbances={d}") for d in disturbed for c in Controller]
+    for key, label in entries:
         for vessel in VesselName:
             for path in PathName:
-                e = table.get(vessel.value, {}).get(path.value, {}).get(controller.value)
+                e = table.get(vessel.value, {}).get(path.value, {}).get(key)
                 if e is None:
                     continue
                 p = e["paper"]
                 preview = f"{e['preview_lengths']:.2f}" if "preview_lengths" in e else "-"
                 lines.append(
-                    f"| {controller.value.upper()} | {vessel.value} | {path.value} | {e['lookahead_lengths']:.2f} | "
+                    f"| {label} | {vessel.value} | {path.value} | {e['lookahead_lengths']:.2f} | "
                     f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {e['kappa']:.3f} | {preview} | {e['objective']:.1f} | "
                     f"{p['objective']:.1f} | {e['return_boundary']:.1f} / {e['return_gaussian']:.1f} | "
                     f"{100 * e['terminated_fraction']:.0f} % / {100 * p['terminated_fraction']:.0f} % | {e['trials']} |"

@@ -262,6 +262,8 @@ class GuidanceConfig:
     # the previewing LOS's distance, in ship lengths, before a piece's end from which it feeds the next
     # piece's turn rate forward
     preview_lengths: float | None = None
+    # the tuned entry's conditions: "calm", or "all", the values tuned under disturbances=all (which sets it)
+    disturbances: str = "calm"
 
     def __post_init__(self) -> None:
         try:
@@ -276,6 +278,8 @@ class GuidanceConfig:
                 raise ValueError(f"guidance.{key} must be finite and > 0, got {value!r}")
         if self.ilos_kappa is not None and not (math.isfinite(self.ilos_kappa) and self.ilos_kappa >= 0):
             raise ValueError(f"guidance.ilos_kappa must be finite and >= 0, got {self.ilos_kappa!r}")
+        if self.disturbances not in ("calm", "all"):
+            raise ValueError(f"guidance.disturbances must be one of ['calm', 'all'], got {self.disturbances!r}")
 
     def values(self, vessel: str, path: str, controller: str = "los") -> dict[str, float]:
         """lookahead_lengths, omega_n, zeta and kappa of `controller` ("los", "ilos" or "plos") for a
@@ -283,12 +287,15 @@ class GuidanceConfig:
         if self.kind == GuidanceKind.paper:
             base = dict(PAPER_GUIDANCE[controller])
         else:
-            entry = tuned_guidance().get(vessel, {}).get(path, {}).get(controller)
+            calm = self.disturbances == "calm"
+            key = controller if calm else f"{controller}@{self.disturbances}"
+            entry = tuned_guidance().get(vessel, {}).get(path, {}).get(key)
             if entry is None:
+                where = "" if calm else f" under disturbances={self.disturbances}"
                 raise ValueError(
-                    f"guidance=tuned has no tuned {controller.upper()} for vessel={vessel} path={path} "
+                    f"guidance=tuned has no tuned {controller.upper()} for vessel={vessel} path={path}{where} "
                     f"({TUNED_FILE.name}); tune it with: python pipelines/tune_los.py vessel={vessel} "
-                    f"path_kind={path} controller={controller}"
+                    f"path_kind={path} controller={controller}" + ("" if calm else f" disturbances={self.disturbances}")
                 )
             keys = ["lookahead_lengths", "omega_n", "zeta", "kappa"] + ["preview_lengths"] * (controller == "plos")
             base = {k: float(entry[k]) for k in keys}

@@ -466,6 +466,18 @@ def curved_path() -> PathConfig:
     )
 
 
+def all_disturbances() -> dict:
+    """`disturbances=all`: MSS's drifting current about a mean of 0-2 m/s in any direction, a gusty wind
+    of 0-20 m/s mean from any direction and a JONSWAP sea of Hs 0-4 m, T_p 8-12 s from any direction,
+    each drawn per ship at each reset (the ranges the disturbance study trains and evaluates over)."""
+    return {
+        "guidance": {"disturbances": "all"},  # the bar: LOS tuned under the same disturbances
+        "current": CurrentConfig(kind=CurrentKind.gauss_markov),
+        "wind": WindConfig(kind=WindKind.gusty, speed_min=0.0, speed_max=20.0),
+        "waves": WavesConfig(kind=WavesKind.jonswap, Hs_min=0.0, Hs_max=4.0, peak_period_min=8.0, peak_period_max=12.0),
+    }
+
+
 def register_configs() -> None:
     """Register the schema and every config group's options in Hydra's ConfigStore."""
     cs = ConfigStore.instance()
@@ -498,6 +510,10 @@ def register_configs() -> None:
     cs.store(group="wind", name="gusty", node=WindConfig(kind=WindKind.gusty))
     cs.store(group="waves", name="none", node=WavesConfig(kind=WavesKind.none))
     cs.store(group="waves", name="jonswap", node=WavesConfig(kind=WavesKind.jonswap))
+    # `disturbances=...` sets current, wind and waves together (after their groups in the defaults lists):
+    # calm leaves them as chosen; all draws every ship a drifting current, a gusty wind and a sea at each reset
+    cs.store(group="disturbances", name="calm", node={}, package="_global_")
+    cs.store(group="disturbances", name="all", node=all_disturbances(), package="_global_")
     cs.store(group="sse", name="integral", node=SSEConfig(enabled=True))
     # agent=ddpg writes two packages: its agent node and its OU sigma (after `exploration` in the defaults
     # lists, so an exploration option does not reset it; an exploration.sigma override still wins)
