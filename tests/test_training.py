@@ -465,8 +465,10 @@ def test_multirun_sweep_leaves_a_summary(tmp_path, launcher):
         f"hydra/launcher={launcher}",
         f"hydra.sweep.dir={sweep}",
     ]
-    if launcher == "submitit_local":
+    if launcher == "submitit_local":  # its jobs in processes of their own
         args += ["reward.c_delta_dot=0", "hydra.launcher.timeout_min=10"]
+    else:  # joblib's jobs in the sweep's process (its two worker processes: the pruned search's test)
+        args += ["hydra.launcher.n_jobs=1"]
     result = _run_cli(args, ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     with (sweep / "summary.csv").open() as f:
