@@ -166,12 +166,14 @@ class SeaTables(NamedTuple):
     """A table read at a sea's component frequencies, as tensors for the batched env (and a compiled
     step's inputs): the headings' spacing (rad) and, over the headings with the first repeated at 2 pi
     so that heading interpolation is periodic, the motion RAOs' real and imaginary parts and the drift
-    coefficients, each (3, N, H + 1). The table's headings are equally spaced from 0."""
+    coefficients, each (H + 1, 3, N): heading-major, so that reading a ship's heading gathers contiguous
+    rows (heading-last gathers ran ~4x slower compiled at 16k ships). The table's headings are equally
+    spaced from 0."""
 
     dh: Tensor  # () rad
-    motion_re: Tensor  # (3, N, H + 1)
-    motion_im: Tensor  # (3, N, H + 1)
-    drift: Tensor  # (3, N, H + 1)
+    motion_re: Tensor  # (H + 1, 3, N)
+    motion_im: Tensor  # (H + 1, 3, N)
+    drift: Tensor  # (H + 1, 3, N)
 
     @classmethod
     def at(cls, table: RAOTable, omega: Tensor) -> SeaTables:
@@ -182,20 +184,21 @@ class SeaTables(NamedTuple):
         motion = _interp_frequency(table.motion_w, table.motion, w)
         drift = _interp_frequency(table.drift_w, table.drift, w)
 
-        def wrap(x: np.ndarray) -> Tensor:
-            return torch.as_tensor(np.concatenate([x, x[..., :1]], -1), dtype=omega.dtype, device=omega.device)
+        def wrap(x: np.ndarray) -> Tensor:  # (3, N, H) -> (H + 1, 3, N)
+            rows = np.moveaxis(np.concatenate([x, x[..., :1]], -1), -1, 0)
+            return torch.as_tensor(np.ascontiguousarray(rows), dtype=omega.dtype, device=omega.device)
 
         dh = torch.tensor(float(steps[0]), dtype=omega.dtype, device=omega.device)
         return cls(dh, wrap(motion.real), wrap(motion.imag), wrap(drift))
 
     def _at(self, values: Tensor, beta: Tensor) -> Tensor:
-        """values (3, N, H + 1) at the relative wave directions beta (B,): (3, B, N), linear in heading over
+        """values (H + 1, 3, N) at the relative wave directions beta (B,): (3, B, N), linear in heading over
         the circle."""
         x = torch.remainder(beta, 2 * math.pi) / self.dh
-        i = x.floor().clamp(0, values.shape[-1] - 2)
-        t = (x - i)[None, :, None]
+        i = x.floor().clamp(0, values.shape[0] - 2)
+        t = (x - i)[:, None, None]
         i = i.long()
-        return values[..., i].permute(0, 2, 1) * (1 - t) + values[..., i + 1].permute(0, 2, 1) * t
+        return (values[i] * (1 - t) + values[i + 1] * t).permute(1, 0, 2)
 
     def motion_parts_at(self, beta: Tensor) -> tuple[Tensor, Tensor]:
         """The motion RAOs' real and imaginary parts (3, B, N) at the relative wave directions beta (B,)."""
