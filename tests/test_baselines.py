@@ -180,7 +180,7 @@ def test_a_tuning_under_every_disturbance_is_its_own_study_and_entry(tmp_path, m
     assert summary["disturbances"] == "all" and summary["entry"] == "los@all"
     storage = f"sqlite:///{tmp_path}/s.db"
     assert [s.study_name for s in optuna.get_all_study_summaries(storage)] == ["los:mariner:line:all"]
-    env = tuning_env(_tiny(tmp_path, disturbances="all"))
+    env = tuning_env(_tiny(tmp_path, disturbances="all")).base_env
     assert env.wavy and env.gusts and env.drifts
     table_file = tmp_path / "tuned.json"
     table_file.write_text(json.dumps({"mariner": {"line": {"los": {"kept": True}}}}))
@@ -194,6 +194,19 @@ def test_a_tuning_under_every_disturbance_is_its_own_study_and_entry(tmp_path, m
         GuidanceConfig(disturbances="all").values("mariner", "line", "ilos")
     with pytest.raises(ValueError, match=r"guidance.disturbances must be one of \['calm', 'all'\], got 'rough'"):
         GuidanceConfig(disturbances="rough")
+
+
+def test_the_tuning_episodes_carry_los_integral_states_from_step_to_step(tmp_path):
+    """The tuning ships are behind an InitTracker, as every evaluation env: ILOS's y_int and the heading
+    PID's integral start afresh at an episode's start only, so ILOS's gain changes the tuning objective
+    (without "is_init" every step was a start: ILOS scored as LOS, whatever its kappa)."""
+    from vessel_env.study.los_tuning import score
+
+    cfg = _tiny(tmp_path, controller="ilos", episode_length=120.0)
+    env = tuning_env(cfg)
+    plain = score(env, GuidanceConfig(kind=GuidanceKind.paper, ilos_kappa=0.0), cfg)["objective"]
+    integral = score(env, GuidanceConfig(kind=GuidanceKind.paper, ilos_kappa=1.0), cfg)["objective"]
+    assert integral != plain
 
 
 def test_the_previewing_los_is_los_with_a_preview_distance():

@@ -22,6 +22,8 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
 
+from torchrl.envs import InitTracker, TransformedEnv
+
 from vessel_env.task.config import (
     VESSEL_TASKS,
     CurrentConfig,
@@ -142,8 +144,14 @@ class TuneLOSConfig:
 OBJECTIVE = "mean over the tuning ships of (boundary return + Gaussian return) / 2 over the episode"
 
 
-def tuning_env(cfg: TuneLOSConfig) -> ShipPathEnv:
-    """The training's task (start distribution, corridor, reward terms) for the tuning ships."""
+def tuning_env(cfg: TuneLOSConfig) -> TransformedEnv:
+    """The training's task (start distribution, corridor, reward terms) for the tuning ships, behind the
+    InitTracker every evaluation env has: LOS's integral states (ILOS's y_int, the heading PID's e_int)
+    start afresh at an episode's start only, which "is_init" marks; without it every step is a start."""
+    return TransformedEnv(_tuning_ships(cfg), InitTracker())
+
+
+def _tuning_ships(cfg: TuneLOSConfig) -> ShipPathEnv:
     path = curved_path() if cfg.path_kind == PathName.curved else PathConfig()
     env_cfg = EnvConfig(num_envs=cfg.ships, compile=cfg.compile, path=path, **cfg.task)
     vessel = VesselConfig(name=cfg.vessel)
@@ -155,10 +163,10 @@ def tuning_env(cfg: TuneLOSConfig) -> ShipPathEnv:
     return ShipPathEnv(env_cfg, RewardConfig(), current, SSEConfig(), vessel=vessel, seed=0)
 
 
-def score(env: ShipPathEnv, guidance: GuidanceConfig, cfg: TuneLOSConfig) -> dict[str, float]:
+def score(env: TransformedEnv, guidance: GuidanceConfig, cfg: TuneLOSConfig) -> dict[str, float]:
     """The controller of `guidance` on the tuning episodes: the objective and the episode metrics."""
     los = guidance.los_config(cfg.vessel.value, cfg.path_kind.value, cfg.controller.value)
-    m = episode_metrics(run_episode(env, LOSAutopilot(los, env.env_cfg.control_interval), seed=cfg.seed))
+    m = episode_metrics(run_episode(env, LOSAutopilot(los, env.base_env.env_cfg.control_interval), seed=cfg.seed))
     return {"objective": (m["return_boundary"] + m["return_gaussian"]) / 2, **m}
 
 

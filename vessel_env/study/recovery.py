@@ -24,6 +24,7 @@ import math
 from pathlib import Path
 
 import torch
+from torchrl.envs import InitTracker, TransformedEnv
 
 from vessel_env.task.config import (
     VESSEL_TASKS,
@@ -41,6 +42,13 @@ from vessel_env.task.rollout import episode_metrics, run_episode
 BAND = 10.0  # m, |y_e| below which a ship counts as settled (the boundary reward's band)
 
 
+def _ships(cfg: EnvConfig, vessel: str) -> TransformedEnv:
+    """The ships in still water behind an InitTracker: LOS's integral states start afresh at an
+    episode's start only ("is_init"; without it every step would be a start)."""
+    bare = ShipPathEnv(cfg, current=CurrentConfig(kind=CurrentKind.none), vessel=VesselConfig(name=vessel), seed=0)
+    return TransformedEnv(bare, InitTracker())
+
+
 def worst_starts(vessel: str, task: VesselTask, guidance: GuidanceConfig, compile: bool = True) -> dict[str, float]:
     """Peak |y_e| and settling time of LOS from the four corners of the task's start distribution."""
     cfg = EnvConfig(
@@ -52,9 +60,9 @@ def worst_starts(vessel: str, task: VesselTask, guidance: GuidanceConfig, compil
         episode_length=3 * task.episode_length,
         path=PathConfig(length=1e7),
     )
-    env = ShipPathEnv(cfg, current=CurrentConfig(kind=CurrentKind.none), vessel=VesselConfig(name=vessel), seed=0)
+    env = _ships(cfg, vessel)
     y0, h0 = task.start_cross_track_max, math.radians(task.start_heading_error_max_deg)
-    start = env.scenario(
+    start = env.base_env.scenario(
         x=0.0,
         y=torch.tensor([y0, y0, -y0, -y0]),
         psi=torch.tensor([h0, -h0, h0, -h0]),
@@ -73,7 +81,7 @@ def worst_starts(vessel: str, task: VesselTask, guidance: GuidanceConfig, compil
 def lost_fraction(vessel: str, task: VesselTask, guidance: GuidanceConfig, compile: bool = True) -> float:
     """Fraction of 64 random starts of the task (seed 7) that leave the corridor within an episode."""
     cfg = EnvConfig(num_envs=64, compile=compile, **task.env_values())
-    env = ShipPathEnv(cfg, current=CurrentConfig(kind=CurrentKind.none), vessel=VesselConfig(name=vessel), seed=0)
+    env = _ships(cfg, vessel)
     policy = LOSAutopilot(guidance.los_config(vessel, "line"), cfg.control_interval)
     return episode_metrics(run_episode(env, policy, seed=7))["terminated_fraction"]
 
