@@ -9,13 +9,11 @@ TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: train test lint clean-venv
 
-# --no-compile: no byte-compiling of every installed module up front (~40 s of the ~65 s an install
-# takes here); Python compiles what it imports, once, on first import
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q --no-compile torch==2.13.0
-	$(PY) -m pip install -q --no-compile -e ".[test]"
+	$(PY) -m pip install -q torch==2.13.0
+	$(PY) -m pip install -q -e ".[test]"
 	touch $(STAMP)
 
 train: $(STAMP)
