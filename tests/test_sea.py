@@ -106,13 +106,16 @@ def test_los_steers_by_what_the_ship_measures_and_keeps_the_path_in_a_sea():
     """From 30 m off a line in a 4 m beam sea without its drift (whose steady push leaves plain LOS an offset,
     as a current does): LOS reads the measured signals, so its rudder works harder than where the sensors
     see no wave-frequency motion, and it converges on the path either way."""
+    from torchrl.envs import InitTracker, TransformedEnv
+
     from vessel_env.task.guidance import LOSAutopilot, LOSConfig
 
     runs = {}
     for name, waves in (("seen", _sea(drift=False)), ("unseen", _sea(drift=False, wave_frequency_motion=False))):
         env, td = _ship("mariner", waves, y=30.0, Hs=4.0, T_p=8.0, beta_wave=math.pi / 2)
         policy = LOSAutopilot(LOSConfig.for_vessel("mariner"), env.env_cfg.control_interval)
-        runs[name] = env.rollout(250, policy, tensordict=td, auto_reset=False)
+        tracked = TransformedEnv(env, InitTracker())  # LOS's integral states start at the episode's start only
+        runs[name] = tracked.rollout(250, policy, tensordict=tracked.reset(td, set_state=True), auto_reset=False)
     seen, unseen = runs["seen"], runs["unseen"]
     assert not torch.equal(seen["action"], unseen["action"])  # the wave-frequency motion reaches the rudder
     settled = {k: r["next", "y_e"][:, 150:].abs().max().item() for k, r in runs.items()}

@@ -309,6 +309,16 @@ def measured_ship(p: StepParams, ship, sea: Sea):
     )
 
 
+def sensed(p: StepParams, ship, errors: PathErrors, sea: Sea | None, path: Tensor, index: Tensor):
+    """What the ship measures of itself and of its path (the ship, its path errors on the active segment
+    or piece): in a sea with `p.waves.wave_frequency_motion`, the measured ship (`measured_ship`) and its
+    errors; otherwise the ship and `errors` as they are."""
+    if p.waves is None or not p.waves.wave_frequency_motion:
+        return ship, errors
+    seen = measured_ship(p, ship, sea)
+    return seen, (piece_errors if p.curved else path_errors)(seen.x, seen.y, path, index)
+
+
 def integrate(
     p: StepParams,
     ship: ShipState,
@@ -449,10 +459,7 @@ def control_step(
         errors = path_errors(ship.x, ship.y, path, wp_index)
         wp_index = next_wp_index(errors, wp_index, p.switch_radius, p.n_waypoints)
         errors = path_errors(ship.x, ship.y, path, wp_index)
-    seen, seen_errors = ship, errors  # what the ship measures of itself and its path
-    if p.waves is not None and p.waves.wave_frequency_motion:
-        seen = measured_ship(p, ship, sea._replace(phase=phase))
-        seen_errors = (piece_errors if p.curved else path_errors)(seen.x, seen.y, path, wp_index)
+    seen, seen_errors = sensed(p, ship, errors, None if sea is None else sea._replace(phase=phase), path, wp_index)
     if p.sse_enabled:
         switched = wp_index != wp_prev if p.sse_reset_on_switch else None
         y_e_dot = heading_error_and_rate(seen, seen_errors, p.U0, p.vessel)[1]
@@ -469,7 +476,7 @@ def control_step(
     measured = None
     if p.waves is not None:
         measured = (seen_errors.y_e, psi_tilde, seen_errors.gamma_p, seen.r)
-        psi_tilde = heading_error_and_rate(ship, errors, p.U0, p.vessel)[0]  # the reward's, low-frequency
+        psi_tilde = wrap_to_pi(ship.psi - errors.gamma_p)  # the reward's, of the low-frequency motion
 
     if p.rudder_rate_on == "command":
         delta_dot_deg = torch.rad2deg(ui - ui_prev) / p.control_interval

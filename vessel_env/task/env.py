@@ -76,9 +76,9 @@ from vessel_env.task.control_step import (
     WaveParams,
     WindGust,
     control_step,
-    measured_ship,
     observe,
     path_preview,
+    sensed,
 )
 from vessel_env.task.currents import gauss_markov_step
 from vessel_env.task.dynamics import STATE_TYPES, ShipState, current_ned
@@ -290,8 +290,7 @@ class ShipPathEnv(EnvBase):
 
     def _make_sea(self) -> None:
         """The sea's components: one frequency drawn uniformly in each of `components` equal bins (from
-        `frequency_seed`, the same in every env of that config), their bin widths, and the vessel's RAO
-        table read at them."""
+        `frequency_seed`, the same in every env of that config), and the vessel's RAO table read at them."""
         w = self.waves_cfg
         edges = torch.linspace(w.frequency_min, w.frequency_max, w.components + 1, dtype=torch.float64)
         u = torch.rand(w.components, generator=torch.Generator().manual_seed(w.frequency_seed), dtype=torch.float64)
@@ -524,11 +523,8 @@ class ShipPathEnv(EnvBase):
         delta_c = self.vessel.rudder_sign * ship.delta + zero if params.carries_command else zero.clone()
         previous = delta_c if params.observe_previous_action else None
         pieces = state[PIECES_KEY] if self.curved else None
-        seen, seen_errors = ship, errors
-        if self.wavy and self.waves_cfg.wave_frequency_motion:
-            seen = measured_ship(params, ship, self._sea(*(state[k] for k in self.step_state_keys[-3:])))
-            geometry = pieces if self.curved else waypoints
-            seen_errors = (piece_errors if self.curved else path_errors)(seen.x, seen.y, geometry, wp_index)
+        sea = self._sea(*(state[k] for k in self.step_state_keys[-3:])) if self.wavy else None
+        seen, seen_errors = sensed(params, ship, errors, sea, pieces if self.curved else waypoints, wp_index)
         preview = path_preview(seen_errors, pieces, wp_index) if params.observe_path_preview else None
         psi_tilde, observation, finite = observe(
             seen,

@@ -164,10 +164,11 @@ class LOSAutopilot(TensorDictModuleBase):
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         cfg, h = self.cfg, self.h
         # in a sea the env's measured signals, which carry the wave-frequency motion, as a real autopilot's
-        seen = "measured" if ("measured", "y_e") in td.keys(include_nested=True) else None
-        y_e, gamma_p, psi_tilde = (td[(seen, k) if seen else k] for k in ("y_e", "gamma_p", "psi_tilde"))
+        seen = td.get("measured", None)
+        y_e, gamma_p, psi_tilde = ((td if seen is None else seen)[k] for k in ("y_e", "gamma_p", "psi_tilde"))
         obs = td["observation"]
-        r, y_e_dot = td.get(("measured", "r") if seen else ("ship", "r"), obs[..., 3]), obs[..., 1]
+        r = td.get(("ship", "r"), obs[..., 3]) if seen is None else seen["r"]
+        y_e_dot = obs[..., 1]
         gamma_p_dot = r - obs[..., 3]  # psi_tilde_dot = r - gamma_p_dot: exactly 0 on a straight line
         zero = torch.zeros_like(y_e)
         fresh = td.get("is_init", None)
