@@ -126,6 +126,48 @@ def read_run(run_dir: Path) -> dict | None:
     }
 
 
+def bars_now(agent: str, vessel: str, path: str, extra: list[str]) -> dict[str, float]:
+    """The bar's LOS controllers (`vessel_env.training.trainer.los_bars`) with the guidance as it is now
+    (vessel_env/task/tuned_guidance.json), on the evaluation starts a training of this cell uses."""
+    from hydra import compose, initialize_config_dir
+
+    from vessel_env.task.guidance import path_key
+    from vessel_env.task.rollout import episode_metrics, run_episode
+    from vessel_env.training.builders import make_env
+    from vessel_env.training.config import register_configs, to_config
+    from vessel_env.training.trainer import los_bars
+
+    register_configs()
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = to_config(compose("config", overrides=[f"agent={agent}", f"vessel={vessel}", f"path={path}", *extra]))
+    env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
+    bars = {}
+    for kind, (guidance, controller) in los_bars(cfg).items():
+        los = guidance.policy(vessel, path_key(cfg.env.path), cfg.env.control_interval, controller)
+        bars[kind] = episode_metrics(run_episode(env, los, seed=cfg.eval.seed))["return"]
+    return bars
+
+
+def rebar(run: dict, bars: dict[str, float], where: str) -> dict:
+    """A finished run decided again against `bars_now`: the paper's LOS, which no tuning changes, must score
+    what the run logged (else the starts differ and nothing is decided); the logged bar is kept beside."""
+    if run.get("los_paper") is not None and abs(bars["los_paper"] - run["los_paper"]) > 1e-3:
+        raise ValueError(
+            f"{where}: the paper's LOS scores {bars['los_paper']:.4f} now, {run['los_paper']:.4f} in the run: "
+            "not the same evaluation starts"
+        )
+    los = max(bars.values())
+    beats = next((e for e in run["evals"] if e["return"] > los), None)
+    return run | {
+        "los_logged": run.get("los_logged", run["los"]),
+        "los": los,
+        "los_tuned": bars["los"],
+        "los_preview": bars.get("los_preview"),
+        "beats_los_updates": beats["updates"] if beats else None,
+        "beats_los_wall_s": beats["wall_time_s"] if beats else None,
+    }
+
+
 def cell_summary(runs: list[dict]) -> dict:
     reached = [r for r in runs if r["beats_los_updates"] is not None]
     to_beat = {}
@@ -295,6 +337,12 @@ def main() -> None:
         default=None,
         help="the ceiling study's report (pipelines/ceiling.py's ceiling.json): each cell's clairvoyant optimum",
     )
+    parser.add_argument(
+        "--bars-now",
+        action="store_true",
+        help="decide the finished trainings against the LOS bar as the tuned guidance gives it now, on the "
+        "same starts (the bar each run logged is kept beside as los_logged)",
+    )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides for every run (after --)")
     args = parser.parse_args()
     if args.cells is not None:
@@ -334,6 +382,13 @@ def main() -> None:
         else:
             print(f"{a} {v}:{p} seed {s}: no result (see {out / a / f'{v}_{p}' / f'seed_{s}' / 'stdout.log'})")
     results = {a: per for a, per in results.items() if per}
+    if args.bars_now:
+        for a, per in results.items():
+            agent, own = agents[a]
+            for cell, runs in per.items():
+                v, p = cell.split(":")
+                bars = bars_now(agent, v, p, [*own, *args.overrides])
+                per[cell] = [rebar(r, bars, f"{a} {cell} seed {r['seed']}") for r in runs]
     summary = {a: {cell: cell_summary(runs) for cell, runs in per.items()} for a, per in results.items()}
     if args.ceiling is not None:
         add_optimum(summary, args.ceiling)

@@ -7,6 +7,7 @@ import math
 
 import optuna
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from test_training import CONF, TINY, read_metrics
 
@@ -258,3 +259,28 @@ def test_a_bad_tuning_setting_is_refused_before_any_trial(values, match):
         if "space" in values:
             values = {**values, "space": SearchSpace(**values["space"])}
         TuneLOSConfig(**values)
+
+
+def test_controllers_with_state_refuse_a_tensordict_without_episode_starts():
+    """LOS and the SSE wrapper carry integral states from step to step, cleared where "is_init" is set:
+    a bare env's TensorDict, which has no "is_init", is refused naming the key, never taken for a start
+    at every step (which silently made ILOS a LOS)."""
+    from torchrl.envs import InitTracker, TransformedEnv
+    from torchrl.envs.utils import step_mdp
+
+    from vessel_env.task.config import EnvConfig
+    from vessel_env.task.env import ShipPathEnv
+    from vessel_env.task.sse import SSECompensatedPolicy
+
+    env = ShipPathEnv(EnvConfig(num_envs=2), seed=0)
+    los = los_policy(kappa=0.5)
+    sse = SSECompensatedPolicy(los_policy(), k_i=0.01, limit=50.0, control_interval=1.0)
+    for controller, name in ((los, "LOSAutopilot"), (sse, "SSECompensatedPolicy")):
+        with pytest.raises(KeyError, match=f"{name} needs 'is_init'"):
+            controller(env.reset())
+    tracked = TransformedEnv(env, InitTracker())
+    nxt = step_mdp(tracked.step(los(tracked.reset())), keep_other=True)
+    assert not nxt["is_init"].any()
+    carried = los(nxt.clone())["los", "y_int"]
+    restarted = los(nxt.clone().set("is_init", torch.ones_like(nxt["is_init"])))["los", "y_int"]
+    assert (carried != restarted).all()  # the second step integrates on from the first's y_int

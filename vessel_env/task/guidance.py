@@ -48,6 +48,7 @@ from vessel_env.ships.mariner import U0_NOMINAL as MARINER_U0
 from vessel_env.ships.vessels import MARINER, VESSELS, steady_speed
 from vessel_env.task.env import PIECES_KEY
 from vessel_env.task.path import PIECE_FIELDS, piece_at, piece_errors, wrap_to_pi
+from vessel_env.task.sse import episode_starts
 
 NOMOTO_K = MARINER.nomoto_K  # 1/s, SIMmariner's Nomoto gain for the Mariner (MODEL.md §1.9)
 NOMOTO_T = MARINER.nomoto_T  # s, SIMmariner's Nomoto time constant
@@ -171,8 +172,7 @@ class LOSAutopilot(TensorDictModuleBase):
         y_e_dot = obs[..., 1]
         gamma_p_dot = r - obs[..., 3]  # psi_tilde_dot = r - gamma_p_dot: exactly 0 on a straight line
         zero = torch.zeros_like(y_e)
-        fresh = td.get("is_init", None)
-        fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
+        fresh = episode_starts(td, self).reshape(y_e.shape)
         y_int = torch.where(fresh, zero, td.get(("los", "y_int"), zero))
         e_int = torch.where(fresh, zero, td.get(("los", "e_int"), zero))
         if cfg.preview > 0:

@@ -36,6 +36,7 @@ from tensordict.nn import TensorDictModuleBase
 
 from vessel_env.task.guidance import GuidanceConfig
 from vessel_env.task.planning import Surrogate, model_params, optimise_commands, plan_start, rollout
+from vessel_env.task.sse import episode_starts
 
 
 class CurrentKnowledge(StrEnum):
@@ -128,8 +129,7 @@ class MPCController(TensorDictModuleBase):
         env, cfg = self.env, self.cfg
         B = td.batch_size[0]
         dtype, device = td.get("t").dtype, td.get("t").device
-        fresh = td.get("is_init", None)
-        fresh = fresh.reshape(B) if fresh is not None else torch.ones(B, dtype=torch.bool, device=device)
+        fresh = episode_starts(td, self).reshape(B)
         zeros = torch.zeros(B, dtype=dtype, device=device)
         z = td.get(("mpc", "z"), torch.zeros(B, self.n_blocks, dtype=dtype, device=device))
         age = td.get(("mpc", "age"), torch.zeros(B, dtype=torch.long, device=device))

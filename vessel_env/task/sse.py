@@ -48,6 +48,21 @@ def integrate_steady_state_error(
     return torch.where(inside, stepped, y_ss)
 
 
+def episode_starts(td: TensorDictBase, controller: object) -> torch.Tensor:
+    """The TensorDict's "is_init": where a controller with state of its own starts afresh.
+
+    Refused when absent: a bare env's TensorDict carries no episode starts, and taking every step
+    for one would silently clear the controller's integral states at every step."""
+    fresh = td.get("is_init", None)
+    if fresh is None:
+        raise KeyError(
+            f"{type(controller).__name__} needs 'is_init' (where an episode starts) to carry its state from "
+            "step to step: step the env behind an InitTracker (vessel_env.training.builders.make_env, "
+            "TransformedEnv(env, InitTracker())), or set 'is_init' yourself"
+        )
+    return fresh
+
+
 class SSECompensatedPolicy(TensorDictModuleBase):
     """A trained policy with steady-state-error compensation added at evaluation time (eq. 18).
 
@@ -83,8 +98,7 @@ class SSECompensatedPolicy(TensorDictModuleBase):
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
         y_e, wp_index = td.get("y_e"), td.get("wp_index")
-        fresh = td.get("is_init", None)
-        fresh = fresh.reshape(y_e.shape) if fresh is not None else torch.ones_like(y_e, dtype=torch.bool)
+        fresh = episode_starts(td, self).reshape(y_e.shape)
         y_ss = torch.where(fresh, torch.zeros_like(y_e), td.get(("sse", "y_ss"), torch.zeros_like(y_e)))
         switched = None
         if self.reset_on_switch:
