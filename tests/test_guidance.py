@@ -45,7 +45,7 @@ def test_heading_error_wraps_across_pi():
         {"y_e": torch.tensor([-100.0]), "gamma_p": torch.tensor([math.pi]), "psi_tilde": torch.tensor([-3.0])},
         batch_size=[1],
     ).set("observation", torch.zeros(1, 6))
-    assert policy(td)["action"].item() < 0
+    assert policy(td.set("is_init", torch.ones(1, 1, dtype=torch.bool)))["action"].item() < 0
 
 
 def test_los_policy_resets_its_state_with_the_episode():

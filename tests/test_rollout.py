@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 from test_collection import SHORT, _cfg
-from torchrl.envs import InitTracker, StepCounter, TransformedEnv
+from torchrl.envs import Compose, InitTracker, StepCounter, TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from vessel_env.task.env import observed_extras
@@ -84,7 +84,8 @@ def test_other_envs_take_torchrls_rollout():
     env = make_env(cfg)
     assert not steps_directly(TransformedEnv(env.base_env, StepCounter()))
     assert not steps_directly(TransformedEnv(env.base_env, InitTracker(init_key="first")))
-    counted = TransformedEnv(env.base_env, StepCounter())
+    counted = TransformedEnv(env.base_env, Compose(InitTracker(), StepCounter()))
+    assert not steps_directly(counted)
     rollout = run_episode(counted, los_policy(), seed=1)
     assert rollout["next", "step_count"][:, -1].max() > 0  # the transform ran: TorchRL's rollout
 

@@ -75,11 +75,12 @@ class TestAgainstMSS:
     def test_env_reset_and_step_follow_mss(self, name, dtype):
         """The env (no current) reproduces the MSS manoeuvre from its explicit start, one step per second:
         in float64 the whole manoeuvre to round-off, with the control step compiled as training runs it; in
-        float32 eagerly, its first 300 s within 5 cm (its error grows to 2-4 cm over the whole manoeuvre,
-        2 mm over the first 300 s). The eager and the compiled step agree (tests/test_collection.py)."""
+        float32 eagerly, its first 150 s within 5 mm (its error grows to 2-4 cm over the whole manoeuvre;
+        0.3-0.4 mm over the first 150 s, 1.7-2.4 mm over 300 s). The eager and the compiled step agree
+        (tests/test_collection.py)."""
         ref, _ = _trajectory_states(name)
         if dtype == "float32":
-            ref = ref[:301]
+            ref = ref[:151]
         _, delta_c_deg, rpm = TRAJECTORIES[name]
         compiled = dtype == "float64"  # ~3-8 s with Inductor's cache warm, against ~22 s eager
         path = PathConfig(length=1e6)
@@ -95,7 +96,7 @@ class TestAgainstMSS:
             states.append(torch.stack([td["ship", c][0] for c in STATES[name]]).double().numpy())
         sim = np.array(states)
         pos_err = np.hypot(*(sim[:, 3:5] - ref[1:, 3:5]).T).max()
-        assert pos_err < (1e-6 if dtype == "float64" else 0.05)
+        assert pos_err < (1e-6 if dtype == "float64" else 5e-3)
         if dtype == "float64":
             np.testing.assert_allclose(sim, ref[1:], rtol=1e-9, atol=1e-9)
 
