@@ -148,6 +148,7 @@ def test_the_previewing_los_feeds_the_arcs_turn_rate_forward_before_the_arc():
     vessel = VesselConfig(name="tanker")
     env = MarinerPathEnv(EnvConfig(num_envs=1, path=path), current=CurrentConfig(kind="none"), vessel=vessel)
     td = env.reset(env.scenario(x=600.0, y=-2.0, psi=0.0, r=0.0, waypoints=WAYPOINTS, wp_index=0), set_state=True)
+    td.set("is_init", torch.ones(1, 1, dtype=torch.bool))  # a start: the autopilot's integrators from zero
     assert float(td["path_pieces"][0, 0, 4]) == pytest.approx(1000.0)  # line 0 ends 400 m ahead
     los = GuidanceConfig().los_config("tanker", "curved")
 
