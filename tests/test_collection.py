@@ -207,13 +207,33 @@ for c in map(float, sys.argv[1:]):
     torch._dynamo.reset()
     print(torch.compile(f, fullgraph=True, dynamic=False, options=INDUCTOR_OPTIONS)(x)[0].item())
 print(counters["inductor"]["fxgraph_cache_hit"], counters["inductor"]["fxgraph_cache_miss"])
+
+class Relu(torch.autograd.Function):  # a custom autograd.Function, as the compiled update's CompiledReLU
+    @staticmethod
+    def forward(x):
+        return torch.relu(x)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(output)
+
+    @staticmethod
+    def backward(ctx, grad):
+        return grad * ctx.saved_tensors[0].sign()
+
+counters.clear()
+w = torch.linspace(-1.0, 1.0, 4, requires_grad=True)
+torch.compile(lambda w: Relu.apply(w * 2.0).sum(), fullgraph=True)(w).backward()
+aot = counters["aot_autograd"]
+print(w.grad.tolist(), aot["autograd_cache_hit"], aot["autograd_cache_bypass"])
 """
 
 
 def test_a_while_loop_graph_is_cached_on_disk_by_its_body(tmp_path):
     """The control step's `while_loop` is kept in Inductor's on-disk cache (INDUCTOR_OPTIONS): graphs
     whose loop bodies differ only by a constant are two entries (no false hit), and a new process
-    finds both, with the same results."""
+    finds both, with the same results. A training graph with a custom autograd.Function is kept in
+    AOTAutograd's cache (vessel_env.compiling): not bypassed, found by the new process, same gradient."""
     env = {**os.environ, "TORCHINDUCTOR_CACHE_DIR": str(tmp_path / "inductor"), "PYTHONPATH": str(ROOT)}
 
     def run(*constants: str) -> list[str]:
@@ -221,11 +241,14 @@ def test_a_while_loop_graph_is_cached_on_disk_by_its_body(tmp_path):
             [sys.executable, "-c", WHILE_LOOP_GRAPH, *constants], capture_output=True, text=True, env=env, timeout=300
         )
         assert done.returncode == 0, done.stderr[-2000:]
-        return done.stdout.split()
+        return done.stdout.splitlines()
 
     # 1 -> 3 -> 7 -> 15 with c = 2; 1 -> 4 -> 13 -> 40 with c = 3
-    assert run("2", "3") == ["15.0", "40.0", "0", "2"]  # two misses: the bodies' constants are in the key
-    assert run("3", "2") == ["40.0", "15.0", "2", "0"]  # two hits in a new process
+    gradient = str([0.0, 0.0, 2.0, 2.0])  # d/dw sum(relu(2 w)) at w = -1, -1/3, 1/3, 1
+    first = run("2", "3")  # two misses: the bodies' constants are in the key; the autograd graph stored
+    assert first == ["15.0", "40.0", "0 2", f"{gradient} 0 0"], first
+    again = run("3", "2")  # two hits in a new process, and the autograd graph's
+    assert again == ["40.0", "15.0", "2 0", f"{gradient} 1 0"], again
 
 
 def test_training_reports_where_the_time_went(tmp_path):

@@ -101,11 +101,11 @@ def test_a_preempted_job_checkpoints_and_its_requeue_resumes_exactly(tmp_path):
     (exit 143), and the requeued job (SLURM_RESTART_COUNT=1) continues it in the same directory, to
     the metrics of the same training left alone (trained beside it). Eager: tests/test_resume.py
     resumes the compiled path through the CLI; a tiny iteration takes ~0.15 s either way, so the
-    requeue, at iteration 3-5, leaves ~90 iterations of margin."""
-    sweep, iterations = tmp_path / "sweep", 100
+    requeue, at iteration 3-5, leaves ~40 iterations (~6 s) of margin."""
+    sweep, iterations = tmp_path / "sweep", 48
     args = [
         f"train.iterations={iterations}",
-        "train.eval_interval=50",
+        "train.eval_interval=24",
         "train.checkpoint_interval=1",
         "logger=none",
     ]

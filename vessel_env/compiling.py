@@ -40,6 +40,15 @@ INDUCTOR_OPTIONS = {
 }
 
 
+# AOTAutograd keeps no graph with a custom autograd.Function in its on-disk cache unless allowed: the
+# compiled update's CompiledReLU (vessel_env.training.overrides) and SAC / CrossQ's TanhNormal
+# (TorchRL's _SafeTanh) are such Functions, so every process traced and partitioned their joint
+# graphs again (~1 s for DDPG's update, ~5 s for SAC's, with Inductor's cache warm). Dynamo traces a
+# Function's forward and backward into the graph, so the cache key holds their code. Process-wide: it
+# only lets such graphs be cached.
+torch._functorch.config.autograd_cache_allow_custom_autograd_functions = True
+
+
 class CompileFallbackWarning(RuntimeWarning):
     """torch.compile failed for a function that now runs eagerly."""
 
