@@ -127,22 +127,21 @@ def read_run(run_dir: Path) -> dict | None:
 
 
 def bars_now(agent: str, vessel: str, path: str, extra: list[str]) -> dict[str, float]:
-    """The bar's LOS controllers (`vessel_env.training.trainer.los_bars`) with the guidance as it is now
+    """The bar's LOS controllers (`vessel_env.task.guidance.bar_controllers`) with the guidance as it is now
     (vessel_env/task/tuned_guidance.json), on the evaluation starts a training of this cell uses."""
     from hydra import compose, initialize_config_dir
 
-    from vessel_env.task.guidance import path_key
+    from vessel_env.task.guidance import bar_controllers, path_key
     from vessel_env.task.rollout import episode_metrics, run_episode
     from vessel_env.training.builders import make_env
     from vessel_env.training.config import register_configs, to_config
-    from vessel_env.training.trainer import los_bars
 
     register_configs()
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
         cfg = to_config(compose("config", overrides=[f"agent={agent}", f"vessel={vessel}", f"path={path}", *extra]))
     env = make_env(cfg, num_envs=cfg.eval.num_envs, seed=cfg.eval.seed)
     bars = {}
-    for kind, (guidance, controller) in los_bars(cfg).items():
+    for kind, (guidance, controller) in bar_controllers(cfg).items():
         los = guidance.policy(vessel, path_key(cfg.env.path), cfg.env.control_interval, controller)
         bars[kind] = episode_metrics(run_episode(env, los, seed=cfg.eval.seed))["return"]
     return bars

@@ -35,7 +35,7 @@ from vessel_env.study.scenarios import (
     scenario_start,
 )
 from vessel_env.task.control_step import REWARD_TERMS
-from vessel_env.task.guidance import GuidanceConfig
+from vessel_env.task.guidance import GuidanceConfig, bar_controllers
 from vessel_env.task.planning import Surrogate, optimise_commands, plan_start
 
 
@@ -204,21 +204,6 @@ def ascend_from(p, base, first, feedbacks: dict, cfg: OptimumConfig, label: str,
     return best_commands, results
 
 
-def task_bars(conf) -> dict[str, tuple]:
-    """The controllers a task's bar is made of, as the training logs them (`trainer._los_bar`): the
-    configured LOS, the paper's LOS where that is tuned, and the previewing LOS on curved paths whose
-    preview the learner observes."""
-    from vessel_env.task.guidance import GuidanceKind, path_key
-
-    path = path_key(conf.env.path)
-    bars = {"los": (conf.guidance, "los")}
-    if conf.guidance.kind != GuidanceKind.paper:
-        bars["los_paper"] = (GuidanceConfig(kind=GuidanceKind.paper), "los")
-    if conf.env.observe_path_preview and path == "curved":
-        bars["los_preview"] = (conf.guidance, "plos")
-    return bars
-
-
 class ActorFeedback(TensorDictModuleBase):
     """A training run's exported actor as a closed-loop start of the ascent: observation -> action, in
     the env's dtype and device, differentiable in the observation (its own weights frozen)."""
@@ -271,7 +256,7 @@ def task_optimum(
     """The clairvoyant optimum on a task's evaluation starts: the training config of `vessel=<vessel>
     path=<path>` (and `overrides`), its evaluation env and seed, one ship per start (what the learner
     benchmark's final return is scored on, in the task's reward). The corrections start from the
-    controllers of the task's bar (`task_bars`; `cfg.task_starts`) and, with `learner` (a training run of
+    controllers of the task's bar (`bar_controllers`; `cfg.task_starts`) and, with `learner` (a training run of
     the task), from that run's exported actor (the bar controllers' ascents read from the cache where it
     holds the task without a learner); per ship the best is kept, then the sequences are replayed
     through the evaluation env. Returns {"optimum": the mean return over the starts, "per_ship", "bars":
@@ -306,7 +291,7 @@ def task_optimum(
         found = {"bars": {}}
         feedbacks = {
             name: guidance.policy(vessel, path_key(conf.env.path), h, controller)
-            for name, (guidance, controller) in task_bars(conf).items()
+            for name, (guidance, controller) in bar_controllers(conf).items()
         }
         for name, feedback in feedbacks.items():
             found["bars"][name] = episode_metrics(run_episode(env, feedback, seed=conf.eval.seed))["return"]

@@ -331,3 +331,17 @@ class GuidanceConfig:
 def path_key(path) -> str:
     """The tuned table's path kind of a `PathConfig`: "curved" (arcs between legs) or "line"."""
     return "curved" if path.turn_radius > 0 else "line"
+
+
+def bar_controllers(conf) -> dict[str, tuple[GuidanceConfig, str]]:
+    """The LOS controllers a training's bar is the strongest of, by its metrics row, for a training
+    config `conf` (its guidance, path and observation): the configured guidance as "los"; with tuned
+    guidance the paper's LOS (3 ship lengths) as "los_paper"; on a curved path whose preview the agent
+    observes, the previewing LOS (the same information) as "los_preview". Each is (guidance, controller)
+    for `GuidanceConfig.policy`."""
+    bars = {"los": (conf.guidance, "los")}
+    if conf.guidance.kind != GuidanceKind.paper:
+        bars["los_paper"] = (GuidanceConfig(kind=GuidanceKind.paper), "los")
+    if conf.env.observe_path_preview and path_key(conf.env.path) == "curved":
+        bars["los_preview"] = (conf.guidance, "plos")
+    return bars

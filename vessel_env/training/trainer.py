@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from tensordict import TensorDictBase
 
 from vessel_env.task.env import observation_names
-from vessel_env.task.guidance import GuidanceConfig, GuidanceKind, path_key
+from vessel_env.task.guidance import bar_controllers, path_key
 from vessel_env.task.rollout import episode_metrics, run_episode
 from vessel_env.training.builders import (
     MULTISTEP_KEYS,
@@ -217,26 +217,13 @@ def _compile_update(agent, buffer, buffer_rng: torch.Generator, cfg: Config, run
     return True
 
 
-def los_bars(cfg: Config) -> dict[str, tuple[GuidanceConfig, str]]:
-    """The LOS controllers a run's bar is the strongest of, by metrics row: the run's guidance
-    (`cfg.guidance`) as "los"; with tuned guidance the paper's LOS (3 ship lengths) as "los_paper"; on a
-    curved path whose preview the agent observes, the previewing LOS (the same information) as
-    "los_preview". Each is (guidance, controller) for `GuidanceConfig.policy`."""
-    bars = {"los": (cfg.guidance, "los")}
-    if cfg.guidance.kind != GuidanceKind.paper:
-        bars["los_paper"] = (GuidanceConfig(kind=GuidanceKind.paper), "los")
-    if cfg.env.observe_path_preview and path_key(cfg.env.path) == "curved":
-        bars["los_preview"] = (cfg.guidance, "plos")
-    return bars
-
-
 def _los_bar(cfg: Config, eval_env, run: RunDirectory, metrics, progress) -> float:
-    """The bar to beat: the highest return of `los_bars` on the evaluation scenarios, each logged as its
-    row (on the tanker's starts the paper's LOS scores above the tuned one)."""
+    """The bar to beat: the highest return of `bar_controllers` on the evaluation scenarios, each logged
+    as its row (on the tanker's starts the paper's LOS scores above the tuned one)."""
     run.say("LOS on the evaluation scenarios (the bar to clear) ...")
     vessel, path = cfg.vessel.name.value, path_key(cfg.env.path)
     returns = {}
-    for kind, (guidance, controller) in los_bars(cfg).items():
+    for kind, (guidance, controller) in bar_controllers(cfg).items():
         los = guidance.policy(vessel, path, cfg.env.control_interval, controller)
         result = episode_metrics(run_episode(eval_env, los, seed=cfg.eval.seed))
         run.say(f"  {guidance.label(controller)} return {result['return']:.1f} per ship")
