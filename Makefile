@@ -9,22 +9,26 @@ TEST_WORKERS ?= $(shell nproc 2>/dev/null || echo 2)
 
 .PHONY: train test lint clean-venv
 
+# Installed without byte-compiling (~35 s of a ~70 s install here): each module is compiled when a
+# process first imports it and its .pyc kept, so only what runs is compiled, once. Where the
+# environment sets PYTHONDONTWRITEBYTECODE no .pyc would ever be kept and every process would compile
+# every module it imports again, so the targets below clear it for the venv's processes.
 $(STAMP): pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q torch==2.13.0
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q --no-compile torch==2.13.0
+	$(PY) -m pip install -q --no-compile -e ".[test]"
 	touch $(STAMP)
 
 train: $(STAMP)
-	$(PY) pipelines/train.py
+	PYTHONDONTWRITEBYTECODE= $(PY) pipelines/train.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 
 test: lint
-	$(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal; rc=$$?; \
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -n $(TEST_WORKERS) --dist worksteal; rc=$$?; \
 	if [ $$rc -eq 5 ]; then echo "pytest collected no tests: failing"; exit 1; fi; exit $$rc
 
 clean-venv:

@@ -438,10 +438,12 @@ def test_play_runs_a_saved_actor_beside_los(tiny_runs):
 
     with Image.open(run / "play" / "best_seed2018.gif") as gif:  # one frame per 10 s: t = 0 of the 5 s episode
         assert gif.n_frames == 1 and gif.size[0] >= 400
-    bad = subprocess.run([*cmd[:3], "actor=worst"], capture_output=True, text=True, cwd=ROOT, check=False)
-    assert bad.returncode != 0 and "actor must be one of ['final', 'best'], got 'worst'" in bad.stderr
+    # the CLI's config is its schema's object (OmegaConf.to_object(PlayConfig)), which checks each value
+    play_config = runpy.run_path(str(ROOT / "pipelines" / "play.py"))["PlayConfig"]
+    with pytest.raises(ValueError, match=r"actor must be one of \['final', 'best'\], got 'worst'"):
+        play_config(run=str(run), actor="worst")
     with pytest.raises(ValueError, match=r"animation must be one of none, gif, mp4, got 'avi'"):
-        runpy.run_path(str(ROOT / "pipelines" / "play.py"))["PlayConfig"](run=str(run), animation="avi")
+        play_config(run=str(run), animation="avi")
 
 
 def test_damaged_run_files_are_named(tiny_runs, tmp_path):
