@@ -79,3 +79,25 @@ def _compose_setting(extra):
     from vessel_env.training.config import to_config
 
     return to_config(compose_cfg(["vessel=container", "path=line", *extra]))
+
+
+def test_the_learner_benchmark_decides_finished_runs_again_against_the_bar_as_it_is_now():
+    """benchmarks/learners.py --bars-now: the bar is the highest of the bar's controllers now, the first
+    evaluation above it is found again, the bar the run logged is kept; a paper's LOS that scores other
+    than it did (other starts) is refused."""
+    import runpy
+    from pathlib import Path
+
+    rebar = runpy.run_path(str(Path(__file__).resolve().parents[1] / "benchmarks" / "learners.py"))["rebar"]
+    evals = [
+        {"updates": 1000 * k, "wall_time_s": 10.0 * k, "return": r} for k, r in ((1, 95.0), (2, 105.0), (3, 115.0))
+    ]
+    run = {"seed": 0, "los": 100.0, "los_paper": 90.0, "los_tuned": 100.0, "los_preview": None, "evals": evals}
+    run |= {"beats_los_updates": 2000, "beats_los_wall_s": 20.0}
+    now = rebar(run, {"los": 110.0, "los_paper": 90.0}, "cell")
+    assert (now["los"], now["los_logged"], now["los_tuned"]) == (110.0, 100.0, 110.0)
+    assert (now["beats_los_updates"], now["beats_los_wall_s"]) == (3000, 30.0)
+    again = rebar(now, {"los": 120.0, "los_paper": 90.0, "los_preview": 100.0}, "cell")
+    assert again["los_logged"] == 100.0 and again["beats_los_updates"] is None and again["los_preview"] == 100.0
+    with pytest.raises(ValueError, match=r"cell: the paper's LOS scores 91.0000 now, 90.0000 in the run"):
+        rebar(run, {"los": 110.0, "los_paper": 91.0}, "cell")
