@@ -9,15 +9,25 @@ import optuna
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from tensordict import TensorDict
 from test_training import CONF, TINY, read_metrics
 
-from vessel_env.study.los_tuning import SearchSpace, TuneLOSConfig, tune, tuning_env, write_tuned
+from vessel_env.study.los_tuning import (
+    SearchSpace,
+    TuneLOSConfig,
+    searched_space,
+    tune,
+    tuned_table_markdown,
+    tuning_env,
+    write_tuned,
+)
 from vessel_env.task import guidance as guidance_module
 from vessel_env.task.config import VESSEL_TASKS
 from vessel_env.task.guidance import (
     PAPER_GUIDANCE,
     GuidanceConfig,
     GuidanceKind,
+    LOSAutopilot,
     LOSConfig,
     los_policy,
     tuned_guidance,
@@ -252,6 +262,8 @@ def test_plos_tuning_searches_the_preview_and_stores_it(tmp_path):
         ({"controller": "pid"}, r"controller must be one of \['los', 'ilos', 'plos'\], got 'pid'"),
         ({"controller": "plos"}, r"path_kind must be curved for controller=plos"),
         ({"space": {"preview_lengths": [2.0, 1.0]}}, r"space\.preview_lengths is empty or inverted"),
+        ({"space": {"heading_integral": [True, True]}}, r"space\.heading_integral must be a list of distinct booleans"),
+        ({"space": {"heading_integral": []}}, r"space\.heading_integral must be a list of distinct booleans"),
     ],
 )
 def test_a_bad_tuning_setting_is_refused_before_any_trial(values, match):
@@ -284,3 +296,36 @@ def test_controllers_with_state_refuse_a_tensordict_without_episode_starts():
     carried = los(nxt.clone())["los", "y_int"]
     restarted = los(nxt.clone().set("is_init", torch.ones_like(nxt["is_init"])))["los", "y_int"]
     assert (carried != restarted).all()  # the second step integrates on from the first's y_int
+
+
+def test_the_heading_loop_is_a_pid_or_a_pd_and_the_tuning_chooses_for_los_and_plos(tmp_path):
+    """heading_integral=false drops the PID's integral term (T_i infinite: the action does not depend on
+    e_int); the tuning searches the choice for LOS and PLOS (ILOS keeps the PID), stores it with the entry,
+    and guidance=tuned reads it back (an entry without it has the integral term); by hand it overrides."""
+    pid, pd = LOSConfig.for_vessel("mariner"), LOSConfig.for_vessel("mariner", heading_integral=False)
+    assert pd.gains[:2] == pid.gains[:2] and pd.gains[2] == math.inf and math.isfinite(pid.gains[2])
+    td = TensorDict(
+        {"y_e": torch.tensor([30.0]), "gamma_p": torch.zeros(1), "psi_tilde": torch.tensor([0.2])}, batch_size=[1]
+    )
+    td.set("observation", torch.zeros(1, 6)).set("is_init", torch.zeros(1, 1, dtype=torch.bool))
+    actions = {}
+    for name, cfg in (("pid", pid), ("pd", pd)):
+        for e_int in (0.0, 50.0):
+            step = td.clone().set(("los", "e_int"), torch.tensor([e_int])).set(("los", "y_int"), torch.zeros(1))
+            actions[name, e_int] = float(LOSAutopilot(cfg, 1.0)(step)["action"])
+    assert actions["pd", 0.0] == actions["pd", 50.0] and actions["pid", 0.0] != actions["pid", 50.0]
+    los, ilos = _tiny(tmp_path, trials=3), _tiny(tmp_path, controller="ilos")
+    assert searched_space(los)["heading_integral"] == [True, False] and "heading_integral" not in searched_space(ilos)
+    summary = tune(los, tmp_path / "los")
+    stored = optuna.load_study(study_name="los:mariner:line", storage=los.storage).best_trial.params
+    assert summary["heading_integral"] == stored["heading_integral"]
+    table = tmp_path / "tuned.json"
+    write_tuned(summary, table)
+    entry = json.loads(table.read_text())["mariner"]["line"]["los"]
+    assert entry["heading_integral"] == summary["heading_integral"]
+    (row,) = [line for line in tuned_table_markdown(json.loads(table.read_text())).splitlines() if "| LOS |" in line]
+    assert f"| {'PID' if entry['heading_integral'] else 'PD'} |" in row
+    values = GuidanceConfig().values("mariner", "line", "los")
+    assert values["heading_integral"] == tuned_guidance()["mariner"]["line"]["los"].get("heading_integral", True)
+    by_hand = GuidanceConfig(heading_integral=False).los_config("mariner", "line", "ilos")
+    assert not by_hand.heading_integral and GuidanceConfig().los_config("mariner", "line", "ilos").heading_integral

@@ -68,6 +68,9 @@ class SearchSpace:
     zeta: list[float] = field(default_factory=lambda: [0.5, 2.0])
     kappa: list[float] = field(default_factory=lambda: [0.05, 5.0])  # ILOS only
     preview_lengths: list[float] = field(default_factory=lambda: [0.25, 10.0])  # PLOS only, ship lengths
+    # LOS and PLOS: the heading loop with its integral term (a PID) and without (a PD), a categorical
+    # choice; ILOS keeps the PID
+    heading_integral: list[bool] = field(default_factory=lambda: [True, False])
 
     def __post_init__(self) -> None:
         for key in ("lookahead_lengths", "omega_n", "zeta", "kappa", "preview_lengths"):
@@ -76,6 +79,13 @@ class SearchSpace:
             _require(all(math.isfinite(x) for x in r), f"space.{key}", "must be finite", r)
             _require(r[0] > 0, f"space.{key}", "must have a low end > 0", r)
             _require(r[1] > r[0], f"space.{key}", "is empty or inverted (high must be > low)", r)
+        choices = self.heading_integral
+        _require(
+            len(choices) >= 1 and len(set(choices)) == len(choices) and all(isinstance(c, bool) for c in choices),
+            "space.heading_integral",
+            "must be a list of distinct booleans ([true, false], [true] or [false])",
+            choices,
+        )
 
 
 @dataclass
@@ -180,6 +190,8 @@ def suggest(trial, cfg: TuneLOSConfig) -> GuidanceConfig:
     kappa = trial.suggest_float("kappa", *s.kappa, log=True) if cfg.controller == Controller.ilos else None
     if cfg.controller == Controller.plos:
         values["preview_lengths"] = trial.suggest_float("preview_lengths", *s.preview_lengths, log=True)
+    if cfg.controller != Controller.ilos:
+        values["heading_integral"] = trial.suggest_categorical("heading_integral", list(s.heading_integral))
     return GuidanceConfig(kind=GuidanceKind.paper, ilos_kappa=kappa, **values)
 
 
@@ -217,6 +229,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
     paper = score(env, GuidanceConfig(kind=GuidanceKind.paper), cfg)
     params = dict(best.params)
     params.setdefault("kappa", 0.0)
+    params.setdefault("heading_integral", True)
     preview = {"preview_lengths": params["preview_lengths"]} if cfg.controller == Controller.plos else {}
     summary = {
         "controller": cfg.controller.value,
@@ -226,6 +239,7 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         "omega_n": params["omega_n"],
         "zeta": params["zeta"],
         "kappa": params["kappa"],
+        "heading_integral": params["heading_integral"],
         **preview,
         "objective": best.value,
         "return_boundary": best.user_attrs.get("return_boundary"),
@@ -270,10 +284,13 @@ def study_settings(cfg: TuneLOSConfig) -> dict:
 
 
 def searched_space(cfg: TuneLOSConfig) -> dict[str, list[float]]:
-    """The space's ranges as stored with a study (the preview's only for PLOS, whose alone it is)."""
+    """The space's ranges as stored with a study (the preview's only for PLOS, whose alone it is; the
+    heading loop's choice for LOS and PLOS)."""
     space = {k: list(v) for k, v in vars(cfg.space).items()}
     if cfg.controller != Controller.plos:
         del space["preview_lengths"]
+    if cfg.controller == Controller.ilos:
+        del space["heading_integral"]
     return space
 
 
@@ -310,10 +327,10 @@ def tuned_table_markdown(table: dict | None = None) -> str:
     """The tuned LOS and ILOS of every vessel:path beside the paper's on the same tuning episodes."""
     table = tuned_guidance() if table is None else table
     lines = [
-        "| controller | vessel | path | look-ahead (L) | omega_n (rad/s) | zeta | kappa | preview (L) | "
+        "| controller | vessel | path | look-ahead (L) | omega_n (rad/s) | zeta | heading loop | kappa | preview (L) | "
         "objective, tuned | objective, paper's | boundary / Gaussian return, tuned | lost ships, tuned / paper's | "
         "trials |",
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---|---|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|",
     ]
     entries = [(c.value, c.value.upper()) for c in Controller]
     disturbed = [d for d in Disturbances if d != Disturbances.calm]
@@ -328,7 +345,8 @@ def tuned_table_markdown(table: dict | None = None) -> str:
                 preview = f"{e['preview_lengths']:.2f}" if "preview_lengths" in e else "-"
                 lines.append(
                     f"| {label} | {vessel.value} | {path.value} | {e['lookahead_lengths']:.2f} | "
-                    f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {e['kappa']:.3f} | {preview} | {e['objective']:.1f} | "
+                    f"{e['omega_n']:.4f} | {e['zeta']:.2f} | {'PID' if e.get('heading_integral', True) else 'PD'} | "
+                    f"{e['kappa']:.3f} | {preview} | {e['objective']:.1f} | "
                     f"{p['objective']:.1f} | {e['return_boundary']:.1f} / {e['return_gaussian']:.1f} | "
                     f"{100 * e['terminated_fraction']:.0f} % / {100 * p['terminated_fraction']:.0f} % | {e['trials']} |"
                 )

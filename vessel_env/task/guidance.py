@@ -62,6 +62,8 @@ class LOSConfig:
     kappa: float = 0.0  # ILOS integral gain; 0 gives plain LOS
     omega_n: float = 0.05  # rad/s, heading-loop natural frequency for the pole placement
     zeta: float = 1.0
+    # the heading loop's integral term (SIMmariner's T_i = 10 / omega_n); off, the loop is a PD
+    heading_integral: bool = True
     reference_model: bool = False  # SIMmariner's reference model and feed-forward (module docstring)
     omega_ref: float = 0.1  # rad/s, reference model's natural frequency (SIMmariner)
     zeta_ref: float = 1.0
@@ -110,11 +112,12 @@ class LOSConfig:
 
     @property
     def gains(self) -> tuple[float, float, float]:
-        """(Kp, Td s, Ti s) by pole placement on the Nomoto model (MSS SIMmariner)."""
+        """(Kp, Td s, Ti s) by pole placement on the Nomoto model (MSS SIMmariner); Ti infinite (no
+        integral term) without `heading_integral`."""
         K, T = self.nomoto_K, self.nomoto_T
         kp = T / K * self.omega_n**2
         td = T / (K * kp) * (2 * self.zeta * self.omega_n - 1 / T)
-        return kp, td, 10.0 / self.omega_n
+        return kp, td, 10.0 / self.omega_n if self.heading_integral else math.inf
 
 
 @functools.cache
@@ -263,6 +266,8 @@ class GuidanceConfig:
     # the previewing LOS's distance, in ship lengths, before a piece's end from which it feeds the next
     # piece's turn rate forward
     preview_lengths: float | None = None
+    # the heading loop's integral term on (a PID) or off (a PD); None: the kind's (the paper's: on)
+    heading_integral: bool | None = None
     # the tuned entry's conditions: "calm", or "all", the values tuned under disturbances=all (which sets it)
     disturbances: str = "calm"
 
@@ -282,9 +287,10 @@ class GuidanceConfig:
         if self.disturbances not in ("calm", "all"):
             raise ValueError(f"guidance.disturbances must be one of ['calm', 'all'], got {self.disturbances!r}")
 
-    def values(self, vessel: str, path: str, controller: str = "los") -> dict[str, float]:
-        """lookahead_lengths, omega_n, zeta and kappa of `controller` ("los", "ilos" or "plos") for a
-        vessel:path, and for "plos" its preview_lengths."""
+    def values(self, vessel: str, path: str, controller: str = "los") -> dict[str, float | bool]:
+        """lookahead_lengths, omega_n, zeta, kappa and heading_integral of `controller` ("los", "ilos" or
+        "plos") for a vessel:path, and for "plos" its preview_lengths (an entry tuned without the choice
+        of heading loop has the integral term)."""
         if self.kind == GuidanceKind.paper:
             base = dict(PAPER_GUIDANCE[controller])
         else:
@@ -299,8 +305,9 @@ class GuidanceConfig:
                     f"path_kind={path} controller={controller}" + ("" if calm else f" disturbances={self.disturbances}")
                 )
             keys = ["lookahead_lengths", "omega_n", "zeta", "kappa"] + ["preview_lengths"] * (controller == "plos")
-            base = {k: float(entry[k]) for k in keys}
+            base = {k: float(entry[k]) for k in keys} | {"heading_integral": bool(entry.get("heading_integral", True))}
         given = {"lookahead_lengths": self.lookahead_lengths, "omega_n": self.omega_n, "zeta": self.zeta}
+        given["heading_integral"] = self.heading_integral
         if controller == "plos":
             given["preview_lengths"] = self.preview_lengths
         base |= {k: v for k, v in given.items() if v is not None}
@@ -317,6 +324,7 @@ class GuidanceConfig:
             kappa=v["kappa"],
             omega_n=v["omega_n"],
             zeta=v["zeta"],
+            heading_integral=v.get("heading_integral", True),
             preview=v.get("preview_lengths", 0.0) * length,
             **extra,
         )
