@@ -329,3 +329,21 @@ def test_the_heading_loop_is_a_pid_or_a_pd_and_the_tuning_chooses_for_los_and_pl
     assert values["heading_integral"] == tuned_guidance()["mariner"]["line"]["los"].get("heading_integral", True)
     by_hand = GuidanceConfig(heading_integral=False).los_config("mariner", "line", "ilos")
     assert not by_hand.heading_integral and GuidanceConfig().los_config("mariner", "line", "ilos").heading_integral
+
+
+def test_a_new_study_starts_from_the_committed_values_with_either_heading_loop(tmp_path):
+    """A study ends at least where the committed entry scores: its first trials are that entry's values,
+    with the PID and with the PD heading loop for LOS (one trial for ILOS, which has no such choice)."""
+    summary = tune(_tiny(tmp_path, trials=2), tmp_path / "los")
+    trials = optuna.load_study(study_name="los:mariner:line", storage=f"sqlite:///{tmp_path}/s.db").trials
+    entry = tuned_guidance()["mariner"]["line"]["los"]
+    for trial, loop in zip(trials, (True, False), strict=True):
+        assert trial.params == pytest.approx(
+            {k: entry[k] for k in ("lookahead_lengths", "omega_n", "zeta")} | {"heading_integral": loop}
+        )
+    assert summary["objective"] == max(t.value for t in trials)
+    ilos = _tiny(tmp_path, controller="ilos")
+    from vessel_env.study.los_tuning import warm_start
+
+    (point,) = warm_start(ilos)
+    assert point["kappa"] == pytest.approx(tuned_guidance()["mariner"]["line"]["ilos"]["kappa"])

@@ -206,6 +206,9 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
     storage = open_storage(cfg.storage, key="storage")
     study = optuna.create_study(study_name=cfg.study_name, storage=storage, direction="maximize", load_if_exists=True)
     check_study_settings(study, cfg)
+    if not study.trials:  # a new study: its first trials are the committed entry's values
+        for params in warm_start(cfg):
+            study.enqueue_trial(params)
     done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
     # seeded per invocation by the trials stored: a resumed study does not replay its first suggestions
     study.sampler = optuna.samplers.TPESampler(seed=cfg.seed + len(study.trials))
@@ -269,6 +272,23 @@ def tune(cfg: TuneLOSConfig, out_dir: str | Path) -> dict:
         write_tuned(summary)
         (out.parent / "tuned.md").write_text(tuned_table_markdown() + "\n")
     return summary
+
+
+def warm_start(cfg: TuneLOSConfig) -> list[dict]:
+    """The first trials of a new study: the committed entry of its controller, vessel:path and conditions
+    (vessel_env/task/tuned_guidance.json), with each heading loop the space offers for LOS and PLOS, so a
+    study ends at least where the committed values score on its episodes. Values outside the space are
+    clipped to it; none where nothing is committed."""
+    entry = tuned_guidance().get(cfg.vessel.value, {}).get(cfg.path_kind.value, {}).get(cfg.entry)
+    if entry is None:
+        return []
+    space = searched_space(cfg)
+    keys = ["lookahead_lengths", "omega_n", "zeta"]
+    keys += ["kappa"] * (cfg.controller == Controller.ilos) + ["preview_lengths"] * (cfg.controller == Controller.plos)
+    point = {k: min(max(float(entry[k]), space[k][0]), space[k][1]) for k in keys}
+    if cfg.controller != Controller.ilos:
+        return [point | {"heading_integral": choice} for choice in space["heading_integral"]]
+    return [point]
 
 
 def study_settings(cfg: TuneLOSConfig) -> dict:
