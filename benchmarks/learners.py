@@ -402,6 +402,11 @@ def main() -> None:
     for label, (agent, own) in agents.items():
         if own:
             header += f" {label}: agent={agent} {' '.join(own)}."
+    if args.bars_now:
+        header += (
+            " The bars are the tuned guidance's as committed now, run on each cell's evaluation starts "
+            "(`--bars-now`); the bar each training logged is `los_logged` in benchmark.json."
+        )
     text = report_markdown(summary, header)
     print(text)
     if args.report is not None:
