@@ -238,9 +238,16 @@ class GuidanceKind(StrEnum):
 # "plos", the previewing LOS, is ours, not the paper's: `guidance=paper` gives it the paper's LOS with the
 # next piece's turn rate fed forward from one look-ahead (3 ship lengths) before the active one ends
 PAPER_GUIDANCE = {
-    "los": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0},
-    "ilos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 1.0},
-    "plos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0, "preview_lengths": 3.0},
+    "los": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 0.0, "heading_integral": True},
+    "ilos": {"lookahead_lengths": 3.0, "omega_n": 0.05, "zeta": 1.0, "kappa": 1.0, "heading_integral": True},
+    "plos": {
+        "lookahead_lengths": 3.0,
+        "omega_n": 0.05,
+        "zeta": 1.0,
+        "kappa": 0.0,
+        "heading_integral": True,
+        "preview_lengths": 3.0,
+    },
 }
 
 
@@ -324,7 +331,7 @@ class GuidanceConfig:
             kappa=v["kappa"],
             omega_n=v["omega_n"],
             zeta=v["zeta"],
-            heading_integral=v.get("heading_integral", True),
+            heading_integral=v["heading_integral"],
             preview=v.get("preview_lengths", 0.0) * length,
             **extra,
         )
