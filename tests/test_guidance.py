@@ -63,9 +63,9 @@ def test_los_policy_resets_its_state_with_the_episode():
 
 
 def _env(current: CurrentConfig, num_envs: int = 2) -> TransformedEnv:
-    # RK4 at 0.5 s is ample for these closed-loop checks and keeps them 5x cheaper than 0.1 s
+    # RK4 at the 1 s control step is ample for these closed-loop checks and keeps them 10x cheaper than 0.1 s
     path = PathConfig(kind="waypoints", waypoints=[[0.0, 0.0], [20_000.0, 0.0]])
-    cfg = EnvConfig(num_envs=num_envs, path=path, sub_step=0.5, episode_length=1000.0)
+    cfg = EnvConfig(num_envs=num_envs, path=path, sub_step=1.0, episode_length=1000.0)
     return TransformedEnv(MarinerPathEnv(cfg, current=current), InitTracker())
 
 

@@ -68,7 +68,8 @@ class TestKnownFacts:
 
     def test_straight_course_trim_is_about_minus_1_108_deg(self):
         ui = torch.tensor([-1.00, -1.1078, -1.20], dtype=torch.float64).deg2rad()
-        final = _simulate(torch.zeros(3, 7, dtype=torch.float64), ui, 0.5, 6000)[-1]
+        # the equilibrium of f is a fixed point of RK4 at any stable step: 3000 s at 1 s settle it as at 0.5 s
+        final = _simulate(torch.zeros(3, 7, dtype=torch.float64), ui, 1.0, 3000)[-1]
         r_deg = final[:, 2].rad2deg()
         assert r_deg[0] > 1e-3 and r_deg[2] < -1e-3  # the trim lies between -1.0 and -1.2 deg
         assert abs(r_deg[1]) < 2e-4
@@ -76,7 +77,9 @@ class TestKnownFacts:
 
     def test_hard_over_turn_rates_and_asymmetry(self):
         ui = torch.tensor([35.0, -35.0], dtype=torch.float64).deg2rad()
-        final = _simulate(torch.zeros(2, 7, dtype=torch.float64), ui, 0.5, 3000)[-1]
+        # u, v, r and the rudder do not depend on the position or heading: the steady turn is a fixed
+        # point of their RK4 map at any stable step, as the trim above
+        final = _simulate(torch.zeros(2, 7, dtype=torch.float64), ui, 1.0, 1500)[-1]
         r_deg = final[:, 2].rad2deg()
         assert r_deg[0] == pytest.approx(0.6195, abs=2e-3)
         assert r_deg[1] == pytest.approx(-0.6011, abs=2e-3)

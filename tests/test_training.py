@@ -457,26 +457,21 @@ def test_cli_run_and_bad_override(tmp_path):
 @pytest.mark.parametrize("launcher", ["joblib", "submitit_local"])
 def test_multirun_sweep_leaves_a_summary(tmp_path, launcher):
     sweep = tmp_path / "sweep"
-    args = [
-        "-m",
-        *TINY,
-        "reward=gaussian",
-        "reward.sigma=5,10",
-        f"hydra/launcher={launcher}",
-        f"hydra.sweep.dir={sweep}",
-    ]
-    if launcher == "submitit_local":  # its jobs in processes of their own
-        args += ["reward.c_delta_dot=0", "hydra.launcher.timeout_min=10"]
+    args = ["-m", *TINY, "reward=gaussian", f"hydra/launcher={launcher}", f"hydra.sweep.dir={sweep}"]
+    if launcher == "submitit_local":  # one job, in a process of its own (the two-job table is joblib's below)
+        args += ["reward.sigma=5", "reward.c_delta_dot=0", "hydra.launcher.timeout_min=10"]
+        jobs, table = [("0", None)], "| job | return | best_return | los_return |"
     else:  # joblib's jobs in the sweep's process (its two worker processes: the pruned search's test)
-        args += ["hydra.launcher.n_jobs=1"]
+        args += ["reward.sigma=5,10", "hydra.launcher.n_jobs=1"]
+        jobs, table = [("0", "5"), ("1", "10")], "| job | reward.sigma | return | best_return | los_return |"
     result = _run_cli(args, ROOT)
     assert result.returncode == 0, result.stderr[-3000:]
     with (sweep / "summary.csv").open() as f:
         rows = list(csv.DictReader(f))
-    assert [(r["job"], r["reward.sigma"]) for r in rows] == [("0", "5"), ("1", "10")]
+    assert [(r["job"], r.get("reward.sigma")) for r in rows] == jobs
     assert all(float(r["rms_y_e"]) >= 0 and float(r["los_return"]) > 0 for r in rows)
     summary = (sweep / "summary.md").read_text()
-    assert "| job | reward.sigma | return | best_return | los_return |" in summary
+    assert table in summary
     assert "reward=gaussian" in summary.splitlines()[0]  # shared overrides above the table
     assert (sweep / "summary.png").stat().st_size > 5_000
 
