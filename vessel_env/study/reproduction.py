@@ -276,10 +276,13 @@ class Study(StrEnum):
 PENALTY = EvaluateConfig.rudder_penalty  # c of the penalised variants (deg/s squared per step)
 
 
-# the DDPG and budget the committed reproduction (docs/reproduction/) was trained with: the paper's
-# DDPG with 10-step targets, the pre-tanh penalty and 1/16 update per frame, 20 iterations. Named, so
-# that the committed numbers keep their meaning while the default agent and budget move on
-REPRODUCTION_AGENT = ["agent=paper_nstep", "train.iterations=20"]
+# the DDPG of study=main (Table 1, claims 1, 3, 4; docs/reproduction/): the default agent at the
+# Mariner's task budget, which `agent=ddpg` and the vessel's task give any training
+REPRODUCTION_AGENT = ["agent=ddpg"]
+# the DDPG and budget the committed rudder sweep (study=rudder, docs/reproduction/rudder*) was trained
+# with: the paper's DDPG with 10-step targets, the pre-tanh penalty and 1/16 update per frame, 20
+# iterations. Named, so that the committed sweep keeps its meaning while the default agent moves on
+RUDDER_STUDY_AGENT = ["agent=paper_nstep", "train.iterations=20"]
 
 
 def main_variants() -> dict[str, list[str]]:
@@ -308,21 +311,21 @@ def rudder_variants() -> dict[str, list[str]]:
     """The trainings of `study=rudder` (boundary reward, as the paper's Figs. 7-8): c in
     RUDDER_PENALTIES x observed rudder {no, yes}, and at c = 0 the same without the pre-tanh
     penalty; then the penalty the observation can see: c in RUDDER_PENALTIES on the commanded
-    rudder's change, with the previous command observed (`_command`). Names shared with
-    `main_variants` (boundary, boundary_rudder) are the same trainings."""
+    rudder's change, with the previous command observed (`_command`). Trained with RUDDER_STUDY_AGENT,
+    so no name is shared with `main_variants`, whose agent is the default."""
     variants = {}
     for observed in (False, True):
         suffix, extra = ("_observed", ["env.observe_rudder=true"]) if observed else ("", [])
         for c in RUDDER_PENALTIES:
-            name = "boundary" if c == 0 else "boundary_rudder" if c == PENALTY else f"boundary_c{c:g}"
+            name = f"boundary_c{c:g}"
             c_override = [f"reward.c_delta_dot={c:g}"] if c else []
-            variants[name + suffix] = [*REPRODUCTION_AGENT, "reward=boundary", *c_override, *extra]
-        nopretanh = [*REPRODUCTION_AGENT, "reward=boundary", "agent.preactivation_penalty=0", *extra]
+            variants[name + suffix] = [*RUDDER_STUDY_AGENT, "reward=boundary", *c_override, *extra]
+        nopretanh = [*RUDDER_STUDY_AGENT, "reward=boundary", "agent.preactivation_penalty=0", *extra]
         variants["boundary_nopretanh" + suffix] = nopretanh
     command = ["reward.rudder_rate_on=command", "env.observe_previous_action=true"]
     for c in RUDDER_PENALTIES:
         variants[f"boundary_c{c:g}_command"] = [
-            *REPRODUCTION_AGENT,
+            *RUDDER_STUDY_AGENT,
             "reward=boundary",
             *([f"reward.c_delta_dot={c:g}"] if c else []),
             *command,
