@@ -357,6 +357,10 @@ def test_study_seeds_and_variants():
     assert all(
         "reward.rudder_rate_on=command" in v and "env.observe_previous_action=true" in v for v in command.values()
     )
+    # the studies share one train root: a name both use must mean the same training (it would be refused)
+    shared = rudder.variants.keys() & main.variants.keys()
+    assert all(rudder.variants[name] == main.variants[name] for name in shared), shared
+    assert "agent=ddpg" in main.variants["boundary"] and "agent=paper_nstep" in rudder.variants["boundary_c0"]
 
 
 def test_two_runs_of_one_variant_stay_two_controllers(tiny_runs, tmp_path):
