@@ -37,10 +37,11 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(skip)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _fresh_dynamo_per_module():
-    """Each test module starts with an empty torch.compile cache: the compiled control step recompiles
-    once per configuration (vessel, path kind, observation), and the modules together compile more
-    configurations than dynamo's per-code-object recompile limit (8) allows one process."""
-    torch._dynamo.reset()
-    yield
+def pytest_configure(config):
+    """One dynamo cache per test process, shared by its modules: a graph that one module compiled (the
+    default control step, the collection step, an agent's update) is found again by the next module
+    that builds the same configuration, instead of being traced and compiled once per module. The
+    modules together compile more configurations of the control step than dynamo's per-code-object
+    recompile limit (8) allows, so a test process keeps up to 64 (tests/test_collection.py patches the
+    limit itself where it tests the fallback at the limit)."""
+    torch._dynamo.config.recompile_limit = 64
