@@ -8,6 +8,6 @@ hydra:
   sweeper:
     pruner:
       _target_: optuna.pruners.MedianPruner
-      n_startup_trials: 4
-      n_warmup_steps: 2000  # updates: half the first seed of a 4000-update trial
+      n_startup_trials: 2
+      n_warmup_steps: 1000  # updates: a verdict at the first evaluation of a trial's first seed
       interval_steps: 1
