@@ -2,10 +2,12 @@
 
 python pipelines/reproduce.py                    # study=main: Table 1, claims 1, 3, 4, figures (~36 min, 2 cores)
 python pipelines/reproduce.py study=rudder       # claim 2: the rudder-penalty sweep (~40 min, 2 cores)
+python pipelines/reproduce.py study=disturbances # every vessel and path, trained calm or disturbed, in each condition
 python pipelines/reproduce.py 'seeds=[0,1]' 'train_overrides=[train.iterations=10]' train_root=outputs/quick
 
 Every training is `pipelines/train.py` with the variant's overrides and `train.seed=<seed>` (see
-vessel_env/study/reproduction.py: main_variants, rudder_variants), run as a subprocess into
+vessel_env/study/reproduction.py: main_variants, rudder_variants; vessel_env/study/robustness.py),
+run as a subprocess into
 <train_root>/<variant>/seed_<seed>, `parallel` at once with one torch thread each. All overrides
 are composed and checked before the first training starts. The command resumes: a finished
 training (final_metrics.json) is skipped, an interrupted one continues from its last checkpoint, so

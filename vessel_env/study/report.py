@@ -491,3 +491,68 @@ def write_rudder_report(path: Path, result: dict, settings: list[str], columns: 
     ]
     path.write_text("\n".join(lines))
     return path
+
+
+def plot_disturbances(results: dict, wind_axis: dict, wave_axis: dict, path: Path) -> Path:
+    """study=disturbances: return against the mean wind speed and against Hs, a row per cell, a line per
+    controller (DRL: the mean over seeds with its 95 % band)."""
+    cells = list(results)
+    fig, axes = plt.subplots(len(cells), 2, figsize=(11, 3.2 * len(cells)), squeeze=False)
+    for row, cell in zip(axes, cells, strict=True):
+        for ax, axis, xlabel in ((row[0], wind_axis, "mean wind speed (m/s)"), (row[1], wave_axis, "Hs (m)")):
+            names, x = list(axis), np.array(list(axis.values()))
+            for name, by_condition in results[cell]["controllers"].items():
+                if not all(c in by_condition for c in names):
+                    continue
+                per_seed = np.array([[v["return"] for v in by_condition[c]["per_seed"]] for c in names]).T
+                mean, lo, hi = band(per_seed)
+                ax.plot(x, mean, marker="o", label=name, **_style(name))
+                if per_seed.shape[0] > 1:
+                    ax.fill_between(x, lo, hi, color=color(name), alpha=0.18, lw=0)
+            ax.set_xlabel(xlabel)
+            ax.set_ylabel("return")
+            ax.set_title(cell)
+            ax.grid(alpha=0.3)
+        row[1].legend(fontsize=7, loc="lower left")
+    return _save(fig, path)
+
+
+def write_disturbance_report(
+    path: Path, results: dict, cfg, conditions: list[str], metrics: dict[str, str], figure: Path
+) -> Path:
+    """study=disturbances: per cell and metric a table of controllers x conditions, the ships the DRL lost
+    that the tuned ILOS of its training's conditions kept, and the figure."""
+    lines = [
+        "# Every controller under wind, waves and a drifting current",
+        "",
+        "All numbers below were measured by this run (study=disturbances of pipelines/reproduce.py). "
+        f"{cfg.num_envs} ships per cell and condition, starts of the cell's task drawn with seed {cfg.seed} (the "
+        "training evaluation's), each ship with its own draw of the condition's disturbances; boundary reward. "
+        "DRL rows: mean over training seeds, 95 % bootstrap interval in brackets; guidance rows: one controller.",
+        "",
+        f"![Return against wind speed and wave height]({figure.name})",
+        "",
+    ]
+    for cell, result in results.items():
+        lines += [f"## {cell}", ""]
+        for key, label in metrics.items():
+            lines += [f"### {label}", "", "| controller | " + " | ".join(conditions) + " |"]
+            lines.append("|---|" + "---:|" * len(conditions))
+            for name, by_condition in result["controllers"].items():
+                cells = [fmt_ci(by_condition[c][key]) if c in by_condition else "—" for c in conditions]
+                lines.append(f"| {name} | " + " | ".join(cells) + " |")
+            lines.append("")
+        lost = result["lost_ilos_kept"]
+        if lost:
+            lines += ["### ships lost that the tuned ILOS kept (per seed)", ""]
+            lines += ["| controller | against | " + " | ".join(conditions) + " |"]
+            lines.append("|---|---|" + "---:|" * len(conditions))
+            for name, by_condition in lost.items():
+                bar = next(iter(by_condition.values()))["ilos"]
+                cells = [
+                    ", ".join(map(str, by_condition[c]["per_seed"])) if c in by_condition else "—" for c in conditions
+                ]
+                lines.append(f"| {name} | {bar} | " + " | ".join(cells) + " |")
+            lines.append("")
+    path.write_text("\n".join(lines))
+    return path

@@ -22,6 +22,13 @@ from vessel_env.ships.mariner import L_PP
 from vessel_env.study.claims import claims, table1
 from vessel_env.study.metrics import MIN_SETTLED, SETTLE_TIME, ship_metrics, summarise, write_json
 from vessel_env.study.recording import record_rollouts
+from vessel_env.study.robustness import (
+    TRAINED_ON,
+    DisturbanceStudyConfig,
+    disturbance_study,
+    disturbance_variants,
+    variant_name,
+)
 from vessel_env.study.scenarios import (
     LOS_LOOKAHEAD_PRINTED,
     EnvCache,
@@ -271,6 +278,7 @@ def _relative(path: Path) -> str:
 class Study(StrEnum):
     main = "main"  # Table 1, claims 1, 3, 4, the paper's DDPG, the figures
     rudder = "rudder"  # claim 2: rudder penalty x observed rudder x pre-tanh penalty
+    disturbances = "disturbances"  # every vessel and path kind, trained calm or disturbed x evaluated on each condition
 
 
 PENALTY = EvaluateConfig.rudder_penalty  # c of the penalised variants (deg/s squared per step)
@@ -356,6 +364,7 @@ class ReproduceConfig:
     parallel: int = 2  # trainings at once, one torch thread each
     train_only: bool = False  # stop after the trainings
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+    disturbances: DisturbanceStudyConfig = field(default_factory=DisturbanceStudyConfig)  # study=disturbances
 
     def __post_init__(self) -> None:
         self.study = Study(self.study)
@@ -363,7 +372,12 @@ class ReproduceConfig:
         _require(len(self.seeds) >= 1, "seeds", "needs at least one seed", self.seeds)
         _require(len(set(self.seeds)) == len(self.seeds), "seeds", "must not repeat", self.seeds)
         if not self.variants:
-            self.variants = main_variants() if self.study == Study.main else rudder_variants()
+            own = {
+                Study.main: main_variants,
+                Study.rudder: rudder_variants,
+                Study.disturbances: lambda: disturbance_variants(self.disturbances.cells, REPRODUCTION_AGENT),
+            }
+            self.variants = own[self.study]()
         for key, names in (("only", self.only), ("extra_seeds", list(self.extra_seeds))):
             unknown = [name for name in names if name not in self.variants]
             _require(
@@ -413,6 +427,12 @@ def evaluate_study(cfg: ReproduceConfig, runs: dict[tuple[str, int], Path], out:
     missing = [f"{n} seed {s}" for (n, s), d in runs.items() if actor_file(d / "actor") is None]
     if missing:
         print(f"not trained (left out): {', '.join(missing)}")
+    if cfg.study == Study.disturbances:
+        cells = {
+            cell: {on: by_variant[variant_name(cell, on)] for on in TRAINED_ON if variant_name(cell, on) in by_variant}
+            for cell in cfg.disturbances.cells
+        }
+        return disturbance_study(cfg.disturbances, {c: r for c, r in cells.items() if r}, out)
     labelled = {}
     for name in cfg.variants:
         if name in by_variant:

@@ -103,7 +103,12 @@ def alive_mask(rollout: TensorDictBase) -> torch.Tensor:
 
 
 def episode_metrics(rollout: TensorDictBase, settle_time: float = 200.0) -> dict[str, float]:
-    """Return, cross-track and rudder metrics averaged over ships.
+    """Return, cross-track and rudder metrics averaged over ships (`ship_metrics_of`, per ship)."""
+    return {k: float(v.mean()) for k, v in ship_metrics_of(rollout, settle_time).items()}
+
+
+def ship_metrics_of(rollout: TensorDictBase, settle_time: float = 200.0) -> dict[str, torch.Tensor]:
+    """Return, cross-track and rudder metrics of each ship, (B,) each.
 
     return                  sum of per-step rewards (the reward the env was configured with)
     return_<term>           the same for each reward term (boundary, gaussian, rudder_rate)
@@ -133,4 +138,4 @@ def episode_metrics(rollout: TensorDictBase, settle_time: float = 200.0) -> dict
     }
     for name, value in nxt["reward_terms"].items():
         metrics[f"return_{name}"] = (value * alive).sum(-1)
-    return {k: float(v.mean()) for k, v in metrics.items()}
+    return metrics

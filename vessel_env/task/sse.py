@@ -66,7 +66,8 @@ def episode_starts(td: TensorDictBase, controller: object) -> torch.Tensor:
 class SSECompensatedPolicy(TensorDictModuleBase):
     """A trained policy with steady-state-error compensation added at evaluation time (eq. 18).
 
-    Each call integrates y_ss from the env's true cross-track error by the rule of
+    Each call integrates y_ss from the env's cross-track error (in a sea the measured one, which carries
+    the wave-frequency motion, as LOS reads it) by the rule of
     `integrate_steady_state_error` (band, clamp, reset where the env's `wp_index` changed) and
     hands the wrapped policy the observation with y_e + y_ss in place of y_e; it writes only
     "action" and its state ("sse", "y_ss" | "wp_index"), cleared where `is_init` is set. Use it with
@@ -97,7 +98,9 @@ class SSECompensatedPolicy(TensorDictModuleBase):
         self.out_keys = ["action", ("sse", "y_ss"), ("sse", "wp_index")]
 
     def forward(self, td: TensorDictBase) -> TensorDictBase:
-        y_e, wp_index = td.get("y_e"), td.get("wp_index")
+        # in a sea the measured cross-track error, which carries the wave-frequency motion, as LOS reads it
+        seen = td.get("measured", None)
+        y_e, wp_index = (td if seen is None else seen).get("y_e"), td.get("wp_index")
         fresh = episode_starts(td, self).reshape(y_e.shape)
         y_ss = torch.where(fresh, torch.zeros_like(y_e), td.get(("sse", "y_ss"), torch.zeros_like(y_e)))
         switched = None

@@ -1,0 +1,117 @@
+"""study=disturbances of pipelines/reproduce.py: trained calm or with every disturbance x evaluated on
+each condition, beside the tuned guidance (vessel_env.study.robustness)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from test_reproduction import TINY
+
+from vessel_env.study.reproduction import ReproduceConfig, Study, evaluate_study
+from vessel_env.study.robustness import (
+    DisturbanceStudyConfig,
+    condition_env,
+    conditions,
+    disturbance_variants,
+    guidance_controllers,
+    seeds_above,
+)
+from vessel_env.task.env import OPTIONAL_OBSERVATIONS
+from vessel_env.task.sse import SSECompensatedPolicy
+from vessel_env.training.config import register_configs
+from vessel_env.training.trainer import train
+
+ROOT = Path(__file__).resolve().parents[1]
+register_configs()
+NO_OPTIONAL = {flag: False for flag, _ in OPTIONAL_OBSERVATIONS}
+
+
+def test_each_cell_trains_calm_and_with_every_disturbance():
+    variants = disturbance_variants(["mariner:line", "tanker:curved"], ["agent=ddpg"])
+    assert variants == {
+        "mariner_line_calm": ["agent=ddpg", "vessel=mariner", "path=line"],
+        "mariner_line_all": ["agent=ddpg", "vessel=mariner", "path=line", "disturbances=all"],
+        "tanker_curved_calm": ["agent=ddpg", "vessel=tanker", "path=curved"],
+        "tanker_curved_all": ["agent=ddpg", "vessel=tanker", "path=curved", "disturbances=all"],
+    }
+    study = ReproduceConfig(study="disturbances")
+    assert study.study == Study.disturbances and len(study.variants) == 12  # 3 vessels x 2 paths x calm / all
+    with pytest.raises(ValueError, match=r"disturbances.cells: 'mariner:zigzag'"):
+        DisturbanceStudyConfig(cells=["mariner:zigzag"])
+    with pytest.raises(ValueError, match=r"disturbances.episode_length.*-5"):
+        DisturbanceStudyConfig(episode_length=-5.0)
+
+
+def test_every_condition_puts_its_disturbance_on_the_ships():
+    cfg = DisturbanceStudyConfig(num_envs=3, compile=False, episode_length=10.0, sub_step=0.5)
+    seen = {}
+    for name, condition in conditions().items():
+        td = condition_env("container:line", condition, NO_OPTIONAL, cfg).reset()
+        seen[name] = td
+    assert "wind" not in seen["calm"] and "waves" not in seen["calm"]
+    assert torch.allclose(seen["wind 20 m/s"]["wind", "V_w_mean"], torch.full((3,), 20.0))
+    assert torch.allclose(seen["waves Hs 4 m"]["waves", "Hs"], torch.full((3,), 4.0))
+    assert "wind" in seen["all"] and "waves" in seen["all"]
+    # the same starts under every condition (the cell's task, drawn with the study's seed)
+    for name, td in seen.items():
+        assert torch.equal(td["ship", "x"], seen["calm"]["ship", "x"]), name
+
+
+def test_the_sse_policy_integrates_the_measured_cross_track_error_in_a_sea():
+    cfg = DisturbanceStudyConfig(num_envs=2, compile=False, episode_length=10.0, sub_step=0.5)
+    env = condition_env("mariner:line", conditions()["waves Hs 4 m"], NO_OPTIONAL, cfg)
+    td = env.reset()
+    td["is_init"][:] = False
+    td["measured", "y_e"] = td["y_e"] + 3.0  # the wave-frequency motion, as the ship measures it
+    policy = SSECompensatedPolicy(lambda t: t.set("action", t["observation"][..., :1] * 0), 0.1, 1e3, 1.0)
+    out = policy(td.clone())
+    assert torch.allclose(out["sse", "y_ss"], 0.1 * 1.0 * (td["y_e"] + 3.0))
+
+
+@pytest.mark.slow
+def test_the_study_reports_every_controller_on_every_condition(tmp_path):
+    runs = {}
+    for on, extra in (("calm", []), ("all", ["disturbances=all", "guidance.disturbances=calm"])):
+        for seed in (0, 1):
+            with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+                cfg = compose(config_name="config", overrides=[*TINY, *extra, f"train.seed={seed}"])
+            train(cfg, output_dir=tmp_path / "train" / f"mariner_line_{on}" / f"seed_{seed}")
+            runs[f"mariner_line_{on}", seed] = tmp_path / "train" / f"mariner_line_{on}" / f"seed_{seed}"
+    study = ReproduceConfig(
+        study="disturbances",
+        seeds=[0, 1],
+        disturbances=DisturbanceStudyConfig(
+            cells=["mariner:line"], num_envs=2, compile=False, episode_length=6.0, sub_step=0.5
+        ),
+    )
+    report = evaluate_study(study, runs, tmp_path / "out", []).read_text()
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    names = list(conditions())
+    assert metrics["conditions"] == names
+    rows = metrics["cells"]["mariner:line"]["controllers"]
+    assert set(rows) == {
+        *guidance_controllers("mariner:line"),
+        "DRL, trained in calm water",
+        "DRL, trained with all",
+        "DRL, trained with all + SSE",
+    }
+    for name, by_condition in rows.items():
+        assert list(by_condition) == names, name
+        n = 1 if name.endswith("tuned") or "tuned under" in name else 2
+        assert all(len(by_condition[c]["per_seed"]) == n for c in names), name
+    # the disturbances act: the tuned LOS's ships move otherwise in a 20 m/s wind than in calm water
+    los = rows["LOS, tuned"]
+    assert los["wind 20 m/s"]["return"]["mean"] != los["calm"]["return"]["mean"] or (
+        los["wind 20 m/s"]["steady_abs_y_e"]["mean"] != los["calm"]["steady_abs_y_e"]["mean"]
+    )
+    lost = metrics["cells"]["mariner:line"]["lost_ilos_kept"]["DRL, trained in calm water"]["all"]
+    assert lost["ilos"] == "ILOS, tuned" and len(lost["per_seed"]) == 2
+    above = seeds_above(metrics["cells"]["mariner:line"], "DRL, trained with all", "ILOS, tuned")
+    assert above is not None and above[1] == 2
+    for name in names:
+        assert name in report
+    assert "DRL, trained with all + SSE" in report and (tmp_path / "out" / "disturbances.png").stat().st_size > 5000
