@@ -7,9 +7,8 @@ python pipelines/reproduce.py 'seeds=[0,1]' 'train_overrides=[train.iterations=1
 
 Every training is `pipelines/train.py` with the variant's overrides and `train.seed=<seed>` (see
 vessel_env/study/reproduction.py: main_variants, rudder_variants; vessel_env/study/robustness.py),
-run as a subprocess into
-<train_root>/<variant>/seed_<seed>, `parallel` at once with one torch thread each. All overrides
-are composed and checked before the first training starts. The command resumes: a finished
+run as a subprocess into <train_root>/<variant>/seed_<seed>, `parallel` at once with one torch thread
+each. All overrides are composed and checked before the first training starts. The command resumes: a finished
 training (final_metrics.json) is skipped, an interrupted one continues from its last checkpoint, so
 re-running after Ctrl-C (or with train_only=true first) redoes nothing. The report is
 outputs/reproduce/<study>/report.md.
