@@ -1,6 +1,7 @@
 # pipelines/reproduce.py: the reproduction of Martinsen & Lekkas (2018) over several seeds.
 # study=main trains Table 1's four reward variants, a current-trained policy and the paper's DDPG;
-# study=rudder the claim-2 sweep; study=disturbances every vessel and path under wind, waves and drift. The schema is vessel_env.study.reproduction.ReproduceConfig. Trainings
+# study=rudder the claim-2 sweep; study=disturbances every vessel and path under wind, waves and drift.
+# The schema is vessel_env.study.reproduction.ReproduceConfig. Trainings
 # live in train_root (shared by both studies) and are skipped or resumed when run again.
 defaults:
   - reproduce_schema

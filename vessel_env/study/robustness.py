@@ -191,9 +191,8 @@ def _summary(per_seed: list[dict[str, float]]) -> dict:
 
 def evaluate_cell(cell: str, runs: dict[str, list[Path]], cfg: DisturbanceStudyConfig) -> dict:
     """Every controller of a cell on every condition. `runs`: {"calm": [run dirs], "all": [run dirs]}."""
-    from vessel_env.study.reproduction import SSESettings
+    from vessel_env.study.reproduction import EvaluateConfig, sse_policy
     from vessel_env.study.scenarios import load_policy
-    from vessel_env.task.sse import SSECompensatedPolicy
 
     loaded = {on: [load_policy(r) for r in dirs] for on, dirs in runs.items()}
     every = [p for ps in loaded.values() for p in ps]
@@ -204,7 +203,6 @@ def evaluate_cell(cell: str, runs: dict[str, list[Path]], cfg: DisturbanceStudyC
             raise ValueError(f"{p.run_dir}: observes {seen}, the cell's other runs {observe}")
     vessel, path = parse_cell(cell)
     h = EnvConfig.for_vessel(vessel).control_interval
-    sse = SSESettings()
     guidance = guidance_controllers(cell)
     ilos_label = {"calm": "ILOS, tuned", "all": "ILOS, tuned under all"}
     result: dict = {"controllers": {}, "seeds": {}, "lost_ilos_kept": {}}
@@ -218,22 +216,8 @@ def evaluate_cell(cell: str, runs: dict[str, list[Path]], cfg: DisturbanceStudyC
             ships[label] = [episode_metrics_per_ship(env, _actor(p), cfg.seed) for p in policies]
             result["seeds"][label] = [int(p.config["train"]["seed"]) for p in policies]
             if on == "all":
-                ships[label + " + SSE"] = [
-                    episode_metrics_per_ship(
-                        env,
-                        SSECompensatedPolicy(
-                            _actor(p),
-                            sse.k_i,
-                            sse.limit,
-                            h,
-                            band=sse.band,
-                            reset_on_switch=sse.reset_on_switch,
-                            rate_band=sse.rate_band,
-                        ),
-                        cfg.seed,
-                    )
-                    for p in policies
-                ]
+                sse = [sse_policy(EvaluateConfig(), _actor(p)) for p in policies]
+                ships[label + " + SSE"] = [episode_metrics_per_ship(env, policy, cfg.seed) for policy in sse]
                 result["seeds"][label + " + SSE"] = result["seeds"][label]
         for label, per_seed in ships.items():
             row = result["controllers"].setdefault(label, {})
