@@ -18,7 +18,9 @@ from vessel_env.study.robustness import (
     conditions,
     disturbance_variants,
     guidance_controllers,
+    ilos_bar,
     seeds_above,
+    strongest_guidance,
 )
 from vessel_env.task.env import OPTIONAL_OBSERVATIONS
 from vessel_env.task.sse import SSECompensatedPolicy
@@ -112,6 +114,33 @@ def test_the_study_reports_every_controller_on_every_condition(tmp_path):
     assert lost["ilos"] == "ILOS, tuned" and len(lost["per_seed"]) == 2
     above = seeds_above(metrics["cells"]["mariner:line"], "DRL, trained with all", "ILOS, tuned")
     assert above is not None and above[1] == 2
+    cell = metrics["cells"]["mariner:line"]
+    assert cell["rows"]["DRL, trained with all + SSE"] == {"kind": "drl", "trained": "all", "sse": True}
+    assert ilos_bar(cell, "DRL, trained in calm water") == "ILOS, tuned"
+    assert ilos_bar(cell, "DRL, trained with all") == "ILOS, tuned under all"
+    assert "### seeds ending above the bar" in report
     for name in names:
         assert name in report
     assert "DRL, trained with all + SSE" in report and (tmp_path / "out" / "disturbances.png").stat().st_size > 5000
+
+
+def test_the_bars_are_found_from_what_each_row_is_not_from_its_label():
+    row = lambda mean: {"return": {"mean": mean}}  # noqa: E731
+    result = {
+        "rows": {
+            "A": {"kind": "guidance", "controller": "los", "tuned": "all"},
+            "B": {"kind": "guidance", "controller": "ilos", "tuned": "calm"},
+            "C": {"kind": "guidance", "controller": "ilos", "tuned": "all"},
+            "D": {"kind": "drl", "trained": "all", "sse": False},
+            "E": {"kind": "drl", "trained": "calm", "sse": False},
+        },
+        "controllers": {
+            "A": {"calm": row(800.0), "all": row(700.0)},
+            "B": {"calm": row(790.0), "all": row(710.0)},
+            "C": {"calm": row(780.0), "all": row(705.0)},
+            "D": {"all": {**row(720.0), "per_seed": [{"return": 715.0}, {"return": 700.0}, {"return": 708.0}]}},
+        },
+    }
+    assert ilos_bar(result, "D") == "C" and ilos_bar(result, "E") == "B" and ilos_bar(result, "A") is None
+    assert strongest_guidance(result, "calm") == "A" and strongest_guidance(result, "all") == "B"
+    assert seeds_above(result, "D", "C") == (2, 3) and seeds_above(result, "D", "B") == (1, 3)

@@ -517,6 +517,31 @@ def plot_disturbances(results: dict, wind_axis: dict, wave_axis: dict, path: Pat
     return _save(fig, path)
 
 
+def _seeds_above_table(result: dict, conditions: list[str]) -> list[str]:
+    """Per DRL row and condition: its seeds ending above the ILOS tuned in its training's conditions, and
+    above the strongest tuned guidance of that condition (named)."""
+    from vessel_env.study.robustness import ilos_bar, seeds_above, strongest_guidance
+
+    drl = [n for n, row in result.get("rows", {}).items() if row["kind"] == "drl"]
+    if not drl:
+        return []
+    lines = ["### seeds ending above the bar", "", "| controller | against | " + " | ".join(conditions) + " |"]
+    lines.append("|---|---|" + "---:|" * len(conditions))
+    for name in drl:
+        bar = ilos_bar(result, name)
+        if bar is not None:
+            counts = [seeds_above(result, name, bar, c) for c in conditions]
+            cells = [f"{k} of {n}" if k is not None else "—" for k, n in (c or (None, None) for c in counts)]
+            lines.append(f"| {name} | {bar} | " + " | ".join(cells) + " |")
+        cells = []
+        for c in conditions:
+            strongest = strongest_guidance(result, c)
+            count = seeds_above(result, name, strongest, c) if strongest else None
+            cells.append(f"{count[0]} of {count[1]} ({strongest})" if count else "—")
+        lines.append(f"| {name} | the strongest tuned guidance | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
 def write_disturbance_report(
     path: Path, results: dict, cfg, conditions: list[str], metrics: dict[str, str], figure: Path
 ) -> Path:
@@ -542,6 +567,7 @@ def write_disturbance_report(
                 cells = [fmt_ci(by_condition[c][key]) if c in by_condition else "—" for c in conditions]
                 lines.append(f"| {name} | " + " | ".join(cells) + " |")
             lines.append("")
+        lines += _seeds_above_table(result, conditions)
         lost = result["lost_ilos_kept"]
         if lost:
             lines += ["### ships lost that the tuned ILOS kept (per seed)", ""]

@@ -204,15 +204,25 @@ def evaluate_cell(cell: str, runs: dict[str, list[Path]], cfg: DisturbanceStudyC
     vessel, path = parse_cell(cell)
     h = EnvConfig.for_vessel(vessel).control_interval
     guidance = guidance_controllers(cell)
-    ilos_label = {"calm": "ILOS, tuned", "all": "ILOS, tuned under all"}
-    result: dict = {"controllers": {}, "seeds": {}, "lost_ilos_kept": {}}
+    # what each row is: a guidance (its controller, and the conditions it was tuned in) or a DRL (the
+    # conditions it was trained in, SSE on or off); the bars are found from this, not from the labels
+    rows: dict[str, dict] = {
+        label: {"kind": "guidance", "controller": controller, "tuned": g.disturbances}
+        for label, (g, controller) in guidance.items()
+    }
+    for on in loaded:
+        label = drl_label(on)
+        rows[label] = {"kind": "drl", "trained": on, "sse": False}
+        if on == "all":
+            rows[label + " + SSE"] = {"kind": "drl", "trained": on, "sse": True}
+    result: dict = {"controllers": {}, "seeds": {}, "lost_ilos_kept": {}, "rows": rows}
     for name, condition in conditions().items():
         env = condition_env(cell, condition, observe, cfg)
         ships: dict[str, list[dict]] = {}
         for label, (g, controller) in guidance.items():
             ships[label] = [episode_metrics_per_ship(env, g.policy(vessel, path, h, controller), cfg.seed)]
         for on, policies in loaded.items():
-            label = f"DRL, trained {'in calm water' if on == 'calm' else 'with all'}"
+            label = drl_label(on)
             ships[label] = [episode_metrics_per_ship(env, _actor(p), cfg.seed) for p in policies]
             result["seeds"][label] = [int(p.config["train"]["seed"]) for p in policies]
             if on == "all":
@@ -223,13 +233,39 @@ def evaluate_cell(cell: str, runs: dict[str, list[Path]], cfg: DisturbanceStudyC
             row = result["controllers"].setdefault(label, {})
             row[name] = {**_summary([_mean(s) for s in per_seed]), "per_seed": [_mean(s) for s in per_seed]}
             # the ILOS of the same conditions as the DRL's training: a ship it kept that a DRL seed lost
-            bar = ilos_label["all" if "with all" in label else "calm"]
-            if label.startswith("DRL") and bar in ships:
+            bar = ilos_bar(result, label)
+            if bar is not None:
                 kept = ~ships[bar][0]["lost"]
                 lost = [int((s["lost"] & kept).sum()) for s in per_seed]
                 result["lost_ilos_kept"].setdefault(label, {})[name] = {"ilos": bar, "per_seed": lost}
         print(f"{cell} {name}: " + ", ".join(f"{k} {_mean(v[0])['return']:.0f}" for k, v in ships.items()), flush=True)
     return result
+
+
+def drl_label(trained_on: str) -> str:
+    return f"DRL, trained {'in calm water' if trained_on == 'calm' else 'with all'}"
+
+
+def ilos_bar(result: dict, label: str) -> str | None:
+    """The row of the ILOS tuned in the same conditions as a DRL row's training (None: not a DRL row, or
+    no such ILOS in the tuned table)."""
+    rows = result["rows"]
+    if rows.get(label, {}).get("kind") != "drl":
+        return None
+    trained = rows[label]["trained"]
+    matches = [
+        name
+        for name, row in rows.items()
+        if row["kind"] == "guidance" and row["controller"] == "ilos" and row["tuned"] == trained
+    ]
+    return matches[0] if matches else None
+
+
+def strongest_guidance(result: dict, condition: str) -> str | None:
+    """The guidance row with the highest return under a condition."""
+    rows = result["controllers"]
+    guidance = [n for n, row in result["rows"].items() if row["kind"] == "guidance" and condition in rows.get(n, {})]
+    return max(guidance, key=lambda n: rows[n][condition]["return"]["mean"], default=None)
 
 
 def _actor(loaded) -> TensorDictModule:
