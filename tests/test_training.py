@@ -104,14 +104,16 @@ def test_every_group_option_composes(group, option):
 
 
 def test_the_budget_is_the_tasks_unless_set():
-    """train.iterations left unset is the task's budget by vessel and path kind: 12 iterations, 36 on the
-    tanker's curved paths; a value given wins; the resolved number is what a run records."""
+    """train.iterations left unset is the task's budget by vessel and path kind: 12 iterations, 18 on the
+    Mariner's curved paths and 36 on the tanker's; a value given wins; the resolved number is what a run
+    records."""
     budgets = {
         (vessel, path): to_config(compose_cfg([f"vessel={vessel}", f"path={path}"])).train.iterations
         for vessel in ("mariner", "container", "tanker")
         for path in ("line", "curved")
     }
-    assert budgets == {k: 36 if k == ("tanker", "curved") else 12 for k in budgets}
+    curved = {("mariner", "curved"): 18, ("tanker", "curved"): 36}
+    assert budgets == {k: curved.get(k, 12) for k in budgets}
     assert to_config(compose_cfg(["vessel=tanker", "path=curved", "train.iterations=3"])).train.iterations == 3
     assert Config().train.iterations == VESSEL_TASKS["mariner"].iterations  # Python users get it too
     with pytest.raises(ValueError, match=r"train\.iterations"):

@@ -538,7 +538,8 @@ class VesselTask:
     `iterations` and `iterations_curved` are the training budget on straight-line and on curved paths
     (`train.iterations` when it is left unset), in iterations of one episode per ship. The default DDPG
     first beats the bar after 3-7 of them on the Mariner's paths, 4-9 on the container's and 3-9 on the
-    tanker's lines, so 12 leaves it room to settle; on the tanker's curved paths it was still far
+    tanker's lines, so 12 leaves it room to settle; on the Mariner's curved paths two of ten seeds
+    ended at 0.99 of the bar after 12 and every seed above it after 18; on the tanker's curved paths it was still far
     below the previewing LOS and rising after 12, passed it on 7 of 10 seeds by 24, every one of them
     still rising, and on 9 of 10 by 36 (docs/learners/task_settings.md).
 
@@ -612,7 +613,8 @@ def _mariners() -> VesselTask:
 
 
 VESSEL_TASKS: dict[str, VesselTask] = {
-    "mariner": _mariners(),
+    # 18 iterations on curved paths: at 12 two seeds of ten plateaued just below the bar
+    "mariner": replace(_mariners(), iterations_curved=18),
     # the Mariner's noise as the same share of its +-10 deg rudder: 10 / 40
     "container": replace(_mariners(), exploration_scale=0.25),
     # 0.62 L = 189.4 m, 3.11 L = 947 m, 9.32 T = 2307 s; 25 deg: its worst start peaks at 526 m (30 deg: 625 m)
