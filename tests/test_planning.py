@@ -235,6 +235,14 @@ def test_the_optimum_beats_its_start_and_is_cached(tmp_path, monkeypatch):
     monkeypatch.setattr("vessel_env.study.optimum.optimise_commands", recompute)
     again = scenario_optimum(scenario, variants, 0.01, cfg, name="B", cache_dir=tmp_path, sub_step=SUB_STEP)
     assert again == found
+    # the start controllers as tuned now are part of the key: a re-tuned LOS is not read from the cache
+    from vessel_env.task import guidance
+
+    table = guidance.tuned_guidance()
+    table["mariner"]["line"]["los"] = {**table["mariner"]["line"]["los"], "lookahead_lengths": 2.0}
+    monkeypatch.setattr(guidance, "tuned_guidance", lambda: table)
+    with pytest.raises(AssertionError, match="computed again"):
+        scenario_optimum(scenario, variants, 0.01, cfg, name="B", cache_dir=tmp_path, sub_step=SUB_STEP)
 
 
 def test_the_ceiling_study_reports_every_controller_against_the_optimum(tmp_path, monkeypatch):

@@ -93,10 +93,17 @@ class CommandReplay(TensorDictModuleBase):
         return td
 
 
+def guidance_spec(controllers: dict[str, tuple[GuidanceConfig, str]], vessel: str, path: str) -> dict:
+    """The start controllers as resolved now (look-ahead, heading loop, kappa: `GuidanceConfig.los_config`),
+    for a cache key: an optimum found from a controller tuned otherwise is not found again."""
+    return {name: asdict(g.los_config(vessel, path, c)) for name, (g, c) in sorted(controllers.items())}
+
+
 def cache_key(
     scenario: ScenarioConfig, variant: str, rudder_penalty: float, vessel: str, cfg: OptimumConfig, sub_step: float
 ) -> str:
     spec = {"scenario": asdict(scenario), "variant": variant, "c": rudder_penalty, "vessel": vessel, "h": sub_step}
+    spec["guidance"] = guidance_spec({s: (GuidanceConfig(), s) for s in cfg.starts}, vessel, "line")
     settings = {k: v for k, v in asdict(cfg).items() if k not in ("compile", "task_starts")}  # not a scenario's
     spec["optimum"] = settings | {"compile": None}
     return hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -271,6 +278,7 @@ def task_optimum(
     conf = _setting_config(f"vessel={vessel} path={path}", overrides)
     cache = Path(cache_dir) if cache_dir is not None else None
     spec = {"task": f"{vessel}:{path}", "overrides": list(overrides), "optimum": {**asdict(cfg), "compile": None}}
+    spec["guidance"] = guidance_spec(bar_controllers(conf), vessel, path_key(conf.env.path))
     actor, bars_only = None, None
     if learner is not None:  # keyed by the actor itself too; without one, the bars-only task's key
         bars_only = _task_file(cache, vessel, path, spec)
