@@ -289,7 +289,11 @@ def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, lis
     from vessel_env.study import report
 
     out.mkdir(parents=True, exist_ok=True)
-    results = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
+    # each (cell, condition) env compiles its own control step: dynamo's default limit (8 graphs of one
+    # function a process) would run every env after the 8th eagerly, ~10x slower
+    limit = max(torch._dynamo.config.recompile_limit, 2 * len(conditions()) * len(runs) + 8)
+    with torch._dynamo.config.patch(recompile_limit=limit, accumulated_recompile_limit=max(256, 4 * limit)):
+        results = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
     write_json(out / "metrics.json", {"conditions": list(conditions()), "cells": results})
     figure = report.plot_disturbances(results, WIND_AXIS, WAVE_AXIS, out / "disturbances")
     return report.write_disturbance_report(out / "report.md", results, cfg, list(conditions()), METRICS, figure)
