@@ -414,11 +414,20 @@ def test_a_signal_stops_at_an_iteration_boundary_and_the_run_resumes(sig, tmp_pa
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (
-        (run / "metrics.csv").is_file() and (run / "metrics.csv").read_text().count("\ntrain,") >= 3
-    ):
+    # the signal goes after the third iteration: under load (the suite beside other jobs) a start with its
+    # compiling can take minutes, and a signal sent before the handler is installed kills the process
+    metrics = run / "metrics.csv"
+
+    def train_rows() -> int:
+        return metrics.read_text().count("\ntrain,") if metrics.is_file() else 0
+
+    deadline = time.monotonic() + 600
+    while time.monotonic() < deadline and train_rows() < 3 and proc.poll() is None:
         time.sleep(0.2)
+    if train_rows() < 3:
+        proc.kill()
+        out = proc.communicate()[0]
+        pytest.fail(f"the run wrote {train_rows()} train rows in 600 s (exit {proc.returncode}): {out[-2000:]}")
     proc.send_signal(sig)
     out, _ = proc.communicate(timeout=120)
     assert proc.returncode == 128 + sig, out[-2000:]
