@@ -17,7 +17,7 @@ from torchrl.collectors import Collector
 from torchrl.modules import OrnsteinUhlenbeckProcessModule
 
 from vessel_env import CurrentConfig, EnvConfig, MarinerPathEnv, PathConfig, RewardConfig
-from vessel_env.compiling import CompileFallbackWarning, compile_or_eager
+from vessel_env.compiling import CompileFallbackWarning, compile_or_eager, graph_budget
 from vessel_env.task.env import observed_extras
 from vessel_env.task.path import active_segment
 from vessel_env.training.builders import actor_backbone, make_actor, make_env, make_exploration
@@ -180,6 +180,20 @@ def test_more_graphs_than_dynamos_recompile_limit_fall_back_to_eager():
         assert fn(torch.ones(2)).tolist() == [3.0, 3.0]
         with pytest.warns(CompileFallbackWarning, match=r"a test function .*recompile_limit=1"):
             assert fn(torch.ones(3, dtype=torch.float64)).tolist() == [3.0, 3.0, 3.0]
+
+
+def test_a_graph_budget_keeps_that_many_graphs_compiled_and_never_lowers_the_limit():
+    """graph_budget (the studies' many envs in one process): within it, graphs past the former limit
+    still compile; outside it the limit is as before, and a smaller budget never lowers it."""
+    fn = compile_or_eager(lambda x: x * 3, "a budgeted function")
+    with torch._dynamo.config.patch(recompile_limit=1):
+        with graph_budget(3), warnings.catch_warnings():
+            warnings.simplefilter("error", CompileFallbackWarning)
+            for dtype in (torch.float32, torch.float64, torch.int64):  # three graphs of one function
+                assert fn(torch.ones(2, dtype=dtype)).tolist() == [3, 3]
+        assert torch._dynamo.config.recompile_limit == 1
+        with graph_budget(0):
+            assert torch._dynamo.config.recompile_limit == 1
 
 
 def test_graph_break_is_a_compile_failure_not_a_silent_split():

@@ -49,6 +49,14 @@ INDUCTOR_OPTIONS = {
 torch._functorch.config.autograd_cache_allow_custom_autograd_functions = True
 
 
+def graph_budget(graphs: int):
+    """A context in which dynamo keeps `graphs` compiled graphs of one function (at least its default
+    limit, 8), for a study that builds that many envs or models in one process: past the limit every
+    further graph would run eagerly (FailOnRecompileLimitHit, the warned fallback), ~10x slower."""
+    limit = max(torch._dynamo.config.recompile_limit, graphs)
+    return torch._dynamo.config.patch(recompile_limit=limit, accumulated_recompile_limit=max(256, 4 * limit))
+
+
 class CompileFallbackWarning(RuntimeWarning):
     """torch.compile failed for a function that now runs eagerly."""
 

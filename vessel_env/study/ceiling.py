@@ -18,8 +18,7 @@ import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
-import torch
-
+from vessel_env.compiling import graph_budget
 from vessel_env.study.metrics import ship_metrics, write_json
 from vessel_env.study.optimum import OptimumConfig, scenario_optimum, task_optimum, variant_weights
 from vessel_env.study.scenarios import (
@@ -149,10 +148,8 @@ def baseline_returns(scenario: ScenarioConfig, c: float, compile: bool = True) -
 def ceiling_study(cfg: CeilingConfig, out_dir: str | Path) -> dict:
     """Every scenario and variant: the optimum, MPC, LOS / ILOS and DRL; ceiling.json and ceiling.md."""
     # each scenario and task compiles the control step several times (its envs, forward and backward,
-    # MPC's model): dynamo's default limit (8 graphs of one function a process) would run every graph
-    # after the 8th eagerly, ~10x slower
-    limit = max(torch._dynamo.config.recompile_limit, 16 * (len(cfg.scenarios) + len(cfg.tasks)) + 8)
-    with torch._dynamo.config.patch(recompile_limit=limit, accumulated_recompile_limit=max(256, 4 * limit)):
+    # MPC's model)
+    with graph_budget(16 * (len(cfg.scenarios) + len(cfg.tasks)) + 8):
         return _ceiling_study(cfg, out_dir)
 
 

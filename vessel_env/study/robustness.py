@@ -24,6 +24,7 @@ from pathlib import Path
 import torch
 from tensordict.nn import TensorDictModule
 
+from vessel_env.compiling import graph_budget
 from vessel_env.study.metrics import write_json
 from vessel_env.study.stats import mean_ci
 from vessel_env.task.config import (
@@ -289,10 +290,8 @@ def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, lis
     from vessel_env.study import report
 
     out.mkdir(parents=True, exist_ok=True)
-    # each (cell, condition) env compiles its own control step: dynamo's default limit (8 graphs of one
-    # function a process) would run every env after the 8th eagerly, ~10x slower
-    limit = max(torch._dynamo.config.recompile_limit, 2 * len(conditions()) * len(runs) + 8)
-    with torch._dynamo.config.patch(recompile_limit=limit, accumulated_recompile_limit=max(256, 4 * limit)):
+    # each (cell, condition) env compiles its own control step
+    with graph_budget(2 * len(conditions()) * len(runs) + 8):
         results = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
     write_json(out / "metrics.json", {"conditions": list(conditions()), "cells": results})
     figure = report.plot_disturbances(results, WIND_AXIS, WAVE_AXIS, out / "disturbances")
