@@ -372,7 +372,9 @@ def test_stochastic_agents_train_compiled_resume_exactly_and_evaluate(name, tmp_
     assert rebuilt == dataclasses.replace(to_config(compose_cfg(run)).agent, gamma=0.9957)  # the tanker's own gamma
     short = ScenarioConfig(waypoints=[[0.0, 0.0], [600.0, 0.0]], start=[0.0, 40.0, 0.0], duration=20)
     result = evaluate_runs(
-        EvaluateConfig(runs=[str(tmp_path / "full")], scenario_a=short, scenario_b=short, compile=False, rerun=False),
+        EvaluateConfig(
+            runs=[str(tmp_path / "full")], scenario_a=short, scenario_b=short, sub_step=0.5, compile=False, rerun=False
+        ),
         tmp_path / "eval",
     )
     assert any(name.startswith("DRL") for name in result["results"]["A"])

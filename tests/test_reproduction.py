@@ -373,7 +373,9 @@ def test_two_runs_of_one_variant_stay_two_controllers(tiny_runs, tmp_path):
     labels = [load_policy(r).name for r in (tiny_runs[0], copy)]
     assert labels == ["boundary", "boundary"]
     short = ScenarioConfig(waypoints=SMALL_A.waypoints, start=SMALL_A.start, duration=5)
-    cfg = EvaluateConfig(runs=[str(tiny_runs[0]), str(copy)], scenario_a=short, scenario_b=short, compile=False)
+    cfg = EvaluateConfig(
+        runs=[str(tiny_runs[0]), str(copy)], scenario_a=short, scenario_b=short, sub_step=0.5, compile=False
+    )
     cfg.rerun = False
     names = set(evaluate_runs(cfg, tmp_path / "out")["results"]["A"])
     assert {f"DRL (boundary, {tiny_runs[0].name})", "DRL (boundary, boundary_again)"} <= names

@@ -63,6 +63,21 @@ wind:
   gust_direction_diffusion_deg: 2.58
   gust_speed_deviation_max: 6.0
   gust_direction_deviation_max_deg: 30.0
+waves:
+  kind: none
+  Hs_min: 2.0
+  Hs_max: 2.0
+  peak_period_min: 9.0
+  peak_period_max: 9.0
+  gamma: 3.3
+  direction_deg: 0.0
+  direction_spread_deg: 180.0
+  components: 40
+  frequency_min: 0.2
+  frequency_max: 2.0
+  frequency_seed: 0
+  drift: true
+  wave_frequency_motion: true
 vessel:
   name: mariner
   shaft_rpm: null
@@ -74,6 +89,8 @@ guidance:
   zeta: null
   ilos_kappa: null
   preview_lengths: null
+  heading_integral: null
+  disturbances: calm
 agent:
   actor_hidden:
   - 400
@@ -107,7 +124,7 @@ exploration:
 train:
   device: cpu
   seed: 0
-  iterations: 12
+  iterations: 18
   buffer_size: 1000000
   eval_interval: 1
   checkpoint_interval: 5
