@@ -74,17 +74,16 @@ class TestAgainstMSS:
     @pytest.mark.parametrize("dtype", ["float64", "float32"])
     def test_env_reset_and_step_follow_mss(self, name, dtype):
         """The env (no current) reproduces the MSS manoeuvre from its explicit start, one step per second:
-        in float64 the whole manoeuvre to round-off, with the control step compiled as training runs it; in
-        float32 eagerly, its first 150 s within 5 mm (its error grows to 2-4 cm over the whole manoeuvre;
-        0.3-0.4 mm over the first 150 s, 1.7-2.4 mm over 300 s). The eager and the compiled step agree
-        (tests/test_collection.py)."""
+        in float64 the whole manoeuvre to round-off; in float32 its first 150 s within 5 mm (its error grows
+        to 2-4 cm over the whole manoeuvre; 0.3-0.4 mm over the first 150 s, 1.7-2.4 mm over 300 s). Eagerly
+        (~11 s for a whole manoeuvre, against 22-27 s of compiling a float64 graph that no other test
+        needs); the compiled step agrees with the eager one (tests/test_collection.py)."""
         ref, _ = _trajectory_states(name)
         if dtype == "float32":
             ref = ref[:151]
         _, delta_c_deg, rpm = TRAJECTORIES[name]
-        compiled = dtype == "float64"  # ~3-8 s with Inductor's cache warm, against ~22 s eager
         path = PathConfig(length=1e6)
-        cfg = EnvConfig(num_envs=2, dtype=dtype, episode_length=5000.0, corridor=1e9, path=path, compile=compiled)
+        cfg = EnvConfig(num_envs=2, dtype=dtype, episode_length=5000.0, corridor=1e9, path=path, compile=False)
         env = MarinerPathEnv(cfg, current=CurrentConfig(kind="none"), vessel=VesselConfig(name=name, shaft_rpm=rpm))
         start = {c: float(v) for c, v in zip(STATES[name], ref[0], strict=True)}
         td = env.reset(env.scenario(**start, waypoints=[[0.0, 0.0], [1e6, 0.0]]), set_state=True)
