@@ -144,3 +144,25 @@ def test_the_bars_are_found_from_what_each_row_is_not_from_its_label():
     assert ilos_bar(result, "D") == "C" and ilos_bar(result, "E") == "B" and ilos_bar(result, "A") is None
     assert strongest_guidance(result, "calm") == "A" and strongest_guidance(result, "all") == "B"
     assert seeds_above(result, "D", "C") == (2, 3) and seeds_above(result, "D", "B") == (1, 3)
+
+
+def test_a_report_grows_from_an_earlier_runs_metrics(tmp_path):
+    """disturbances.merge: the committed study's cells are reported beside this run's (here none), and a
+    file that is not the study's metrics, or holds other conditions, is refused naming the key."""
+    committed = ROOT / "docs" / "reproduction" / "disturbances" / "metrics.json"
+    stored = json.loads(committed.read_text())["cells"]
+    cfg = DisturbanceStudyConfig(merge=str(committed))
+    from vessel_env.study.robustness import disturbance_study
+
+    report = disturbance_study(cfg, {}, tmp_path / "out").read_text()
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["cells"] == stored and stored
+    assert "were measured by an earlier run" in report
+    for cell in stored:
+        assert f"## {cell}" in report
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps({"conditions": ["calm"], "cells": {}}))
+    with pytest.raises(ValueError, match=r"disturbances.merge: .*other.json.*conditions \['calm'\]"):
+        DisturbanceStudyConfig(merge=str(other))
+    with pytest.raises(ValueError, match=r"disturbances.merge: cannot read .*missing.json"):
+        DisturbanceStudyConfig(merge=str(tmp_path / "missing.json"))

@@ -543,14 +543,27 @@ def _seeds_above_table(result: dict, conditions: list[str]) -> list[str]:
 
 
 def write_disturbance_report(
-    path: Path, results: dict, cfg, conditions: list[str], metrics: dict[str, str], figure: Path
+    path: Path,
+    results: dict,
+    cfg,
+    conditions: list[str],
+    metrics: dict[str, str],
+    figure: Path,
+    merged: tuple[str, ...] = (),
 ) -> Path:
     """study=disturbances: per cell and metric a table of controllers x conditions, the ships the DRL lost
-    that the tuned ILOS of its training's conditions kept, and the figure."""
+    that the tuned ILOS of its training's conditions kept, and the figure. `merged`: the cells read back
+    from an earlier run's metrics.json (disturbances.merge), which the report names."""
+    measured = (
+        f"The cells {', '.join(merged)} were measured by an earlier run (its metrics.json, {cfg.merge}), the others "
+        "by this one"
+        if merged
+        else "All numbers below were measured by this run"
+    )
     lines = [
         "# Every controller under wind, waves and a drifting current",
         "",
-        "All numbers below were measured by this run (study=disturbances of pipelines/reproduce.py). "
+        f"{measured} (study=disturbances of pipelines/reproduce.py). "
         f"{cfg.num_envs} ships per cell and condition, starts of the cell's task drawn with seed {cfg.seed} (the "
         "training evaluation's), each ship with its own draw of the condition's disturbances; boundary reward. "
         "DRL rows: mean over training seeds, 95 % bootstrap interval in brackets; guidance rows: one controller.",

@@ -120,6 +120,9 @@ class DisturbanceStudyConfig:
     compile: bool = True  # compile each evaluation env's control step (once per cell x condition)
     episode_length: float | None = None  # s; None: the cell's task's (VESSEL_TASKS), as its trainings'
     sub_step: float = 0.1  # s, the integrator step (the training default)
+    # an earlier run's metrics.json (e.g. docs/reproduction/disturbances/metrics.json): its cells that this
+    # run evaluates none of are reported beside this run's, so the report grows across machines
+    merge: str | None = None
 
     def __post_init__(self) -> None:
         _require(len(self.cells) >= 1, "disturbances.cells", "needs at least one <vessel>:<path>", self.cells)
@@ -138,6 +141,31 @@ class DisturbanceStudyConfig:
             length,
         )
         _require(self.sub_step > 0, "disturbances.sub_step", "must be > 0 s", self.sub_step)
+        if self.merge is not None:
+            merged_cells(self.merge)  # an unreadable file or other conditions fail before anything runs
+
+
+def merged_cells(file: str | Path) -> dict[str, dict]:
+    """The cells of an earlier run's metrics.json (`disturbances.merge`), refused unless it holds this
+    study's conditions in their order (one report compares every cell on the same conditions)."""
+    import json
+
+    path = Path(file)
+    try:
+        stored = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise ValueError(f"disturbances.merge: cannot read {str(path)!r} as the study's metrics.json ({err})") from None
+    if not isinstance(stored, dict) or not isinstance(stored.get("cells"), dict):
+        raise ValueError(f"disturbances.merge: {str(path)!r} holds no 'cells' (not a disturbance study's metrics.json)")
+    if stored.get("conditions") != list(conditions()):
+        raise ValueError(
+            f"disturbances.merge: {str(path)!r} was evaluated on the conditions {stored.get('conditions')}, "
+            f"not this study's {list(conditions())}"
+        )
+    unknown = [cell for cell in stored["cells"] if cell not in CELLS]
+    if unknown:
+        raise ValueError(f"disturbances.merge: {str(path)!r} holds unknown cells {unknown}")
+    return stored["cells"]
 
 
 def condition_env(cell: str, condition: dict, observe: dict[str, bool], cfg: DisturbanceStudyConfig):
@@ -286,16 +314,24 @@ def _mean(ships: dict[str, torch.Tensor]) -> dict[str, float]:
 
 
 def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, list[Path]]], out: Path) -> Path:
-    """Evaluate every cell with finished trainings; write metrics.json, report.md and the figure."""
+    """Evaluate every cell with finished trainings; write metrics.json, report.md and the figure. With
+    `cfg.merge`, the cells of that earlier metrics.json that `runs` has no trainings of are reported too."""
     from vessel_env.study import report
 
+    earlier = merged_cells(cfg.merge) if cfg.merge is not None else {}
     out.mkdir(parents=True, exist_ok=True)
     # each (cell, condition) env compiles its own control step
     with graph_budget(2 * len(conditions()) * len(runs) + 8):
-        results = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
+        evaluated = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
+    kept = {cell: result for cell, result in earlier.items() if cell not in evaluated}
+    if kept:
+        print(f"from {cfg.merge}: {', '.join(kept)}", flush=True)
+    results = {cell: {**evaluated, **kept}[cell] for cell in CELLS if cell in evaluated or cell in kept}
     write_json(out / "metrics.json", {"conditions": list(conditions()), "cells": results})
     figure = report.plot_disturbances(results, WIND_AXIS, WAVE_AXIS, out / "disturbances")
-    return report.write_disturbance_report(out / "report.md", results, cfg, list(conditions()), METRICS, figure)
+    return report.write_disturbance_report(
+        out / "report.md", results, cfg, list(conditions()), METRICS, figure, merged=tuple(kept)
+    )
 
 
 def seeds_above(result: dict, label: str, bar: str, condition: str = "all") -> tuple[int, int] | None:
