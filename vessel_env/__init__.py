@@ -1,20 +1,43 @@
 """Deep-RL path following for three vessels of Fossen's MSS (Mariner, container ship, tanker) under current, wind and
 waves."""
 
-from vessel_env.ships.container import container
-from vessel_env.ships.mariner import mariner
-from vessel_env.ships.tanker import tanker
-from vessel_env.task.config import (
-    CurrentConfig,
-    EnvConfig,
-    PathConfig,
-    RewardConfig,
-    SSEConfig,
-    VesselConfig,
-    WavesConfig,
-    WindConfig,
-)
-from vessel_env.task.env import MarinerPathEnv, ShipPathEnv
+from importlib import import_module
+
+# `from vessel_env import ShipPathEnv` imports the env (tensordict, torchrl) when first asked for, so that
+# a process that needs one submodule (vessel_env.compiling, a ship's model) starts without it
+_LAZY = {
+    "container": "vessel_env.ships.container",
+    "mariner": "vessel_env.ships.mariner",
+    "tanker": "vessel_env.ships.tanker",
+    **{
+        name: "vessel_env.task.config"
+        for name in (
+            "CurrentConfig",
+            "EnvConfig",
+            "PathConfig",
+            "RewardConfig",
+            "SSEConfig",
+            "VesselConfig",
+            "WavesConfig",
+            "WindConfig",
+        )
+    },
+    "MarinerPathEnv": "vessel_env.task.env",
+    "ShipPathEnv": "vessel_env.task.env",
+}
+
+
+def __getattr__(name: str):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'vessel_env' has no attribute {name!r}")
+    value = getattr(import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
 
 __all__ = [
     "CurrentConfig",
