@@ -314,6 +314,7 @@ def test_compiled_step_matches_eager_for_the_other_vessels_on_a_curved_path(vess
                 episode_length=120.0,
                 compile=compile_step,
                 observe_path_preview=True,
+                sub_step=0.5,  # the same loop body compiled; 2 RK4 steps a control step cut the eager run's time
             ),
             current=CurrentConfig(kind="random"),
             vessel=VesselConfig(name=vessel),
