@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -340,7 +341,10 @@ def write_tuned(summary: dict, file: Path = TUNED_FILE) -> None:
     }
     entry = summary.get("entry", summary["controller"])  # "los", or "los@all" tuned under disturbances=all
     table.setdefault(summary["vessel"], {}).setdefault(summary["path"], {})[entry] = keep
-    file.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    # replaced whole, never half written: trainings and studies read the table while a tuning stores
+    tmp = file.with_name(f".{file.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(table, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, file)
 
 
 def tuned_table_markdown(table: dict | None = None) -> str:
