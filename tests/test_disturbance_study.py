@@ -164,5 +164,9 @@ def test_a_report_grows_from_an_earlier_runs_metrics(tmp_path):
     other.write_text(json.dumps({"conditions": ["calm"], "cells": {}}))
     with pytest.raises(ValueError, match=r"disturbances.merge: .*other.json.*conditions \['calm'\]"):
         DisturbanceStudyConfig(merge=str(other))
+    fewer = tmp_path / "fewer.json"
+    fewer.write_text(json.dumps({**json.loads(committed.read_text()), "evaluation": {"num_envs": 4, "seed": 2018}}))
+    with pytest.raises(ValueError, match=r"disturbances.merge: .*fewer.json.*disturbances.num_envs=4"):
+        DisturbanceStudyConfig(merge=str(fewer))
     with pytest.raises(ValueError, match=r"disturbances.merge: cannot read .*missing.json"):
         DisturbanceStudyConfig(merge=str(tmp_path / "missing.json"))

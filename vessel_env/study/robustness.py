@@ -17,6 +17,7 @@ each seed lost that the tuned ILOS of the same conditions kept.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -142,15 +143,23 @@ class DisturbanceStudyConfig:
         )
         _require(self.sub_step > 0, "disturbances.sub_step", "must be > 0 s", self.sub_step)
         if self.merge is not None:
-            merged_cells(self.merge)  # an unreadable file or other conditions fail before anything runs
+            merged_cells(self)  # an unreadable file or other conditions fail before anything runs
+
+    def evaluation(self) -> dict:
+        """What every cell of one report shares: its ships, their seed and the integrator step."""
+        return {
+            "num_envs": self.num_envs,
+            "seed": self.seed,
+            "episode_length": self.episode_length,
+            "sub_step": self.sub_step,
+        }
 
 
-def merged_cells(file: str | Path) -> dict[str, dict]:
+def merged_cells(cfg: DisturbanceStudyConfig) -> dict[str, dict]:
     """The cells of an earlier run's metrics.json (`disturbances.merge`), refused unless it holds this
-    study's conditions in their order (one report compares every cell on the same conditions)."""
-    import json
-
-    path = Path(file)
+    study's conditions in their order and (where it records them) the same evaluation ships: one report
+    compares every cell on the same conditions."""
+    path = Path(cfg.merge)
     try:
         stored = json.loads(path.read_text())
     except (OSError, ValueError) as err:
@@ -161,6 +170,16 @@ def merged_cells(file: str | Path) -> dict[str, dict]:
         raise ValueError(
             f"disturbances.merge: {str(path)!r} was evaluated on the conditions {stored.get('conditions')}, "
             f"not this study's {list(conditions())}"
+        )
+    ours = cfg.evaluation()
+    theirs = stored.get("evaluation", ours)  # a metrics.json written before it recorded them: unchecked
+    differ = sorted(k for k in ours if k in theirs and theirs[k] != ours[k])
+    if differ:
+        raise ValueError(
+            f"disturbances.merge: {str(path)!r} was evaluated with "
+            + ", ".join(f"disturbances.{k}={theirs[k]!r}" for k in differ)
+            + ", this study with "
+            + ", ".join(f"{ours[k]!r}" for k in differ)
         )
     unknown = [cell for cell in stored["cells"] if cell not in CELLS]
     if unknown:
@@ -318,7 +337,7 @@ def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, lis
     `cfg.merge`, the cells of that earlier metrics.json that `runs` has no trainings of are reported too."""
     from vessel_env.study import report
 
-    earlier = merged_cells(cfg.merge) if cfg.merge is not None else {}
+    earlier = merged_cells(cfg) if cfg.merge is not None else {}
     out.mkdir(parents=True, exist_ok=True)
     # each (cell, condition) env compiles its own control step
     with graph_budget(2 * len(conditions()) * len(runs) + 8):
@@ -327,7 +346,8 @@ def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, lis
     if kept:
         print(f"from {cfg.merge}: {', '.join(kept)}", flush=True)
     results = {cell: {**evaluated, **kept}[cell] for cell in CELLS if cell in evaluated or cell in kept}
-    write_json(out / "metrics.json", {"conditions": list(conditions()), "cells": results})
+    stored = {"conditions": list(conditions()), "evaluation": cfg.evaluation(), "cells": results}
+    write_json(out / "metrics.json", stored)
     figure = report.plot_disturbances(results, WIND_AXIS, WAVE_AXIS, out / "disturbances")
     return report.write_disturbance_report(
         out / "report.md", results, cfg, list(conditions()), METRICS, figure, merged=tuple(kept)
