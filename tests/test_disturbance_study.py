@@ -146,15 +146,21 @@ def test_the_bars_are_found_from_what_each_row_is_not_from_its_label():
     assert seeds_above(result, "D", "C") == (2, 3) and seeds_above(result, "D", "B") == (1, 3)
 
 
-def test_a_report_grows_from_an_earlier_runs_metrics(tmp_path):
+def test_a_report_grows_from_an_earlier_runs_metrics(tmp_path, monkeypatch):
     """disturbances.merge: the committed study's cells are reported beside this run's (here none), and a
     file that is not the study's metrics, or holds other conditions, is refused naming the key."""
+    from vessel_env.study import report as report_module
+    from vessel_env.study.robustness import disturbance_study
+
     committed = ROOT / "docs" / "reproduction" / "disturbances" / "metrics.json"
     stored = json.loads(committed.read_text())["cells"]
     cfg = DisturbanceStudyConfig(merge=str(committed))
-    from vessel_env.study.robustness import disturbance_study
-
+    plotted = []  # the figure itself is drawn by the study's test above
+    monkeypatch.setattr(
+        report_module, "plot_disturbances", lambda results, *a: plotted.append(results) or Path("f.png")
+    )
     report = disturbance_study(cfg, {}, tmp_path / "out").read_text()
+    assert plotted == [stored]
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert metrics["cells"] == stored and stored
     assert "were measured by an earlier run" in report
