@@ -69,9 +69,15 @@ def test_the_check_names_both_modules_of_an_upward_import(tmp_path):
 
 
 def test_importing_the_trainer_loads_neither_rerun_nor_matplotlib():
+    """Nor does the compiling layer load the env's libraries: `vessel_env`'s names import their modules
+    when first used."""
     code = (
-        "import sys, vessel_env.training.trainer\n"
-        "print(sorted({m.split('.')[0] for m in sys.modules} & {'rerun', 'matplotlib'}))"
+        "import sys, vessel_env.compiling\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'tensordict', 'torchrl'}))\n"
+        "import vessel_env.training.trainer\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & {'rerun', 'matplotlib'}))\n"
+        "from vessel_env import ShipPathEnv, mariner\n"
+        "print(ShipPathEnv.__name__, mariner.__module__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
-    assert out.stdout.strip() == "[]"
+    assert out.stdout.splitlines() == ["[]", "[]", "ShipPathEnv vessel_env.ships.mariner"]
