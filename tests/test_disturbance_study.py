@@ -83,17 +83,29 @@ def test_the_study_reports_every_controller_on_every_condition(tmp_path):
                 cfg = compose(config_name="config", overrides=[*TINY, *extra, f"train.seed={seed}"])
             train(cfg, output_dir=tmp_path / "train" / f"mariner_line_{on}" / f"seed_{seed}")
             runs[f"mariner_line_{on}", seed] = tmp_path / "train" / f"mariner_line_{on}" / f"seed_{seed}"
+    # an earlier record: its mariner:line is replaced by this run's evaluation, its container:line kept
+    committed = json.loads((ROOT / "docs" / "reproduction" / "disturbances" / "metrics.json").read_text())
+    earlier = {"mariner:line": {"stale": True}, "container:line": committed["cells"]["container:line"]}
+    (tmp_path / "earlier.json").write_text(json.dumps({"conditions": committed["conditions"], "cells": earlier}))
     study = ReproduceConfig(
         study="disturbances",
         seeds=[0, 1],
         disturbances=DisturbanceStudyConfig(
-            cells=["mariner:line"], num_envs=2, compile=False, episode_length=6.0, sub_step=0.5
+            cells=["mariner:line"],
+            num_envs=2,
+            compile=False,
+            episode_length=6.0,
+            sub_step=0.5,
+            merge=str(tmp_path / "earlier.json"),
         ),
     )
     report = evaluate_study(study, runs, tmp_path / "out", []).read_text()
     metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
     names = list(conditions())
     assert metrics["conditions"] == names
+    assert list(metrics["cells"]) == ["mariner:line", "container:line"]
+    assert metrics["cells"]["container:line"] == earlier["container:line"]
+    assert "stale" not in metrics["cells"]["mariner:line"] and "The cells container:line were measured" in report
     rows = metrics["cells"]["mariner:line"]["controllers"]
     assert set(rows) == {
         *guidance_controllers("mariner:line"),

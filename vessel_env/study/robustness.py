@@ -342,15 +342,16 @@ def disturbance_study(cfg: DisturbanceStudyConfig, runs: dict[str, dict[str, lis
     # each (cell, condition) env compiles its own control step
     with graph_budget(2 * len(conditions()) * len(runs) + 8):
         evaluated = {cell: evaluate_cell(cell, cell_runs, cfg) for cell, cell_runs in runs.items()}
-    kept = {cell: result for cell, result in earlier.items() if cell not in evaluated}
+    kept = tuple(cell for cell in earlier if cell not in evaluated)  # a cell evaluated here replaces its record
     if kept:
         print(f"from {cfg.merge}: {', '.join(kept)}", flush=True)
-    results = {cell: {**evaluated, **kept}[cell] for cell in CELLS if cell in evaluated or cell in kept}
+    every = {**earlier, **evaluated}
+    results = {cell: every[cell] for cell in CELLS if cell in every}
     stored = {"conditions": list(conditions()), "evaluation": cfg.evaluation(), "cells": results}
     write_json(out / "metrics.json", stored)
     figure = report.plot_disturbances(results, WIND_AXIS, WAVE_AXIS, out / "disturbances")
     return report.write_disturbance_report(
-        out / "report.md", results, cfg, list(conditions()), METRICS, figure, merged=tuple(kept)
+        out / "report.md", results, cfg, list(conditions()), METRICS, figure, merged=kept
     )
 
 
